@@ -1,0 +1,50 @@
+//! Precision and the nalgebra types used at the crate's edges.
+//!
+//! Geometry and metrics run in `f64`: the metrics are pinned to scipy's float64 results at 1e-6
+//! relative, and DCD's `exp(-α d²)` with α up to ~6400 amplifies single-precision rounding.
+//! Bulk data on disk (particles, states) is float32; it is widened on load.
+
+/// Scalar type of the geometry core.
+pub type Real = f64;
+/// A point in 3D (metres, world frame unless stated).
+pub type Point = nalgebra::Point3<Real>;
+/// A 3D vector.
+pub type Vector = nalgebra::Vector3<Real>;
+/// A rigid transform (rotation + translation).
+pub type Isometry = nalgebra::Isometry3<Real>;
+
+pub use nalgebra;
+
+/// The rigid transform of a planar gripper pose: translation `(x, y, z)` and rotation `rz` about
+/// world z (radians).
+pub fn isometry_xyz_rz(x: Real, y: Real, z: Real, rz: Real) -> Isometry {
+    Isometry::new(Vector::new(x, y, z), Vector::new(0.0, 0.0, rz))
+}
+
+/// Squared Euclidean distance between two points.
+#[inline]
+pub fn dist2(a: &Point, b: &Point) -> Real {
+    let d = a - b;
+    d.x * d.x + d.y * d.y + d.z * d.z
+}
+
+/// Mean of a set of points; `None` for an empty set.
+pub fn centroid(points: &[Point]) -> Option<Point> {
+    if points.is_empty() {
+        return None;
+    }
+    let sum = points.iter().fold(Vector::zeros(), |acc, p| acc + p.coords);
+    Some(Point::from(sum / points.len() as Real))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rz_rotates_about_world_z() {
+        let iso = isometry_xyz_rz(1.0, 2.0, 3.0, std::f64::consts::FRAC_PI_2);
+        let p = iso * Point::new(1.0, 0.0, 0.0);
+        assert!((p - Point::new(1.0, 3.0, 3.0)).norm() < 1e-12);
+    }
+}
