@@ -20,6 +20,50 @@ pub enum Command {
     Metrics(MetricsArgs),
     /// Farthest point sampling of a point set to k points (written as float32 [k,3] .npy).
     Fps(FpsArgs),
+    /// Simulate grips on a scene with the elasto-plastic MPM simulator.
+    Sim(SimArgs),
+    /// Benchmarks of the pipeline's stages.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+}
+
+/// `clayform sim`.
+#[derive(Debug, clap::Args)]
+pub struct SimArgs {
+    /// Scene: a TOML file, or the name of a built-in scene (tabletop, robocraft).
+    #[arg(long, default_value = "tabletop")]
+    pub scene: String,
+    /// A grip X,Y,Z,RZ,L (metres, radians); repeat for a sequence. Default: the scene's
+    /// standard grip (a squeeze across the middle of the object).
+    #[arg(long = "grip", value_name = "X,Y,Z,RZ,L", allow_hyphen_values = true)]
+    pub grips: Vec<String>,
+    /// Frames of rest after the grips.
+    #[arg(long, default_value_t = 0)]
+    pub rest: usize,
+    /// Write a particle snapshot every K frames (DIR/frames/NNNNNN/particles.npy).
+    #[arg(long)]
+    pub every: Option<usize>,
+    /// Output directory.
+    #[arg(long)]
+    pub out: std::path::PathBuf,
+}
+
+/// `clayform bench ...`.
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Simulator throughput on the scene's standard grip; prints one JSON line.
+    Sim(BenchSimArgs),
+}
+
+/// `clayform bench sim`.
+#[derive(Debug, clap::Args)]
+pub struct BenchSimArgs {
+    /// Scene: a TOML file or a built-in name.
+    #[arg(long, default_value = "robocraft")]
+    pub scene: String,
+    /// Frames to simulate (the standard grip is closing + opening frames; more frames rest).
+    #[arg(long, default_value_t = 40)]
+    pub frames: usize,
 }
 
 /// `clayform metrics A B`.

@@ -4,6 +4,9 @@
 
 mod args;
 mod cmd;
+mod preview;
+mod progress;
+mod scenes;
 
 use std::process::ExitCode;
 

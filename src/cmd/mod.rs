@@ -1,7 +1,9 @@
 //! One `run` per subcommand.
 
+mod bench;
 mod fps;
 mod metrics;
+mod sim;
 
 use crate::args::Command;
 
@@ -10,5 +12,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Metrics(a) => metrics::run(a),
         Command::Fps(a) => fps::run(a),
+        Command::Sim(a) => sim::run(a),
+        Command::Bench(crate::args::BenchCommand::Sim(a)) => bench::sim(a),
     }
 }

@@ -1,0 +1,151 @@
+//! Grips (paper Sec. III-D): the action `{x, y, z, rz, l}` of the parallel gripper, its
+//! validation, and the finger poses it produces.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Result, SimError};
+use crate::scene::Scene;
+
+/// One grip: gripper centre `(x, y, z)` (world m; `z` the height of the fingers' geometric
+/// centres), rotation `rz` about world z (rad; `rz = atan2(y_l − y_r, x_l − x_r)`), and `l`,
+/// the final distance between the finger centres (m).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Grip {
+    /// Centre x (m).
+    pub x: f64,
+    /// Centre y (m).
+    pub y: f64,
+    /// Height of the finger centres (m).
+    pub z: f64,
+    /// Rotation about world z (rad).
+    pub rz: f64,
+    /// Final distance between finger centres (m).
+    pub l: f64,
+}
+
+impl Grip {
+    /// Parses `X,Y,Z,RZ,L`.
+    pub fn parse(s: &str) -> std::result::Result<Grip, String> {
+        let v: Vec<f64> = s
+            .split(',')
+            .map(|t| t.trim().parse::<f64>())
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|_| format!("'{s}' is not X,Y,Z,RZ,L (five numbers)"))?;
+        match v.as_slice() {
+            &[x, y, z, rz, l] => Ok(Grip { x, y, z, rz, l }),
+            _ => Err(format!("'{s}' has {} numbers, expected X,Y,Z,RZ,L", v.len())),
+        }
+    }
+
+    /// As `[x, y, z, rz, l]`.
+    pub fn to_array(&self) -> [f64; 5] {
+        [self.x, self.y, self.z, self.rz, self.l]
+    }
+
+    /// Centres of the (left, right) fingers when they are `width` apart.
+    pub fn finger_centres(&self, width: f64) -> ([f64; 3], [f64; 3]) {
+        let (s, c) = self.rz.sin_cos();
+        let h = 0.5 * width;
+        (
+            [self.x + h * c, self.y + h * s, self.z],
+            [self.x - h * c, self.y - h * s, self.z],
+        )
+    }
+
+    /// Checks that the grip can be executed in `scene`; `index` names it in the error.
+    pub fn check(&self, scene: &Scene, index: usize) -> Result<()> {
+        let err = |message: String| SimError::Grip { index, message };
+        if !self.to_array().iter().all(|v| v.is_finite()) {
+            return Err(err(format!("non-finite value in {:?}", self.to_array())));
+        }
+        let f = &scene.fingers;
+        if self.l < 2.0 * f.radius {
+            return Err(err(format!(
+                "l = {:.4} m would press the fingers into each other (finger diameter {:.4} m)",
+                self.l,
+                2.0 * f.radius
+            )));
+        }
+        if self.l > f.open_width {
+            return Err(err(format!(
+                "l = {:.4} m is wider than the open gripper ({:.4} m)",
+                self.l, f.open_width
+            )));
+        }
+        let tip = self.z - 0.5 * f.length;
+        let floor = scene.floor_z();
+        if tip < floor - 1e-9 {
+            return Err(err(format!(
+                "the finger tips at z = {tip:.4} m would go through the operating plane (z = {floor:.4} m); z must be ≥ {:.4} m",
+                floor + 0.5 * f.length
+            )));
+        }
+        let (lo, hi) = scene.interior();
+        if tip >= hi[2] {
+            return Err(err(format!(
+                "the finger tips at z = {tip:.4} m are above the simulated domain (z < {:.4} m)",
+                hi[2]
+            )));
+        }
+        let (a, b) = self.finger_centres(f.open_width);
+        for p in [a, b] {
+            for ax in 0..2 {
+                if p[ax] - f.radius < lo[ax] || p[ax] + f.radius > hi[ax] {
+                    return Err(err(format!(
+                        "an open finger at ({:.4}, {:.4}) leaves the domain interior x ∈ [{:.4}, {:.4}], y ∈ [{:.4}, {:.4}]",
+                        p[0], p[1], lo[0], hi[0], lo[1], hi[1]
+                    )));
+                }
+            }
+        }
+        // Each finger must move less than a quarter cell per substep (the coupling is per node).
+        let g = &scene.grip;
+        let travel = 0.5 * (f.open_width - self.l);
+        let frames = g.closing_frames.min(g.opening_frames.max(1)) as f64;
+        let per_substep = travel / (frames * scene.time.substeps_per_frame as f64);
+        if per_substep > 0.25 * scene.grid.dx {
+            return Err(err(format!(
+                "fingers would move {per_substep:.2e} m per substep, more than a quarter cell ({:.2e} m): use more frames or a smaller stroke",
+                0.25 * scene.grid.dx
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Poses of the two fingers at the end of a frame (world m).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FingerFrame {
+    /// Frame index (1-based: frame k is the state after k frames).
+    pub frame: usize,
+    /// Index of the grip being executed, if any.
+    pub grip: Option<usize>,
+    /// "close", "open" or "rest".
+    pub phase: String,
+    /// Left finger centre, `None` when the gripper is lifted away.
+    pub left: Option<[f64; 3]>,
+    /// Right finger centre.
+    pub right: Option<[f64; 3]>,
+    /// Gripper rotation about z (rad).
+    pub rz: f64,
+    /// Distance between the finger centres (m).
+    pub width: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parse_and_finger_convention() {
+        let g = Grip::parse("0.01, 0, 0.08, 0, 0.03").unwrap();
+        let (l, r) = g.finger_centres(0.03);
+        assert!((l[0] - 0.025).abs() < 1e-12 && (r[0] + 0.005).abs() < 1e-12);
+        // rz = atan2(y_l − y_r, x_l − x_r)
+        let g = Grip { rz: 1.0, ..g };
+        let (l, r) = g.finger_centres(0.05);
+        assert!(((l[1] - r[1]).atan2(l[0] - r[0]) - 1.0).abs() < 1e-12);
+        assert!(Grip::parse("1,2,3").is_err());
+        assert!(Grip::parse("1,2,3,x,5").is_err());
+    }
+}
