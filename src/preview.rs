@@ -17,7 +17,13 @@ pub struct Panel<'a> {
 }
 
 /// Draws panels side by side over the world box `lo..hi` and writes a PNG.
-pub fn write_panels(path: &Path, rows: &[Vec<Panel<'_>>], lo: [f64; 3], hi: [f64; 3], px: u32) -> anyhow::Result<()> {
+pub fn write_panels(
+    path: &Path,
+    rows: &[Vec<Panel<'_>>],
+    lo: [f64; 3],
+    hi: [f64; 3],
+    px: u32,
+) -> anyhow::Result<()> {
     let cols = rows.iter().map(Vec::len).max().unwrap_or(1) as u32;
     let (w, h) = (cols * px, rows.len() as u32 * px);
     let mut data = vec![245u8; (w * h * 3) as usize];
@@ -48,7 +54,8 @@ pub fn write_panels(path: &Path, rows: &[Vec<Panel<'_>>], lo: [f64; 3], hi: [f64
                 if near > depth[k] {
                     depth[k] = near;
                     let shade = 0.45 + 0.55 * near;
-                    let o = (((r as u32 * px + v as u32) * w + c as u32 * px + u as u32) * 3) as usize;
+                    let o =
+                        (((r as u32 * px + v as u32) * w + c as u32 * px + u as u32) * 3) as usize;
                     for ch in 0..3 {
                         data[o + ch] = (panel.color[ch] as f64 * shade).min(255.0) as u8;
                     }
@@ -56,6 +63,13 @@ pub fn write_panels(path: &Path, rows: &[Vec<Panel<'_>>], lo: [f64; 3], hi: [f64
             }
         }
     }
-    write_rgb(path, &RgbImage { width: w, height: h, data })?;
+    write_rgb(
+        path,
+        &RgbImage {
+            width: w,
+            height: h,
+            data,
+        },
+    )?;
     Ok(())
 }

@@ -30,7 +30,13 @@ fn case_points(v: &Value) -> Vec<Point> {
     v.as_array()
         .unwrap()
         .iter()
-        .map(|p| Point::new(p[0].as_f64().unwrap(), p[1].as_f64().unwrap(), p[2].as_f64().unwrap()))
+        .map(|p| {
+            Point::new(
+                p[0].as_f64().unwrap(),
+                p[1].as_f64().unwrap(),
+                p[2].as_f64().unwrap(),
+            )
+        })
         .collect()
 }
 
@@ -41,9 +47,10 @@ fn write_f64(path: &Path, pts: &[Point]) {
 
 #[test]
 fn metrics_prints_one_json_line_matching_scipy() {
-    let doc: Value =
-        serde_json::from_str(include_str!("../crates/clayform-geom/tests/data/metrics.json"))
-            .unwrap();
+    let doc: Value = serde_json::from_str(include_str!(
+        "../crates/clayform-geom/tests/data/metrics.json"
+    ))
+    .unwrap();
     // One case with EMD (equal sizes) and one without.
     for idx in [3usize, 0] {
         let c = &doc["cases"][idx];
@@ -52,8 +59,20 @@ fn metrics_prints_one_json_line_matching_scipy() {
         write_f64(&b, &case_points(&c["b"]));
         let alpha = c["alpha"].to_string();
         let lambda = c["lambda"].to_string();
-        let out = run(&["metrics", s(&a), s(&b), "--alpha", &alpha, "--lambda", &lambda]);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let out = run(&[
+            "metrics",
+            s(&a),
+            s(&b),
+            "--alpha",
+            &alpha,
+            "--lambda",
+            &lambda,
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let text = String::from_utf8(out.stdout).unwrap();
         assert_eq!(text.lines().count(), 1);
         let j: Value = serde_json::from_str(&text).unwrap();
@@ -68,21 +87,38 @@ fn metrics_prints_one_json_line_matching_scipy() {
             }
             None => assert!(j["emd"].is_null()),
         }
-        assert_eq!(j["n_a"].as_u64().unwrap() as usize, c["a"].as_array().unwrap().len());
-        assert_eq!(j["n_b"].as_u64().unwrap() as usize, c["b"].as_array().unwrap().len());
+        assert_eq!(
+            j["n_a"].as_u64().unwrap() as usize,
+            c["a"].as_array().unwrap().len()
+        );
+        assert_eq!(
+            j["n_b"].as_u64().unwrap() as usize,
+            c["b"].as_array().unwrap().len()
+        );
         assert_eq!(j["alpha"].as_f64().unwrap(), c["alpha"].as_f64().unwrap());
     }
 }
 
 #[test]
 fn metrics_reads_ply_and_defaults_to_the_evaluation_parameters() {
-    let pts: Vec<Point> = (0..20).map(|i| Point::new(i as f64 * 0.01, 0.0, 0.0)).collect();
+    let pts: Vec<Point> = (0..20)
+        .map(|i| Point::new(i as f64 * 0.01, 0.0, 0.0))
+        .collect();
     let a = tmp("line.ply");
-    write_ply(&a, &clayform_geom::PointCloud::from_points(pts.clone()), PlyFormat::Ascii).unwrap();
+    write_ply(
+        &a,
+        &clayform_geom::PointCloud::from_points(pts.clone()),
+        PlyFormat::Ascii,
+    )
+    .unwrap();
     let b = tmp("line.npy");
     write_points_f32(&b, &pts).unwrap();
     let out = run(&["metrics", s(&a), s(&b)]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let j: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(j["emd"].as_f64().unwrap() < 1e-6);
     assert_eq!(j["alpha"].as_f64().unwrap(), 500.0);
@@ -103,7 +139,11 @@ fn assert_one_line_error(out: &Output, needles: &[&str]) {
 #[test]
 fn bad_inputs_are_one_line_errors_naming_the_file() {
     let good = tmp("good.npy");
-    write_points_f32(&good, &[Point::new(0.0, 0.0, 0.0), Point::new(1.0, 0.0, 0.0)]).unwrap();
+    write_points_f32(
+        &good,
+        &[Point::new(0.0, 0.0, 0.0), Point::new(1.0, 0.0, 0.0)],
+    )
+    .unwrap();
     let wrong_dtype = tmp("wrong_dtype.npy");
     write_array::<u8>(&wrong_dtype, &[2, 3], &[0; 6]).unwrap();
     let wrong_shape = tmp("wrong_shape.npy");
@@ -127,7 +167,10 @@ fn bad_inputs_are_one_line_errors_naming_the_file() {
         let name = bad.file_name().unwrap().to_str().unwrap();
         assert_one_line_error(&run(&["metrics", s(&good), s(bad)]), &[name, what]);
         let out = tmp("never.npy");
-        assert_one_line_error(&run(&["fps", s(bad), "--k", "1", "--out", s(&out)]), &[name]);
+        assert_one_line_error(
+            &run(&["fps", s(bad), "--k", "1", "--out", s(&out)]),
+            &[name],
+        );
         assert!(!out.exists(), "no output after an error");
     }
     assert_one_line_error(
@@ -141,14 +184,27 @@ fn fps_writes_k_points_and_refuses_k_above_n() {
     let pts: Vec<Point> = (0..500)
         .map(|i| {
             let t = i as f64;
-            Point::new((t * 0.618).fract(), (t * 0.414).fract(), (t * 0.732).fract())
+            Point::new(
+                (t * 0.618).fract(),
+                (t * 0.414).fract(),
+                (t * 0.732).fract(),
+            )
         })
         .collect();
     let input = tmp("cloud.npy");
     write_points_f32(&input, &pts).unwrap();
     let out = tmp("fps.npy");
     let idx = tmp("fps_idx.npy");
-    let r = run(&["fps", s(&input), "--k", "37", "--out", s(&out), "--indices", s(&idx)]);
+    let r = run(&[
+        "fps",
+        s(&input),
+        "--k",
+        "37",
+        "--out",
+        s(&out),
+        "--indices",
+        s(&idx),
+    ]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let sampled = read_array::<f32>(&out).unwrap();
     assert_eq!(sampled.shape, vec![37, 3]);

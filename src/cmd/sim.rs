@@ -59,7 +59,12 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
             let dir = out.join("frames").join(format!("{:06}", s.frame()));
             let r = std::fs::create_dir_all(&dir)
                 .with_context(|| format!("creating {}", dir.display()))
-                .and_then(|_| Ok(write_points_f32(&dir.join("particles.npy"), &s.particles())?));
+                .and_then(|_| {
+                    Ok(write_points_f32(
+                        &dir.join("particles.npy"),
+                        &s.particles(),
+                    )?)
+                });
             if let Err(e) = r {
                 io_error = Some(e);
                 return ControlFlow::Break(());
@@ -85,7 +90,10 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
     }
 
     let final_pts = sim.particles();
-    let nan = final_pts.iter().filter(|p| !p.coords.iter().all(|c| c.is_finite())).count();
+    let nan = final_pts
+        .iter()
+        .filter(|p| !p.coords.iter().all(|c| c.is_finite()))
+        .count();
     write_points_f32(&args.out.join("particles_final.npy"), &final_pts)?;
     let fingers = json!({
         "scene": scene.name,
@@ -108,6 +116,7 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
         "particle_substeps_per_s": n as f64 * c.substeps as f64 / wall.max(1e-9),
         "nan": nan,
         "clamped": c.clamped,
+        "projected": c.projected,
         "mass_initial": sim.total_mass(),
         "mass_final": sim.total_mass(),
     });
@@ -122,7 +131,10 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
         args.out.display()
     );
     if nan > 0 {
-        anyhow::bail!("{nan} particles became NaN (see {})", summary_path.display());
+        anyhow::bail!(
+            "{nan} particles became NaN (see {})",
+            summary_path.display()
+        );
     }
     Ok(())
 }
@@ -144,13 +156,28 @@ fn write_preview(
     final_pts: &[Point],
 ) -> anyhow::Result<()> {
     let (lo, hi) = scene.interior();
-    let color = clayform_sim::sampling::parse_color(&scene.material.color).map_err(anyhow::Error::msg)?;
+    let color =
+        clayform_sim::sampling::parse_color(&scene.material.color).map_err(anyhow::Error::msg)?;
     let grey = [120, 120, 120];
     let row = |pts, c| {
         vec![
-            preview::Panel { points: pts, axes: (0, 1), color: c },
-            preview::Panel { points: pts, axes: (0, 2), color: c },
+            preview::Panel {
+                points: pts,
+                axes: (0, 1),
+                color: c,
+            },
+            preview::Panel {
+                points: pts,
+                axes: (0, 2),
+                color: c,
+            },
         ]
     };
-    preview::write_panels(path, &[row(initial, grey), row(final_pts, color)], lo, hi, 320)
+    preview::write_panels(
+        path,
+        &[row(initial, grey), row(final_pts, color)],
+        lo,
+        hi,
+        320,
+    )
 }

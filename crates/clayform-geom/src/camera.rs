@@ -63,7 +63,9 @@ impl Intrinsics {
         if ok {
             Ok(())
         } else {
-            Err(GeomError::Invalid(format!("invalid camera intrinsics {self:?}")))
+            Err(GeomError::Invalid(format!(
+                "invalid camera intrinsics {self:?}"
+            )))
         }
     }
 }
@@ -104,9 +106,8 @@ impl Camera {
         }
         let x = x.normalize();
         let y = z.cross(&x);
-        let rot = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[
-            x, y, z,
-        ]));
+        let rot =
+            nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, z]));
         let extrinsics = Isometry::from_parts(
             nalgebra::Translation3::from(eye.coords),
             nalgebra::UnitQuaternion::from_rotation_matrix(&rot),

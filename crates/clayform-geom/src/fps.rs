@@ -16,7 +16,9 @@ use crate::math::{Point, Real};
 pub fn farthest_point_sampling(points: &[Point], k: usize, start: usize) -> Result<Vec<usize>> {
     let n = points.len();
     if n == 0 {
-        return Err(GeomError::Invalid("farthest point sampling of an empty set".into()));
+        return Err(GeomError::Invalid(
+            "farthest point sampling of an empty set".into(),
+        ));
     }
     if k == 0 || k > n {
         return Err(GeomError::Invalid(format!(
@@ -61,7 +63,11 @@ pub fn farthest_point_sampling(points: &[Point], k: usize, start: usize) -> Resu
             best
         };
         let pick = |a: (Real, usize), b: (Real, usize)| {
-            if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) { b } else { a }
+            if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+                b
+            } else {
+                a
+            }
         };
         let best = if n >= 4 * CHUNK {
             min_d2

@@ -27,7 +27,10 @@ impl PointIndex {
     /// # Panics
     /// If `points` has more than `u32::MAX` entries.
     pub fn new(points: &[Point]) -> Self {
-        assert!(points.len() <= u32::MAX as usize, "too many points for the index");
+        assert!(
+            points.len() <= u32::MAX as usize,
+            "too many points for the index"
+        );
         let raw: Vec<[Real; 3]> = points.iter().map(|p| [p.x, p.y, p.z]).collect();
         // kiddo refuses to build an empty tree; an empty index answers every query with nothing.
         let tree = (!raw.is_empty()).then(|| {
@@ -97,7 +100,11 @@ impl PointIndex {
                 distance: n.distance.sqrt(),
             })
             .collect();
-        out.sort_by(|a, b| a.distance.total_cmp(&b.distance).then(a.index.cmp(&b.index)));
+        out.sort_by(|a, b| {
+            a.distance
+                .total_cmp(&b.distance)
+                .then(a.index.cmp(&b.index))
+        });
         out
     }
 }
@@ -126,8 +133,11 @@ mod tests {
         let pts = cloud(2000);
         let idx = PointIndex::new(&pts);
         for q in cloud(57).iter().map(|p| Point::new(p.y, p.z, p.x)) {
-            let mut brute: Vec<(Real, usize)> =
-                pts.iter().enumerate().map(|(i, p)| (dist2(p, &q), i)).collect();
+            let mut brute: Vec<(Real, usize)> = pts
+                .iter()
+                .enumerate()
+                .map(|(i, p)| (dist2(p, &q), i))
+                .collect();
             brute.sort_by(|a, b| a.0.total_cmp(&b.0));
             let n = idx.nearest(&q).unwrap();
             assert!((n.distance - brute[0].0.sqrt()).abs() < 1e-12);

@@ -33,10 +33,14 @@ impl GridSpec {
     /// A grid spec, checked: positive finite voxel and non-zero dims.
     pub fn new(origin: Point, voxel: Real, dims: [usize; 3]) -> Result<Self> {
         if !(voxel.is_finite() && voxel > 0.0) {
-            return Err(GeomError::Invalid(format!("voxel size {voxel} is not positive")));
+            return Err(GeomError::Invalid(format!(
+                "voxel size {voxel} is not positive"
+            )));
         }
         if dims.contains(&0) {
-            return Err(GeomError::Invalid(format!("grid dims {dims:?} contain a zero")));
+            return Err(GeomError::Invalid(format!(
+                "grid dims {dims:?} contain a zero"
+            )));
         }
         if !origin.coords.iter().all(|c| c.is_finite()) {
             return Err(GeomError::Invalid("grid origin is not finite".into()));
@@ -86,11 +90,7 @@ impl GridSpec {
     #[inline]
     pub fn cell_of(&self, p: &Point) -> [i64; 3] {
         let q = (p - self.origin) / self.voxel;
-        [
-            q.x.floor() as i64,
-            q.y.floor() as i64,
-            q.z.floor() as i64,
-        ]
+        [q.x.floor() as i64, q.y.floor() as i64, q.z.floor() as i64]
     }
 
     /// The voxel containing `p`, or `None` outside the grid.
@@ -104,8 +104,7 @@ impl GridSpec {
     /// Centre of voxel `(i, j, k)`.
     #[inline]
     pub fn centre(&self, [i, j, k]: [usize; 3]) -> Point {
-        self.origin
-            + Vector::new(i as Real + 0.5, j as Real + 0.5, k as Real + 0.5) * self.voxel
+        self.origin + Vector::new(i as Real + 0.5, j as Real + 0.5, k as Real + 0.5) * self.voxel
     }
 }
 
@@ -178,7 +177,10 @@ mod tests {
     fn occupancy_grid_puts_the_plane_at_index_5() {
         let g = GridSpec::occupancy();
         assert_eq!(g.index_of(&Point::new(0.0, 0.0, 0.0001)), Some([50, 50, 5]));
-        assert_eq!(g.index_of(&Point::new(0.0, 0.0, -0.0001)), Some([50, 50, 4]));
+        assert_eq!(
+            g.index_of(&Point::new(0.0, 0.0, -0.0001)),
+            Some([50, 50, 4])
+        );
         assert!((g.max_corner() - Point::new(0.1, 0.1, 0.07)).norm() < 1e-12);
         assert_eq!(g.index_of(&Point::new(0.1001, 0.0, 0.0)), None);
     }

@@ -28,7 +28,11 @@ fn numpy() -> Option<()> {
 
 fn python(code: &str) -> String {
     let out = Command::new("python3").args(["-c", code]).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     String::from_utf8(out.stdout).unwrap().trim().to_string()
 }
 
@@ -38,7 +42,11 @@ fn cloud() -> PointCloud {
         .collect();
     PointCloud {
         colors: Some((0..17).map(|i| [i as u8, 255 - i as u8, 7]).collect()),
-        normals: Some((0..17).map(|i| Vector::new(0.0, (i % 2) as f64, 1.0)).collect()),
+        normals: Some(
+            (0..17)
+                .map(|i| Vector::new(0.0, (i % 2) as f64, 1.0))
+                .collect(),
+        ),
         points,
     }
 }
@@ -53,7 +61,9 @@ fn npy_round_trips_each_dtype_and_checks_shape() {
     assert_eq!(read_points(&p).len(), 2);
     let e = read_array::<u8>(&p).unwrap_err().to_string();
     assert!(e.contains("a.npy") && e.contains("dtype"), "{e}");
-    let e = read_array_shaped::<f32>(&p, &[Some(3), None]).unwrap_err().to_string();
+    let e = read_array_shaped::<f32>(&p, &[Some(3), None])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("shape [2, 3]"), "{e}");
 
     let q = tmp("b.npy");
@@ -70,7 +80,10 @@ fn npy_round_trips_each_dtype_and_checks_shape() {
             p.display(),
             q.display()
         ));
-        assert_eq!(got, format!("float32 (2, 3) 6.5 uint8 (4, 5, 6) {}", grid[119]));
+        assert_eq!(
+            got,
+            format!("float32 (2, 3) 6.5 uint8 (4, 5, 6) {}", grid[119])
+        );
     }
 }
 
@@ -87,7 +100,10 @@ fn bad_npy_files_give_one_line_errors_naming_the_file() {
     let t = tmp("truncated.npy");
     std::fs::write(&t, &bytes[..bytes.len() - 5]).unwrap();
     let e = read_point_set(&t).unwrap_err().to_string();
-    assert!(e.contains("truncated.npy") && e.contains("truncated"), "{e}");
+    assert!(
+        e.contains("truncated.npy") && e.contains("truncated"),
+        "{e}"
+    );
     // Wrong shape.
     let w = tmp("wrong.npy");
     write_array::<f32>(&w, &[3, 2], &[0.0; 6]).unwrap();
@@ -148,7 +164,11 @@ fn ply_is_read_by_an_independent_parser() {
     let c = cloud();
     write_ply(&p, &c, PlyFormat::BinaryLittleEndian).unwrap();
     let bytes = std::fs::read(&p).unwrap();
-    let end = bytes.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+    let end = bytes
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .unwrap()
+        + 11;
     let header = std::str::from_utf8(&bytes[..end]).unwrap();
     assert!(header.starts_with("ply\nformat binary_little_endian 1.0\n"));
     assert!(header.contains("element vertex 17\n"));
@@ -166,7 +186,11 @@ fn bad_ply_files_are_refused() {
     std::fs::write(&p, "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 1\n").unwrap();
     let e = read_ply(&p).unwrap_err().to_string();
     assert!(e.contains("bad.ply") && e.contains("truncated"), "{e}");
-    std::fs::write(&p, "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n0\n").unwrap();
+    std::fs::write(
+        &p,
+        "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n0\n",
+    )
+    .unwrap();
     let e = read_ply(&p).unwrap_err().to_string();
     assert!(e.contains("lacks x, y or z"), "{e}");
     std::fs::write(&p, "not a ply").unwrap();

@@ -9,7 +9,12 @@ fn points(v: &Value) -> Vec<Point> {
         .unwrap()
         .iter()
         .map(|p| {
-            let c: Vec<f64> = p.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+            let c: Vec<f64> = p
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect();
             Point::new(c[0], c[1], c[2])
         })
         .collect()
@@ -38,7 +43,12 @@ fn every_reference_case_is_reproduced() {
             lambda: c["lambda"].as_f64().unwrap(),
         };
         close(chamfer(&a, &b).unwrap(), c["cd"].as_f64().unwrap(), "cd", i);
-        close(dcd(&a, &b, params).unwrap(), c["dcd"].as_f64().unwrap(), "dcd", i);
+        close(
+            dcd(&a, &b, params).unwrap(),
+            c["dcd"].as_f64().unwrap(),
+            "dcd",
+            i,
+        );
         let all = distances(&a, &b, params).unwrap();
         close(all.cd, c["cd"].as_f64().unwrap(), "cd (combined)", i);
         close(all.dcd, c["dcd"].as_f64().unwrap(), "dcd (combined)", i);
@@ -50,7 +60,11 @@ fn every_reference_case_is_reproduced() {
                 close(all.emd.unwrap(), want, "emd (combined)", i);
                 // The assignment is a permutation.
                 let mut seen = vec![false; b.len()];
-                assert!(e.assignment.iter().all(|&j| !std::mem::replace(&mut seen[j], true)));
+                assert!(
+                    e.assignment
+                        .iter()
+                        .all(|&j| !std::mem::replace(&mut seen[j], true))
+                );
             }
             None => {
                 assert_ne!(a.len(), b.len(), "case {i}: EMD missing for equal sizes");
@@ -78,7 +92,10 @@ fn metrics_are_symmetric_and_zero_on_identical_sets() {
     assert_eq!(chamfer(&a, &a).unwrap(), 0.0);
     assert_eq!(emd(&a, &a).unwrap().value, 0.0);
     // A shifted copy: every distance equals the shift.
-    let s: Vec<Point> = a.iter().map(|p| p + clayform_geom::Vector::new(0.0, 0.0, 1e-3)).collect();
+    let s: Vec<Point> = a
+        .iter()
+        .map(|p| p + clayform_geom::Vector::new(0.0, 0.0, 1e-3))
+        .collect();
     assert!((emd(&a, &s).unwrap().value - 1e-3).abs() < 1e-12);
 }
 
@@ -89,5 +106,15 @@ fn empty_and_non_finite_sets_are_refused() {
     let nan = vec![Point::new(f64::NAN, 0.0, 0.0)];
     let e = chamfer(&a, &nan).unwrap_err().to_string();
     assert!(e.contains("non-finite"), "{e}");
-    assert!(dcd(&a, &a, DcdParams { alpha: -1.0, lambda: 0.5 }).is_err());
+    assert!(
+        dcd(
+            &a,
+            &a,
+            DcdParams {
+                alpha: -1.0,
+                lambda: 0.5
+            }
+        )
+        .is_err()
+    );
 }

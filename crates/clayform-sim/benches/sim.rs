@@ -5,8 +5,8 @@ use std::hint::black_box;
 use std::path::Path;
 
 use clayform_sim::math::{Mat3, Real};
-use clayform_sim::params::Params;
 use clayform_sim::p2g::constitutive;
+use clayform_sim::params::Params;
 use clayform_sim::svd::{svd3, svd3_lanes};
 use clayform_sim::{Scene, Simulator};
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -69,7 +69,11 @@ fn substeps(c: &mut Criterion) {
     let _ = sim
         .execute_grip(&grip, 0, &mut |_| {
             frames += 1;
-            if frames >= 15 { std::ops::ControlFlow::Break(()) } else { std::ops::ControlFlow::Continue(()) }
+            if frames >= 15 {
+                std::ops::ControlFlow::Break(())
+            } else {
+                std::ops::ControlFlow::Continue(())
+            }
         })
         .unwrap();
     let mut group = c.benchmark_group("robocraft 20k particles");

@@ -89,7 +89,13 @@ mod tests {
         };
         let vcol = Vec3::new(1.0, 0.0, 0.0);
         // Inside: influence 1, a node moving into the finger gets the finger's normal velocity.
-        let v = collide(&c, &vcol, p, &Vec3::new(0.09, 0.0, 1.0), Vec3::new(-2.0, 0.0, 0.0));
+        let v = collide(
+            &c,
+            &vcol,
+            p,
+            &Vec3::new(0.09, 0.0, 1.0),
+            Vec3::new(-2.0, 0.0, 0.0),
+        );
         assert!((v - vcol).norm() < 1e-5, "{v}");
         // Far away: untouched.
         let far = Vec3::new(-3.0, 0.5, 0.0);

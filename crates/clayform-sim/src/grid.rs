@@ -86,7 +86,11 @@ impl Layout {
     /// instead of once per node.
     #[inline(always)]
     pub fn stencil_offsets(&self, base: [usize; 3]) -> [[usize; 3]; 3] {
-        let stride = [self.blocks[1] * self.blocks[2] * B3, self.blocks[2] * B3, B3];
+        let stride = [
+            self.blocks[1] * self.blocks[2] * B3,
+            self.blocks[2] * B3,
+            B3,
+        ];
         let local = [B * B, B, 1];
         std::array::from_fn(|a| {
             std::array::from_fn(|o| {

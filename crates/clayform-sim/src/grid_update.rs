@@ -27,6 +27,10 @@ pub fn update_block(
     for (l, node) in block.iter_mut().enumerate() {
         let m = node[3];
         if m <= 1e-12 * p.p_mass {
+            // (Near-)empty node: no velocity, as PlasticineLab leaves grid_v_out at zero.
+            node[0] = 0.0;
+            node[1] = 0.0;
+            node[2] = 0.0;
             continue;
         }
         let local = [l / (B * B), (l / B) % B, l % B];

@@ -33,7 +33,10 @@ impl Grip {
             .map_err(|_| format!("'{s}' is not X,Y,Z,RZ,L (five numbers)"))?;
         match v.as_slice() {
             &[x, y, z, rz, l] => Ok(Grip { x, y, z, rz, l }),
-            _ => Err(format!("'{s}' has {} numbers, expected X,Y,Z,RZ,L", v.len())),
+            _ => Err(format!(
+                "'{s}' has {} numbers, expected X,Y,Z,RZ,L",
+                v.len()
+            )),
         }
     }
 

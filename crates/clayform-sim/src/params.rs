@@ -48,7 +48,10 @@ impl Params {
         let o = &scene.object;
         let volume = o.shape.area() * o.shape.height();
         let p_vol = volume / o.particles as f64;
-        let g = scene.world.gravity.map(|c| (c * scene.world.gravity_scale) as Real);
+        let g = scene
+            .world
+            .gravity
+            .map(|c| (c * scene.world.gravity_scale) as Real);
         Params {
             dx: scene.grid.dx as Real,
             inv_dx: (1.0 / scene.grid.dx) as Real,

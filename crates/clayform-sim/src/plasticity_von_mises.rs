@@ -24,7 +24,11 @@ pub fn return_mapping(svd: &Svd3, yield_stress: Real, mu: Real) -> (Mat3, bool) 
         // Inside the yield surface: F is the trial F (U σ Vᵀ, rebuilt from the SVD).
         return (svd.u * Mat3::from_diagonal(&sig) * svd.v.transpose(), false);
     }
-    let eps = if yielded { eps - dev * (dgamma / norm) } else { eps };
+    let eps = if yielded {
+        eps - dev * (dgamma / norm)
+    } else {
+        eps
+    };
     let f = svd.u * Mat3::from_diagonal(&eps.map(|e| e.exp())) * svd.v.transpose();
     (f, yielded)
 }

@@ -69,13 +69,15 @@ pub fn sample_object(object: &ObjectConfig, floor_z: f64) -> Vec<[f64; 3]> {
                     });
                     return cells
                         .into_iter()
-                        .map(|(x, y, z)| loop {
-                            let jx = x + rng.gen_range(-0.5..0.5) * s;
-                            let jy = y + rng.gen_range(-0.5..0.5) * s;
-                            let jz = (z + rng.gen_range(-0.5..0.5) * sz).clamp(0.0, h);
-                            // Jitter never leaves the footprint.
-                            if shape.footprint_contains(jx, jy) {
-                                break place(jx, jy, jz);
+                        .map(|(x, y, z)| {
+                            loop {
+                                let jx = x + rng.gen_range(-0.5..0.5) * s;
+                                let jy = y + rng.gen_range(-0.5..0.5) * s;
+                                let jz = (z + rng.gen_range(-0.5..0.5) * sz).clamp(0.0, h);
+                                // Jitter never leaves the footprint.
+                                if shape.footprint_contains(jx, jy) {
+                                    break place(jx, jy, jz);
+                                }
                             }
                         })
                         .collect();
@@ -99,7 +101,11 @@ pub fn parse_color(name: &str) -> Result<[u8; 3], String> {
                 _ => return Err(format!("'{name}' is not a #rrggbb colour")),
             }
         }
-        other => return Err(format!("unknown colour '{other}' (blue, pink, yellow or #rrggbb)")),
+        other => {
+            return Err(format!(
+                "unknown colour '{other}' (blue, pink, yellow or #rrggbb)"
+            ));
+        }
     })
 }
 
@@ -123,11 +129,25 @@ mod tests {
     #[test]
     fn exact_count_inside_the_shape_and_deterministic() {
         let shapes = [
-            Shape::Box { size: [0.07, 0.05, 0.025] },
-            Shape::Cylinder { radius: 0.03, height: 0.02 },
-            Shape::Triangle { side: 0.06, height: 0.02 },
+            Shape::Box {
+                size: [0.07, 0.05, 0.025],
+            },
+            Shape::Cylinder {
+                radius: 0.03,
+                height: 0.02,
+            },
+            Shape::Triangle {
+                side: 0.06,
+                height: 0.02,
+            },
             Shape::Polygon {
-                vertices: vec![[-0.03, -0.03], [0.03, -0.02], [0.01, 0.0], [0.03, 0.03], [-0.02, 0.02]],
+                vertices: vec![
+                    [-0.03, -0.03],
+                    [0.03, -0.02],
+                    [0.01, 0.0],
+                    [0.03, 0.03],
+                    [-0.02, 0.02],
+                ],
                 height: 0.02,
             },
         ];
@@ -154,7 +174,12 @@ mod tests {
         let o = ObjectConfig {
             center: [0.0, 0.0],
             rotation: 0.0,
-            ..object(Shape::Box { size: [0.1, 0.1, 0.1] }, Sampling::JitteredGrid)
+            ..object(
+                Shape::Box {
+                    size: [0.1, 0.1, 0.1],
+                },
+                Sampling::JitteredGrid,
+            )
         };
         let pts = sample_object(&o, 0.0);
         let mut count = [0usize; 8];

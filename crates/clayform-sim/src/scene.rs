@@ -191,11 +191,19 @@ impl<'de> Deserialize<'de> for ObjectConfig {
         use serde::de::Error;
         let r = RawObject::deserialize(d)?;
         let need = |v: Option<f64>, key: &str| {
-            v.ok_or_else(|| D::Error::custom(format!("object.{key} is required for shape \"{}\"", r.shape)))
+            v.ok_or_else(|| {
+                D::Error::custom(format!(
+                    "object.{key} is required for shape \"{}\"",
+                    r.shape
+                ))
+            })
         };
         let unused = |present: bool, key: &str| {
             if present {
-                Err(D::Error::custom(format!("object.{key} is not a parameter of shape \"{}\"", r.shape)))
+                Err(D::Error::custom(format!(
+                    "object.{key} is not a parameter of shape \"{}\"",
+                    r.shape
+                )))
             } else {
                 Ok(())
             }
@@ -207,7 +215,9 @@ impl<'de> Deserialize<'de> for ObjectConfig {
                 unused(r.vertices.is_some(), "vertices")?;
                 unused(r.height.is_some(), "height (a box has size = [x, y, z])")?;
                 Shape::Box {
-                    size: r.size.ok_or_else(|| D::Error::custom("object.size is required for shape \"box\""))?,
+                    size: r.size.ok_or_else(|| {
+                        D::Error::custom("object.size is required for shape \"box\"")
+                    })?,
                 }
             }
             "cylinder" | "circle" => {
@@ -233,10 +243,9 @@ impl<'de> Deserialize<'de> for ObjectConfig {
                 unused(r.radius.is_some(), "radius")?;
                 unused(r.side.is_some(), "side")?;
                 Shape::Polygon {
-                    vertices: r
-                        .vertices
-                        .clone()
-                        .ok_or_else(|| D::Error::custom("object.vertices is required for shape \"polygon\""))?,
+                    vertices: r.vertices.clone().ok_or_else(|| {
+                        D::Error::custom("object.vertices is required for shape \"polygon\"")
+                    })?,
                     height: need(r.height, "height")?,
                 }
             }
@@ -324,7 +333,8 @@ impl Shape {
                 Some(
                     (0..3)
                         .map(|k| {
-                            let t = std::f64::consts::FRAC_PI_2 + k as f64 * 2.0 * std::f64::consts::PI / 3.0;
+                            let t = std::f64::consts::FRAC_PI_2
+                                + k as f64 * 2.0 * std::f64::consts::PI / 3.0;
                             [r * t.cos(), r * t.sin()]
                         })
                         .collect(),
@@ -464,7 +474,8 @@ impl Scene {
         self.grid.origin[2] + self.grid.boundary as f64 * self.grid.dx
     }
 
-    fn validate(&self, path: &Path) -> Result<()> {
+    /// Checks every value of the scene; errors name `path` and the dotted key.
+    pub fn validate(&self, path: &Path) -> Result<()> {
         let err = |key: &str, message: String| SimError::Scene {
             path: path.to_path_buf(),
             key: key.to_string(),
@@ -499,7 +510,13 @@ impl Scene {
             ));
         }
         if g.boundary < 2 {
-            return Err(err("grid.boundary", format!("must be ≥ 2 nodes (the B-spline stencil), got {}", g.boundary)));
+            return Err(err(
+                "grid.boundary",
+                format!(
+                    "must be ≥ 2 nodes (the B-spline stencil), got {}",
+                    g.boundary
+                ),
+            ));
         }
         positive("time.dt", self.time.dt)?;
         if self.time.substeps_per_frame == 0 {
@@ -537,11 +554,21 @@ impl Scene {
         positive("fingers.radius", f.radius)?;
         positive("fingers.length", f.length)?;
         if f.length < 2.0 * f.radius {
-            return Err(err("fingers.length", format!("{} is shorter than the diameter {}", f.length, 2.0 * f.radius)));
+            return Err(err(
+                "fingers.length",
+                format!(
+                    "{} is shorter than the diameter {}",
+                    f.length,
+                    2.0 * f.radius
+                ),
+            ));
         }
         positive("fingers.open_width", f.open_width)?;
         if f.open_width <= 2.0 * f.radius {
-            return Err(err("fingers.open_width", "fingers overlap when open".into()));
+            return Err(err(
+                "fingers.open_width",
+                "fingers overlap when open".into(),
+            ));
         }
         if !(f.friction.is_finite() && f.friction >= 0.0) {
             return Err(err("fingers.friction", "must be ≥ 0".into()));
@@ -565,12 +592,18 @@ impl Scene {
         match &o.shape {
             Shape::Box { size } => {
                 if size.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-                    return Err(err("object.size", format!("must be positive, got {size:?}")));
+                    return Err(err(
+                        "object.size",
+                        format!("must be positive, got {size:?}"),
+                    ));
                 }
             }
             Shape::Cylinder { radius, .. } => {
                 if !(radius.is_finite() && *radius > 0.0) {
-                    return Err(err("object.radius", format!("must be positive, got {radius}")));
+                    return Err(err(
+                        "object.radius",
+                        format!("must be positive, got {radius}"),
+                    ));
                 }
             }
             Shape::Triangle { side, .. } => {
@@ -588,8 +621,16 @@ impl Scene {
                         if i == 0 && j == n - 1 {
                             continue;
                         }
-                        if segments_cross(vertices[i], vertices[(i + 1) % n], vertices[j], vertices[(j + 1) % n]) {
-                            return Err(err("object.vertices", format!("edges {i} and {j} cross: not a simple polygon")));
+                        if segments_cross(
+                            vertices[i],
+                            vertices[(i + 1) % n],
+                            vertices[j],
+                            vertices[(j + 1) % n],
+                        ) {
+                            return Err(err(
+                                "object.vertices",
+                                format!("edges {i} and {j} cross: not a simple polygon"),
+                            ));
                         }
                     }
                 }
@@ -612,7 +653,8 @@ impl Scene {
         let (lo, hi) = self.interior();
         let r = o.shape.footprint_radius();
         let margin = self.grid.dx;
-        let fits_xy = (0..2).all(|a| o.center[a] - r >= lo[a] + margin && o.center[a] + r <= hi[a] - margin);
+        let fits_xy =
+            (0..2).all(|a| o.center[a] - r >= lo[a] + margin && o.center[a] + r <= hi[a] - margin);
         if !fits_xy {
             return Err(err(
                 "object.center",
@@ -626,7 +668,11 @@ impl Scene {
         if z0 + h > hi[2] - margin {
             return Err(err(
                 "object.height",
-                format!("the object's top at z = {:.4} m is above the domain interior (z ≤ {:.4})", z0 + h, hi[2] - margin),
+                format!(
+                    "the object's top at z = {:.4} m is above the domain interior (z ≤ {:.4})",
+                    z0 + h,
+                    hi[2] - margin
+                ),
             ));
         }
         let cells = o.shape.area() * h / self.grid.dx.powi(3);
@@ -650,10 +696,11 @@ impl Scene {
     pub fn standard_grip(&self) -> crate::Grip {
         let o = &self.object;
         let f = &self.fingers;
-        let width = 2.0 * o.shape.footprint_radius().min(match &o.shape {
-            Shape::Box { size } => 0.5 * size[0],
-            _ => f64::INFINITY,
-        });
+        let width = 2.0
+            * o.shape.footprint_radius().min(match &o.shape {
+                Shape::Box { size } => 0.5 * size[0],
+                _ => f64::INFINITY,
+            });
         crate::Grip {
             x: o.center[0],
             y: o.center[1],

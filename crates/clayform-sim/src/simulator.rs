@@ -148,12 +148,12 @@ impl Simulator {
         on_frame: &mut OnFrame<'_>,
     ) -> Result<ControlFlow<()>> {
         grip.check(&self.scene, index)?;
-        let f = self.scene.fingers.clone();
         let timing = self.scene.grip.clone();
         let frame_time = self.scene.time.dt * self.scene.time.substeps_per_frame as f64;
-        let (left, right) = grip.finger_centres(f.open_width);
+        let start_width = self.start_width(grip, index)?;
+        let (left, right) = grip.finger_centres(start_width);
         let (s, c) = grip.rz.sin_cos();
-        let stroke = 0.5 * (f.open_width - grip.l);
+        let stroke = 0.5 * (start_width - grip.l);
         // The left finger moves toward the right one (−dir) while closing.
         let speed_close = stroke / (timing.closing_frames as f64 * frame_time);
         self.fingers = Some(Fingers {
@@ -183,6 +183,46 @@ impl Simulator {
         // Lift: the gripper leaves the scene until the next grip.
         self.fingers = None;
         Ok(ControlFlow::Continue(()))
+    }
+
+    /// Distance between the finger centres at the start of a grip: the open width, or wider
+    /// where the object reaches further along the grip line than the open fingers (a rotated
+    /// block's corners, an off-centre grip), so that the fingers never start inside the object.
+    /// The margin is half a grid cell.
+    fn start_width(&self, grip: &Grip, index: usize) -> Result<f64> {
+        let f = &self.scene.fingers;
+        let r = f.radius;
+        let half_h = 0.5 * (f.length - 2.0 * r);
+        let (sn, cs) = grip.rz.sin_cos();
+        let margin = 0.5 * self.scene.grid.dx;
+        let mut half = 0.5 * f.open_width;
+        for p in self.particles() {
+            let (dx, dy) = (p.x - grip.x, p.y - grip.y);
+            let along = dx * cs + dy * sn;
+            let across = -dx * sn + dy * cs;
+            let dz = ((p.z - grip.z).abs() - half_h).max(0.0);
+            let reach2 = (r + margin).powi(2) - dz * dz - across * across;
+            if reach2 > 0.0 {
+                half = half.max(along.abs() + reach2.sqrt());
+            }
+        }
+        let width = 2.0 * half;
+        if width > f.open_width {
+            let wide = Grip { l: grip.l, ..*grip };
+            let (lo, hi) = self.scene.interior();
+            let (a, b) = wide.finger_centres(width);
+            for q in [a, b] {
+                if (0..2).any(|ax| q[ax] - r < lo[ax] || q[ax] + r > hi[ax]) {
+                    return Err(crate::SimError::Grip {
+                        index,
+                        message: format!(
+                            "the object reaches {half:.4} m along the grip line: fingers opened that wide would leave the domain"
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(width)
     }
 
     fn advance_frame(&mut self, grip: Option<usize>, phase: &str) {

@@ -16,9 +16,18 @@ use crate::grid::{B, B3, Grid, Layout, NodesPtr};
 use crate::grid_update::{FingerSubstep, update_block};
 use crate::math::{Mat3, Real, Vec3};
 use crate::p2g::{Stencil, constitutive, constitutive_lanes, scatter};
-use crate::svd::LANES;
 use crate::params::Params;
 use crate::scene::Scene;
+use crate::svd::LANES;
+
+/// Deepest a particle may end a substep inside a finger, in grid cells.
+///
+/// PlasticineLab couples the fingers only at grid nodes. With a finger radius of about three
+/// cells (both checked-in scenes) that lets material flow up to 0.6 cells into the rounded tips
+/// while a grip squeezes (measured on `robocraft`, rz = 0.6). A particle that ends a substep
+/// deeper than this is moved back along the finger's normal to this depth; its velocity, which
+/// the grid already set, is kept. `Counters::projected` counts these corrections.
+pub const MAX_PENETRATION: Real = 0.25;
 
 /// Particles per parallel work item in the per-particle passes.
 const PARTICLE_CHUNK: usize = 512;
@@ -44,6 +53,8 @@ pub struct Counters {
     /// Particle positions clamped into the stencil range (0 in a healthy run: the boundary band
     /// stops material well before).
     pub clamped: u64,
+    /// Particle positions pushed back out of a finger (see [`MAX_PENETRATION`]).
+    pub projected: u64,
 }
 
 /// The MPM state and scratch buffers.
@@ -63,6 +74,7 @@ pub struct Solver {
     active: Vec<u32>,
     active_flag: Vec<bool>,
     clamped: Vec<u32>,
+    projected: Vec<u32>,
 }
 
 impl Solver {
@@ -90,6 +102,7 @@ impl Solver {
             active: Vec::with_capacity(nb),
             active_flag: vec![false; nb],
             clamped: vec![0; n.div_ceil(PARTICLE_CHUNK)],
+            projected: vec![0; n.div_ceil(PARTICLE_CHUNK)],
         };
         // The first P2G's constitutive update (PlasticineLab computes it inside P2G; here it
         // runs at the end of the previous G2P, and for the first substep, now).
@@ -111,7 +124,7 @@ impl Solver {
         self.bin();
         self.p2g();
         self.grid_update(fingers);
-        self.g2p();
+        self.g2p(fingers);
         self.clear();
         self.counters.substeps += 1;
     }
@@ -206,8 +219,21 @@ impl Solver {
         });
     }
 
-    fn g2p(&mut self) {
+    fn g2p(&mut self, fingers: &[FingerSubstep]) {
         let p = self.params;
+        // The fingers where the substep leaves them.
+        let mut ends = [crate::collider_capsule::Capsule {
+            centre: Vec3::zeros(),
+            radius: 0.0,
+            half_height: 0.0,
+        }; 2];
+        let n_fingers = fingers.len().min(2);
+        for (e, f) in ends.iter_mut().zip(fingers) {
+            *e = f.capsule;
+            e.centre += f.velocity * p.dt;
+        }
+        let ends = &ends[..n_fingers];
+        let max_depth = MAX_PENETRATION * p.dx;
         let layout = self.grid.layout;
         let nodes = &self.grid.nodes;
         let lo = 0.5 * p.dx;
@@ -221,18 +247,31 @@ impl Solver {
             self.affine.par_chunks_mut(PARTICLE_CHUNK),
             self.block_of.par_chunks_mut(PARTICLE_CHUNK),
             self.clamped.par_iter_mut(),
+            self.projected.par_iter_mut(),
         )
             .into_par_iter()
-            .for_each(|(x, v, c, f, affine, block, clamped)| {
+            .for_each(|(x, v, c, f, affine, block, clamped, projected)| {
                 *clamped = 0;
+                *projected = 0;
                 for i in 0..x.len() {
                     let (nv, nc) = crate::g2p::gather(nodes, &layout, &p, &x[i]);
                     v[i] = nv;
                     c[i] = nc;
                     let mut nx = x[i] + nv * p.dt;
+                    for cap in ends {
+                        let (d, n) = cap.sdf_normal(&nx);
+                        if d < -max_depth {
+                            nx += n * (-max_depth - d);
+                            *projected += 1;
+                        }
+                    }
                     for a in 0..3 {
                         if !(nx[a] >= lo && nx[a] <= hi[a]) {
-                            nx[a] = if nx[a].is_nan() { x[i][a] } else { nx[a].clamp(lo, hi[a]) };
+                            nx[a] = if nx[a].is_nan() {
+                                x[i][a]
+                            } else {
+                                nx[a].clamp(lo, hi[a])
+                            };
                             *clamped += 1;
                         }
                     }
@@ -258,6 +297,7 @@ impl Solver {
                 }
             });
         self.counters.clamped += self.clamped.iter().map(|&c| c as u64).sum::<u64>();
+        self.counters.projected += self.projected.iter().map(|&c| c as u64).sum::<u64>();
     }
 
     fn clear(&mut self) {

@@ -90,10 +90,15 @@ pub fn svd3(a: &Mat3) -> Svd3 {
             b[i][j] = a[i][0] * v[0][j] + a[i][1] * v[1][j] + a[i][2] * v[2][j];
         }
     }
-    let norm2 = |b: &[[Real; 3]; 3], j: usize| b[0][j] * b[0][j] + b[1][j] * b[1][j] + b[2][j] * b[2][j];
+    let norm2 =
+        |b: &[[Real; 3]; 3], j: usize| b[0][j] * b[0][j] + b[1][j] * b[1][j] + b[2][j] * b[2][j];
     let mut norms = [norm2(&b, 0), norm2(&b, 1), norm2(&b, 2)];
     // A column swap is a reflection: negate one of the two columns to stay a rotation.
-    let swap = |i: usize, j: usize, b: &mut [[Real; 3]; 3], v: &mut [[Real; 3]; 3], norms: &mut [Real; 3]| {
+    let swap = |i: usize,
+                j: usize,
+                b: &mut [[Real; 3]; 3],
+                v: &mut [[Real; 3]; 3],
+                norms: &mut [Real; 3]| {
         for m in [b, v] {
             for row in m.iter_mut() {
                 let t = row[i];
@@ -161,7 +166,9 @@ pub fn svd3_lanes(a: &[Mat3; LANES]) -> [Svd3; LANES] {
     let mut s = [[[0.0 as Real; LANES]; 3]; 3];
     for i in 0..3 {
         for j in 0..3 {
-            s[i][j] = lanes(|l| am[0][i][l] * am[0][j][l] + am[1][i][l] * am[1][j][l] + am[2][i][l] * am[2][j][l]);
+            s[i][j] = lanes(|l| {
+                am[0][i][l] * am[0][j][l] + am[1][i][l] * am[1][j][l] + am[2][i][l] * am[2][j][l]
+            });
         }
     }
     let one = [1.0 as Real; LANES];
@@ -218,12 +225,16 @@ pub fn svd3_lanes(a: &[Mat3; LANES]) -> [Svd3; LANES] {
     let mut b = [[zero; 3]; 3];
     for i in 0..3 {
         for j in 0..3 {
-            b[i][j] = lanes(|l| am[i][0][l] * v[0][j][l] + am[i][1][l] * v[1][j][l] + am[i][2][l] * v[2][j][l]);
+            b[i][j] = lanes(|l| {
+                am[i][0][l] * v[0][j][l] + am[i][1][l] * v[1][j][l] + am[i][2][l] * v[2][j][l]
+            });
         }
     }
     // Column order per lane (cheap, branchy: scalar).
     for l in 0..LANES {
-        let norm2 = |b: &[[L; 3]; 3], j: usize| b[0][j][l] * b[0][j][l] + b[1][j][l] * b[1][j][l] + b[2][j][l] * b[2][j][l];
+        let norm2 = |b: &[[L; 3]; 3], j: usize| {
+            b[0][j][l] * b[0][j][l] + b[1][j][l] * b[1][j][l] + b[2][j][l] * b[2][j][l]
+        };
         let mut norms = [norm2(&b, 0), norm2(&b, 1), norm2(&b, 2)];
         for (i, j) in [(0usize, 1usize), (0, 2), (1, 2)] {
             if norms[i] < norms[j] {
@@ -291,12 +302,21 @@ mod tests {
         assert!(d.sigma[0] >= d.sigma[1] - tol && d.sigma[1] >= d.sigma[2].abs() - tol);
         // Magnitudes agree with nalgebra's (unsigned) SVD in f64.
         let a64 = a.map(|x| x as f64);
-        let mut reference: Vec<f64> = a64.svd(false, false).singular_values.iter().copied().collect();
+        let mut reference: Vec<f64> = a64
+            .svd(false, false)
+            .singular_values
+            .iter()
+            .copied()
+            .collect();
         reference.sort_by(|x, y| y.total_cmp(x));
         for k in 0..3 {
             assert!((d.sigma[k].abs() as f64 - reference[k]).abs() < 1e-5 * reference[0].max(1.0));
         }
-        assert_eq!(d.sigma[2] < 0.0, a64.determinant() < -1e-9, "sign of det in sigma[2]");
+        assert_eq!(
+            d.sigma[2] < 0.0,
+            a64.determinant() < -1e-9,
+            "sign of det in sigma[2]"
+        );
     }
 
     #[test]
@@ -327,7 +347,10 @@ mod tests {
                 let recon = d.u * Mat3::from_diagonal(&d.sigma) * d.v.transpose();
                 assert!((recon - a[k]).norm() < 3e-5);
                 assert!((d.sigma - svd3(&a[k]).sigma).norm() < 3e-5);
-                assert!((d.u.determinant() - 1.0).abs() < 1e-5 && (d.v.determinant() - 1.0).abs() < 1e-5);
+                assert!(
+                    (d.u.determinant() - 1.0).abs() < 1e-5
+                        && (d.v.determinant() - 1.0).abs() < 1e-5
+                );
             }
         }
     }

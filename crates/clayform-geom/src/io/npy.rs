@@ -83,7 +83,10 @@ fn describe(type_str: &str) -> String {
 
 fn read_body<T: Element>(path: &Path, npy: NpyFile<BufReader<File>>) -> Result<Array<T>> {
     if npy.order() != Order::C {
-        return Err(GeomError::format(path, "Fortran-ordered array (expected C order)"));
+        return Err(GeomError::format(
+            path,
+            "Fortran-ordered array (expected C order)",
+        ));
     }
     let shape: Vec<usize> = npy.shape().iter().map(|&d| d as usize).collect();
     let expected: usize = shape.iter().product();
@@ -109,7 +112,12 @@ pub fn read_array<T: Element>(path: &Path) -> Result<Array<T>> {
     if found != T::type_str() {
         return Err(GeomError::format(
             path,
-            format!("dtype {}, expected {} ({})", describe(&found), T::NAME, T::type_str()),
+            format!(
+                "dtype {}, expected {} ({})",
+                describe(&found),
+                T::NAME,
+                T::type_str()
+            ),
         ));
     }
     read_body(path, npy)

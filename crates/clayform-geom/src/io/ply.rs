@@ -51,7 +51,10 @@ pub fn write_mesh_ply(
             writeln!(w, "property float nx\nproperty float ny\nproperty float nz")?;
         }
         if cloud.colors.is_some() {
-            writeln!(w, "property uchar red\nproperty uchar green\nproperty uchar blue")?;
+            writeln!(
+                w,
+                "property uchar red\nproperty uchar green\nproperty uchar blue"
+            )?;
         }
         if !faces.is_empty() {
             writeln!(w, "element face {}", faces.len())?;
@@ -221,7 +224,8 @@ pub fn read_mesh_ply(path: &Path) -> Result<PlyMesh> {
                     }
                 }
             }
-            body.end_row().map_err(|e| bad(format!("{} {row}: {e}", el.name)))?;
+            body.end_row()
+                .map_err(|e| bad(format!("{} {row}: {e}", el.name)))?;
             if is_vertex {
                 let g = |c: [Option<usize>; 3]| c.map(|i| values[i.expect("checked")]);
                 let [x, y, z] = g(xyz);
@@ -249,7 +253,11 @@ pub fn read_mesh_ply(path: &Path) -> Result<PlyMesh> {
         }
     }
     let n = mesh.vertices.len();
-    if mesh.faces.iter().any(|f| f.iter().any(|&i| i as usize >= n)) {
+    if mesh
+        .faces
+        .iter()
+        .any(|f| f.iter().any(|&i| i as usize >= n))
+    {
         return Err(bad(format!("a face indexes past the {n} vertices")));
     }
     Ok(mesh)

@@ -110,7 +110,10 @@ pub fn read_depth(path: &Path) -> Result<DepthImage> {
         }),
         other => Err(GeomError::format(
             path,
-            format!("colour type {:?}, expected 16-bit greyscale depth", other.color()),
+            format!(
+                "colour type {:?}, expected 16-bit greyscale depth",
+                other.color()
+            ),
         )),
     }
 }

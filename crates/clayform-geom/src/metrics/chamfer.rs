@@ -12,7 +12,10 @@ use crate::pointcloud::check_points;
 pub fn chamfer(a: &[Point], b: &[Point]) -> Result<Real> {
     check_points(a)?;
     check_points(b)?;
-    Ok(chamfer_from(&nearest_neighbours(a, b), &nearest_neighbours(b, a)))
+    Ok(chamfer_from(
+        &nearest_neighbours(a, b),
+        &nearest_neighbours(b, a),
+    ))
 }
 
 pub(crate) fn chamfer_from(ab: &NearestNeighbours, ba: &NearestNeighbours) -> Real {

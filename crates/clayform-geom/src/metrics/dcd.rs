@@ -43,7 +43,10 @@ impl DcdParams {
 
     /// Checks that α and λ are finite and non-negative.
     pub fn check(&self) -> Result<()> {
-        if self.alpha.is_finite() && self.alpha >= 0.0 && self.lambda.is_finite() && self.lambda >= 0.0
+        if self.alpha.is_finite()
+            && self.alpha >= 0.0
+            && self.lambda.is_finite()
+            && self.lambda >= 0.0
         {
             Ok(())
         } else {

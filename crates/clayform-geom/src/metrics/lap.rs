@@ -204,7 +204,8 @@ mod tests {
 
     fn is_permutation(sol: &[usize]) -> bool {
         let mut seen = vec![false; sol.len()];
-        sol.iter().all(|&j| j < sol.len() && !std::mem::replace(&mut seen[j], true))
+        sol.iter()
+            .all(|&j| j < sol.len() && !std::mem::replace(&mut seen[j], true))
     }
 
     fn brute(cost: &[Real], n: usize) -> Real {
@@ -259,7 +260,10 @@ mod tests {
             let (rows, cols) = lsap::solve(n, n, &cost, false).unwrap();
             let reference: Real = rows.iter().zip(&cols).map(|(&i, &j)| cost[i * n + j]).sum();
             let ours = total(&cost, n, &sol);
-            assert!((ours - reference).abs() <= 1e-9 * reference, "{ours} vs {reference}");
+            assert!(
+                (ours - reference).abs() <= 1e-9 * reference,
+                "{ours} vs {reference}"
+            );
         }
     }
 

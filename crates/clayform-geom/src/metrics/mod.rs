@@ -60,7 +60,8 @@ pub struct SetDistances {
 impl SetDistances {
     /// The weighted total loss; `None` if EMD is undefined (sets of different size).
     pub fn total(&self, w: LossWeights) -> Option<Real> {
-        self.emd.map(|e| w.emd * e + w.dcd * self.dcd + w.cd * self.cd)
+        self.emd
+            .map(|e| w.emd * e + w.dcd * self.dcd + w.cd * self.cd)
     }
 }
 
@@ -74,7 +75,9 @@ pub fn distances(a: &[Point], b: &[Point], params: DcdParams) -> Result<SetDista
     check_points(b).map_err(|e| prefix(e, "second set"))?;
     let ab = nearest_neighbours(a, b);
     let ba = nearest_neighbours(b, a);
-    let emd = (a.len() == b.len()).then(|| emd(a, b).map(|e| e.value)).transpose()?;
+    let emd = (a.len() == b.len())
+        .then(|| emd(a, b).map(|e| e.value))
+        .transpose()?;
     Ok(SetDistances {
         emd,
         cd: chamfer::chamfer_from(&ab, &ba),

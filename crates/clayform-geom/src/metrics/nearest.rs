@@ -24,7 +24,10 @@ const BRUTE_FORCE_LIMIT: usize = 1 << 20;
 /// # Panics
 /// If `to` is empty while `from` is not.
 pub fn nearest_neighbours(from: &[Point], to: &[Point]) -> NearestNeighbours {
-    assert!(from.is_empty() || !to.is_empty(), "nearest neighbour in an empty set");
+    assert!(
+        from.is_empty() || !to.is_empty(),
+        "nearest neighbour in an empty set"
+    );
     let (index, dist2): (Vec<usize>, Vec<Real>) =
         if from.len().saturating_mul(to.len()) <= BRUTE_FORCE_LIMIT {
             let xs: Vec<Real> = to.iter().map(|p| p.x).collect();
