@@ -42,7 +42,8 @@ pub fn write_panels(
             }
             for p in panel.points {
                 let u = ((p[a] - lo[a]) / span * (px - 1) as f64).round();
-                let v = ((hi[b] - p[b]) / span * (px - 1) as f64).round();
+                // The bottom of the box at the bottom of the panel (the plane in side views).
+                let v = ((lo[b] + span - p[b]) / span * (px - 1) as f64).round();
                 if !(0.0..px as f64).contains(&u) || !(0.0..px as f64).contains(&v) {
                     continue;
                 }

@@ -54,7 +54,7 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
     let mut on_frame = |s: &Simulator| {
         pb.inc(1);
         if let Some(k) = every
-            && s.frame() % k == 0
+            && s.frame().is_multiple_of(k)
         {
             let dir = out.join("frames").join(format!("{:06}", s.frame()));
             let r = std::fs::create_dir_all(&dir)

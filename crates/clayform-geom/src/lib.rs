@@ -13,6 +13,8 @@
 //! - [`metrics`]: EMD, CD and DCD (paper Sec. III-C.3) with exact optimal assignment.
 //! - [`io`]: `.npy`, `.ply` and PNG (8-bit RGB, 16-bit depth) readers and writers.
 #![warn(missing_docs)]
+// Index loops mirror the published algorithms (JV, MLS-MPM) line by line.
+#![allow(clippy::needless_range_loop)]
 
 pub mod camera;
 pub mod error;

@@ -128,9 +128,7 @@ fn bad_npy_files_give_one_line_errors_naming_the_file() {
     std::fs::write(&g, b"hello").unwrap();
     let e = read_point_set(&g).unwrap_err().to_string();
     assert!(e.contains("garbage.npy"), "{e}");
-    for msg in [e] {
-        assert!(!msg.contains('\n'));
-    }
+    assert!(!e.contains('\n'));
 }
 
 #[test]

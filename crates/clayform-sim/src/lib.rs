@@ -11,6 +11,8 @@
 //! The physics, one file per stage: [`p2g`], [`grid_update`], [`g2p`], with
 //! [`elasticity_fixed_corotated`], [`plasticity_von_mises`] and [`collider_capsule`].
 #![warn(missing_docs)]
+// Index loops mirror the published algorithms (JV, MLS-MPM) line by line.
+#![allow(clippy::needless_range_loop)]
 
 pub mod collider_capsule;
 pub mod elasticity_fixed_corotated;

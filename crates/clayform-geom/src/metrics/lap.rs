@@ -169,9 +169,7 @@ pub fn linear_assignment(cost: &[Real], n: usize) -> Vec<usize> {
         loop {
             let i = pred[j];
             colsol[j] = i;
-            let next = rowsol[i];
-            rowsol[i] = j;
-            j = next;
+            std::mem::swap(&mut rowsol[i], &mut j);
             if i == freerow {
                 break;
             }
