@@ -44,7 +44,7 @@ pub struct SimArgs {
     #[arg(long)]
     pub every: Option<usize>,
     /// Output directory.
-    #[arg(long)]
+    #[arg(long, default_value = "out/sim")]
     pub out: std::path::PathBuf,
 }
 

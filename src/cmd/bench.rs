@@ -41,6 +41,11 @@ pub fn sim(args: BenchSimArgs) -> anyhow::Result<()> {
             "threads": rayon::current_num_threads(),
             "wall_s": wall,
             "particle_substeps_per_s": n as f64 * c.substeps as f64 / wall.max(1e-9),
+            "stage_seconds": clayform_sim::solver::STAGES
+                .iter()
+                .zip(c.stage_seconds)
+                .map(|(k, v)| (k.to_string(), json!(v)))
+                .collect::<serde_json::Map<_, _>>(),
         })
     );
     Ok(())

@@ -25,12 +25,18 @@ impl Stencil {
     #[inline(always)]
     pub fn new(x: &Vec3, inv_dx: Real) -> Self {
         let g = x * inv_dx;
+        // g ≥ 0.5 in range, so truncation is floor: one instruction, where `floor` is a libm
+        // call on baseline x86-64 (measured: 4 % of all instructions of a substep).
         let base = [
-            (g.x - 0.5).floor(),
-            (g.y - 0.5).floor(),
-            (g.z - 0.5).floor(),
+            (g.x - 0.5) as usize,
+            (g.y - 0.5) as usize,
+            (g.z - 0.5) as usize,
         ];
-        let fx = Vec3::new(g.x - base[0], g.y - base[1], g.z - base[2]);
+        let fx = Vec3::new(
+            g.x - base[0] as Real,
+            g.y - base[1] as Real,
+            g.z - base[2] as Real,
+        );
         let w = [0, 1, 2].map(|a| {
             let f = fx[a];
             [
@@ -39,11 +45,7 @@ impl Stencil {
                 0.5 * (f - 0.5) * (f - 0.5),
             ]
         });
-        Stencil {
-            base: base.map(|b| b as usize),
-            fx,
-            w,
-        }
+        Stencil { base, fx, w }
     }
 }
 

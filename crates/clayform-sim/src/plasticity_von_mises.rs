@@ -13,30 +13,61 @@ pub const SIGMA_MIN: Real = 0.05;
 #[inline(always)]
 pub fn return_mapping(svd: &Svd3, yield_stress: Real, mu: Real) -> (Mat3, bool) {
     let sig = svd.sigma.map(|s| s.max(SIGMA_MIN));
+    let clamped = sig != svd.sigma;
+    let radius = yield_stress / (2.0 * mu);
+    if !clamped && surely_elastic(&sig, radius) {
+        // Inside the yield surface F is the trial F (= U σ Vᵀ), and no logarithm is needed.
+        return (svd.u * Mat3::from_diagonal(&sig) * svd.v.transpose(), false);
+    }
     let eps = sig.map(|s| s.ln());
     let mean = (eps.x + eps.y + eps.z) / 3.0;
     let dev = eps - Vec3::repeat(mean);
     let norm = dev.norm();
-    let dgamma = norm - yield_stress / (2.0 * mu);
+    let dgamma = norm - radius;
     let yielded = dgamma > 0.0 && norm > 0.0;
-    let clamped = sig != svd.sigma;
     if !(yielded || clamped) {
-        // Inside the yield surface: F is the trial F (U σ Vᵀ, rebuilt from the SVD).
         return (svd.u * Mat3::from_diagonal(&sig) * svd.v.transpose(), false);
     }
-    let eps = if yielded {
-        eps - dev * (dgamma / norm)
-    } else {
-        eps
-    };
+    let eps = if yielded { eps - dev * (dgamma / norm) } else { eps };
     let f = svd.u * Mat3::from_diagonal(&eps.map(|e| e.exp())) * svd.v.transpose();
     (f, yielded)
+}
+
+/// A cheap sufficient test for `‖dev(log σ)‖ < radius`, without logarithms: the deviatoric
+/// norm is `‖dev ε‖² = ⅓ Σ_{i<j} log²(σ_i/σ_j)`, and `|log r| ≤ |r − 1| / min(r, 1)`. Most
+/// particles are well inside the yield surface at any time; only the rest pay for the exact test.
+#[inline(always)]
+fn surely_elastic(sig: &Vec3, radius: Real) -> bool {
+    let bound = |a: Real, b: Real| {
+        let (hi, lo) = if a >= b { (a, b) } else { (b, a) };
+        (hi - lo) / lo
+    };
+    let (b01, b02, b12) = (bound(sig.x, sig.y), bound(sig.x, sig.z), bound(sig.y, sig.z));
+    (b01 * b01 + b02 * b02 + b12 * b12) < 3.0 * radius * radius * 0.999
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::svd::svd3;
+
+    #[test]
+    fn the_cheap_elastic_test_never_claims_a_yielding_state() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let radius = 0.048;
+        let mut claimed = 0;
+        for _ in 0..100_000 {
+            let sig = Vec3::new(rng.gen_range(0.9..1.1), rng.gen_range(0.9..1.1), rng.gen_range(0.9..1.1));
+            let eps = sig.map(|s| s.ln());
+            let dev = eps - Vec3::repeat(eps.sum() / 3.0);
+            if surely_elastic(&sig, radius) {
+                claimed += 1;
+                assert!(dev.norm() < radius, "{sig:?}");
+            }
+        }
+        assert!(claimed > 10_000, "the test should settle most elastic states ({claimed})");
+    }
 
     #[test]
     fn below_yield_is_unchanged_and_above_lands_on_the_surface() {

@@ -55,7 +55,13 @@ pub struct Counters {
     pub clamped: u64,
     /// Particle positions pushed back out of a finger (see [`MAX_PENETRATION`]).
     pub projected: u64,
+    /// Wall-clock seconds spent in each stage of the substep, in the order of [`STAGES`]
+    /// (six clock reads per substep: negligible next to the work).
+    pub stage_seconds: [f64; 5],
 }
+
+/// Names of the substep's stages, for [`Counters::stage_seconds`].
+pub const STAGES: [&str; 5] = ["bin", "p2g", "grid_update", "g2p", "clear"];
 
 /// The MPM state and scratch buffers.
 pub struct Solver {
@@ -121,11 +127,21 @@ impl Solver {
 
     /// Advances one substep with the fingers as given.
     pub fn substep(&mut self, fingers: &[FingerSubstep]) {
+        let t0 = std::time::Instant::now();
         self.bin();
+        let t1 = std::time::Instant::now();
         self.p2g();
+        let t2 = std::time::Instant::now();
         self.grid_update(fingers);
+        let t3 = std::time::Instant::now();
         self.g2p(fingers);
+        let t4 = std::time::Instant::now();
         self.clear();
+        let t5 = std::time::Instant::now();
+        let times = [t0, t1, t2, t3, t4, t5];
+        for (k, w) in times.windows(2).enumerate() {
+            self.counters.stage_seconds[k] += (w[1] - w[0]).as_secs_f64();
+        }
         self.counters.substeps += 1;
     }
 
