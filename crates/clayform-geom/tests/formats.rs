@@ -179,6 +179,34 @@ fn ply_is_read_by_an_independent_parser() {
 }
 
 #[test]
+fn ply_is_read_by_python_plyfile() {
+    // plyfile (a pure-Python PLY reader, installed by .ci/run) reads both encodings as written.
+    let has = Command::new("python3")
+        .args(["-c", "import plyfile, numpy"])
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
+    if !has {
+        eprintln!("plyfile not installed: skipping the Python cross-check");
+        return;
+    }
+    let c = cloud();
+    for (fmt, name) in [
+        (PlyFormat::Ascii, "py_a.ply"),
+        (PlyFormat::BinaryLittleEndian, "py_b.ply"),
+    ] {
+        let p = tmp(name);
+        write_mesh_ply(&p, &c, &[[0, 1, 2]], fmt).unwrap();
+        let got = python(&format!(
+            "from plyfile import PlyData; d = PlyData.read('{}'); v = d['vertex']; f = d['face']; \
+             print(len(v), float(v['x'][3]), float(v['y'][3]), int(v['green'][3]), float(v['nz'][0]), [int(i) for i in f['vertex_indices'][0]])",
+            p.display()
+        ));
+        assert_eq!(got, "17 0.75 -1.5 252 1.0 [0, 1, 2]", "{name}");
+    }
+}
+
+#[test]
 fn bad_ply_files_are_refused() {
     let p = tmp("bad.ply");
     std::fs::write(&p, "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 1\n").unwrap();

@@ -28,7 +28,11 @@ pub fn return_mapping(svd: &Svd3, yield_stress: Real, mu: Real) -> (Mat3, bool) 
     if !(yielded || clamped) {
         return (svd.u * Mat3::from_diagonal(&sig) * svd.v.transpose(), false);
     }
-    let eps = if yielded { eps - dev * (dgamma / norm) } else { eps };
+    let eps = if yielded {
+        eps - dev * (dgamma / norm)
+    } else {
+        eps
+    };
     let f = svd.u * Mat3::from_diagonal(&eps.map(|e| e.exp())) * svd.v.transpose();
     (f, yielded)
 }
@@ -42,7 +46,11 @@ fn surely_elastic(sig: &Vec3, radius: Real) -> bool {
         let (hi, lo) = if a >= b { (a, b) } else { (b, a) };
         (hi - lo) / lo
     };
-    let (b01, b02, b12) = (bound(sig.x, sig.y), bound(sig.x, sig.z), bound(sig.y, sig.z));
+    let (b01, b02, b12) = (
+        bound(sig.x, sig.y),
+        bound(sig.x, sig.z),
+        bound(sig.y, sig.z),
+    );
     (b01 * b01 + b02 * b02 + b12 * b12) < 3.0 * radius * radius * 0.999
 }
 
@@ -58,7 +66,11 @@ mod tests {
         let radius = 0.048;
         let mut claimed = 0;
         for _ in 0..100_000 {
-            let sig = Vec3::new(rng.gen_range(0.9..1.1), rng.gen_range(0.9..1.1), rng.gen_range(0.9..1.1));
+            let sig = Vec3::new(
+                rng.gen_range(0.9..1.1),
+                rng.gen_range(0.9..1.1),
+                rng.gen_range(0.9..1.1),
+            );
             let eps = sig.map(|s| s.ln());
             let dev = eps - Vec3::repeat(eps.sum() / 3.0);
             if surely_elastic(&sig, radius) {
@@ -66,7 +78,10 @@ mod tests {
                 assert!(dev.norm() < radius, "{sig:?}");
             }
         }
-        assert!(claimed > 10_000, "the test should settle most elastic states ({claimed})");
+        assert!(
+            claimed > 10_000,
+            "the test should settle most elastic states ({claimed})"
+        );
     }
 
     #[test]

@@ -198,62 +198,53 @@ impl<'de> Deserialize<'de> for ObjectConfig {
                 ))
             })
         };
-        let unused = |present: bool, key: &str| {
-            if present {
-                Err(D::Error::custom(format!(
-                    "object.{key} is not a parameter of shape \"{}\"",
-                    r.shape
-                )))
-            } else {
-                Ok(())
-            }
-        };
-        let shape = match r.shape.as_str() {
-            "box" => {
-                unused(r.radius.is_some(), "radius")?;
-                unused(r.side.is_some(), "side")?;
-                unused(r.vertices.is_some(), "vertices")?;
-                unused(r.height.is_some(), "height (a box has size = [x, y, z])")?;
-                Shape::Box {
-                    size: r.size.ok_or_else(|| {
-                        D::Error::custom("object.size is required for shape \"box\"")
-                    })?,
-                }
-            }
-            "cylinder" | "circle" => {
-                unused(r.size.is_some(), "size")?;
-                unused(r.side.is_some(), "side")?;
-                unused(r.vertices.is_some(), "vertices")?;
-                Shape::Cylinder {
-                    radius: need(r.radius, "radius")?,
-                    height: need(r.height, "height")?,
-                }
-            }
-            "triangle" => {
-                unused(r.size.is_some(), "size")?;
-                unused(r.radius.is_some(), "radius")?;
-                unused(r.vertices.is_some(), "vertices")?;
-                Shape::Triangle {
-                    side: need(r.side, "side")?,
-                    height: need(r.height, "height")?,
-                }
-            }
-            "polygon" => {
-                unused(r.size.is_some(), "size")?;
-                unused(r.radius.is_some(), "radius")?;
-                unused(r.side.is_some(), "side")?;
-                Shape::Polygon {
-                    vertices: r.vertices.clone().ok_or_else(|| {
-                        D::Error::custom("object.vertices is required for shape \"polygon\"")
-                    })?,
-                    height: need(r.height, "height")?,
-                }
-            }
+        let allowed: &[&str] = match r.shape.as_str() {
+            "box" => &["size"],
+            "cylinder" | "circle" => &["radius", "height"],
+            "triangle" => &["side", "height"],
+            "polygon" => &["vertices", "height"],
             other => {
                 return Err(D::Error::custom(format!(
                     "object.shape: unknown shape \"{other}\" (box, cylinder, triangle, polygon)"
                 )));
             }
+        };
+        let present = [
+            ("size", r.size.is_some()),
+            ("radius", r.radius.is_some()),
+            ("side", r.side.is_some()),
+            ("vertices", r.vertices.is_some()),
+            ("height", r.height.is_some()),
+        ];
+        for (key, given) in present {
+            if given && !allowed.contains(&key) {
+                return Err(D::Error::custom(format!(
+                    "object.{key} is not a parameter of shape \"{}\" (it takes {})",
+                    r.shape,
+                    allowed.join(", ")
+                )));
+            }
+        }
+        let shape = match r.shape.as_str() {
+            "box" => Shape::Box {
+                size: r
+                    .size
+                    .ok_or_else(|| D::Error::custom("object.size is required for shape \"box\""))?,
+            },
+            "cylinder" | "circle" => Shape::Cylinder {
+                radius: need(r.radius, "radius")?,
+                height: need(r.height, "height")?,
+            },
+            "triangle" => Shape::Triangle {
+                side: need(r.side, "side")?,
+                height: need(r.height, "height")?,
+            },
+            _ => Shape::Polygon {
+                vertices: r.vertices.clone().ok_or_else(|| {
+                    D::Error::custom("object.vertices is required for shape \"polygon\"")
+                })?,
+                height: need(r.height, "height")?,
+            },
         };
         Ok(ObjectConfig {
             shape,
