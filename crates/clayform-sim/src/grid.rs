@@ -100,6 +100,13 @@ impl Layout {
         })
     }
 
+    /// Linear index of the block holding stencil base node `base` (the block a particle is
+    /// binned in).
+    #[inline(always)]
+    pub fn block_of_base(&self, base: [usize; 3]) -> u32 {
+        self.block_index([base[0] / B, base[1] / B, base[2] / B]) as u32
+    }
+
     /// Colour (0..8) of a block: the parities of its coordinates.
     #[inline(always)]
     pub fn colour(b: [usize; 3]) -> usize {

@@ -63,7 +63,8 @@ pub fn constitutive(p: &Params, c: &Mat3, f: &mut Mat3) -> Mat3 {
     stress * (-p.dt * p.p_vol * 4.0 * p.inv_dx * p.inv_dx) + c * p.p_mass
 }
 
-/// [`constitutive`] for [`LANES`] particles at once (one batched SVD); identical results.
+/// [`constitutive`] for [`LANES`] particles at once (one batched SVD); the same results to
+/// rounding.
 #[inline(always)]
 pub fn constitutive_lanes(p: &Params, c: &[Mat3; LANES], f: &mut [Mat3; LANES]) -> [Mat3; LANES] {
     let trial: [Mat3; LANES] = std::array::from_fn(|l| (Mat3::identity() + c[l] * p.dt) * f[l]);
@@ -75,6 +76,26 @@ pub fn constitutive_lanes(p: &Params, c: &[Mat3; LANES], f: &mut [Mat3; LANES]) 
         f[l] = new_f;
         stress * (-p.dt * p.p_vol * 4.0 * p.inv_dx * p.inv_dx) + c[l] * p.p_mass
     })
+}
+
+/// Scatters the particles `order` (indices into `x`, `v`, `affine`) of one block, in order.
+///
+/// # Safety
+/// As [`scatter`]: no other thread writes the block's stencil nodes concurrently.
+pub(crate) unsafe fn scatter_block(
+    nodes: NodesPtr,
+    layout: &Layout,
+    p: &Params,
+    x: &[Vec3],
+    v: &[Vec3],
+    affine: &[Mat3],
+    order: &[u32],
+) {
+    for &i in order {
+        let i = i as usize;
+        // SAFETY: exclusive per the caller.
+        unsafe { scatter(nodes, layout, p, &x[i], &v[i], &affine[i]) };
+    }
 }
 
 /// Scatters one particle's mass and APIC momentum to its 27 nodes.

@@ -12,13 +12,12 @@
 
 use rayon::prelude::*;
 
-use crate::grid::{B, B3, Grid, Layout, NodesPtr};
+use crate::grid::{B3, Grid, Layout, NodesPtr};
 use crate::grid_update::{FingerSubstep, update_block};
 use crate::math::{Mat3, Real, Vec3};
-use crate::p2g::{Stencil, constitutive, constitutive_lanes, scatter};
+use crate::p2g::{Stencil, constitutive, scatter_block};
 use crate::params::Params;
 use crate::scene::Scene;
-use crate::svd::LANES;
 
 /// Deepest a particle may end a substep inside a finger, in grid cells.
 ///
@@ -151,7 +150,7 @@ impl Solver {
         let layout = self.grid.layout;
         let inv_dx = self.params.inv_dx;
         for (b, x) in self.block_of.iter_mut().zip(&self.particles.x) {
-            *b = block_id(&layout, &Stencil::new(x, inv_dx));
+            *b = layout.block_of_base(Stencil::new(x, inv_dx).base);
         }
     }
 
@@ -214,11 +213,8 @@ impl Solver {
         for list in &self.colour_blocks {
             list.par_iter().for_each(|&b| {
                 let (lo, hi) = (start[b as usize] as usize, start[b as usize + 1] as usize);
-                for &i in &order[lo..hi] {
-                    let i = i as usize;
-                    // SAFETY: blocks of one colour write disjoint nodes (grid module docs).
-                    unsafe { scatter(nodes, &layout, &p, &x[i], &v[i], &affine[i]) };
-                }
+                // SAFETY: blocks of one colour write disjoint nodes (grid module docs).
+                unsafe { scatter_block(nodes, &layout, &p, x, v, affine, &order[lo..hi]) };
             });
         }
     }
@@ -254,6 +250,15 @@ impl Solver {
         let nodes = &self.grid.nodes;
         let lo = 0.5 * p.dx;
         let hi = [0, 1, 2].map(|a| (p.size[a] as Real - 1.5) * p.dx * (1.0 - 4.0 * Real::EPSILON));
+        let ctx = crate::g2p::AdvanceContext {
+            p,
+            layout,
+            nodes,
+            ends,
+            max_depth,
+            lo,
+            hi,
+        };
         let Particles { x, v, c, f } = &mut self.particles;
         (
             x.par_chunks_mut(PARTICLE_CHUNK),
@@ -267,50 +272,15 @@ impl Solver {
         )
             .into_par_iter()
             .for_each(|(x, v, c, f, affine, block, clamped, projected)| {
-                *clamped = 0;
-                *projected = 0;
-                for i in 0..x.len() {
-                    let (nv, nc) = crate::g2p::gather(nodes, &layout, &p, &x[i]);
-                    v[i] = nv;
-                    c[i] = nc;
-                    let mut nx = x[i] + nv * p.dt;
-                    for cap in ends {
-                        let (d, n) = cap.sdf_normal(&nx);
-                        if d < -max_depth {
-                            nx += n * (-max_depth - d);
-                            *projected += 1;
-                        }
-                    }
-                    for a in 0..3 {
-                        if !(nx[a] >= lo && nx[a] <= hi[a]) {
-                            nx[a] = if nx[a].is_nan() {
-                                x[i][a]
-                            } else {
-                                nx[a].clamp(lo, hi[a])
-                            };
-                            *clamped += 1;
-                        }
-                    }
-                    x[i] = nx;
-                    block[i] = block_id(&layout, &Stencil::new(&nx, p.inv_dx));
-                }
-                // The next substep's constitutive update, four particles per batched SVD.
-                let mut groups_c = c.chunks_exact(LANES);
-                let mut groups_f = f.chunks_exact_mut(LANES);
-                let mut groups_a = affine.chunks_exact_mut(LANES);
-                for ((cg, fg), ag) in (&mut groups_c).zip(&mut groups_f).zip(&mut groups_a) {
-                    let cg: &[Mat3; LANES] = cg.try_into().expect("exact chunk");
-                    let fg: &mut [Mat3; LANES] = fg.try_into().expect("exact chunk");
-                    ag.copy_from_slice(&constitutive_lanes(&p, cg, fg));
-                }
-                for ((cr, fr), ar) in groups_c
-                    .remainder()
-                    .iter()
-                    .zip(groups_f.into_remainder())
-                    .zip(groups_a.into_remainder())
-                {
-                    *ar = constitutive(&p, cr, fr);
-                }
+                let chunk = crate::g2p::ParticleChunk {
+                    x,
+                    v,
+                    c,
+                    f,
+                    affine,
+                    block,
+                };
+                (*clamped, *projected) = crate::g2p::advance_chunk(&ctx, chunk);
             });
         self.counters.clamped += self.clamped.iter().map(|&c| c as u64).sum::<u64>();
         self.counters.projected += self.projected.iter().map(|&c| c as u64).sum::<u64>();
@@ -354,9 +324,4 @@ impl Solver {
         self.clear();
         m
     }
-}
-
-#[inline(always)]
-fn block_id(layout: &Layout, s: &Stencil) -> u32 {
-    layout.block_index([s.base[0] / B, s.base[1] / B, s.base[2] / B]) as u32
 }

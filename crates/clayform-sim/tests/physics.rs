@@ -93,11 +93,12 @@ fn a_grip_deforms_permanently() {
     let scene = robocraft();
     let grip = scene.standard_grip();
     let mut sim = Simulator::new(scene);
-    let w0 = width_x(&sim.particles(), 0.03);
+    let w0 = width_x(&sim.particles(), 0.03, 0.2);
     let _ = sim.execute_grip(&grip, 0, &mut go_on).unwrap();
-    let w1 = width_x(&sim.particles(), 0.03);
+    let w1 = width_x(&sim.particles(), 0.03, 0.2);
     let _ = sim.rest(100, &mut go_on);
-    let w2 = width_x(&sim.particles(), 0.03);
+    let w2 = width_x(&sim.particles(), 0.03, 0.2);
+    eprintln!("grip: width {w0:.4} -> {w1:.4} after the grip -> {w2:.4} after 100 rest frames");
     // The fingers closed the gap between them to 60 % of the width.
     assert!(
         w1 < 0.9 * w0,
@@ -122,19 +123,20 @@ fn a_squeeze_below_yield_recovers() {
     };
     let closing = scene.grip.closing_frames;
     let mut sim = Simulator::new(scene);
-    let w0 = width_x(&sim.particles(), 0.03);
+    let w0 = width_x(&sim.particles(), 0.03, 0.2);
     let mut squeezed = f64::NAN;
     let _ = sim
         .execute_grip(&grip, 0, &mut |s: &Simulator| {
             if s.frame() == closing {
-                squeezed = width_x(&s.particles(), 0.03);
+                squeezed = width_x(&s.particles(), 0.03, 0.2);
             }
             ControlFlow::Continue(())
         })
         .unwrap();
     let _ = sim.rest(60, &mut go_on);
-    let w2 = width_x(&sim.particles(), 0.03);
+    let w2 = width_x(&sim.particles(), 0.03, 0.2);
     let deformation = w0 - squeezed;
+    eprintln!("squeeze: width {w0:.5} -> {squeezed:.5} squeezed -> {w2:.5} released");
     assert!(
         deformation > 0.3 * squeeze,
         "the squeeze did not deform: {w0} -> {squeezed}"
@@ -255,4 +257,23 @@ fn bitwise_identical_with_one_and_two_threads() {
     };
     let (one, two) = (run(1), run(2));
     assert!(one == two, "results differ between 1 and 2 threads");
+}
+
+#[test]
+fn the_default_tabletop_grip_deforms_the_slab_cleanly() {
+    let scene = common::tabletop();
+    let grip = scene.standard_grip();
+    let dx = scene.grid.dx;
+    let mut sim = Simulator::new(scene);
+    let w0 = width_x(&sim.particles(), 0.004, 0.025);
+    let _ = sim.execute_grip(&grip, 0, &mut go_on).unwrap();
+    let after = sim.particles();
+    let w1 = width_x(&after, 0.004, 0.025);
+    eprintln!("tabletop grip: width {w0:.4} -> {w1:.4}");
+    assert!(w1 < 0.9 * w0, "width {w0} -> {w1}");
+    assert!(after.iter().all(|p| p.coords.iter().all(|c| c.is_finite())));
+    assert_eq!(sim.counters().clamped, 0);
+    // Nothing sinks through the plane by more than the floor band allows.
+    let lowest = after.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+    assert!(lowest > -dx, "lowest particle at z = {lowest}");
 }

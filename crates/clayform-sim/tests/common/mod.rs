@@ -46,11 +46,13 @@ pub fn go_on(_: &Simulator) -> ControlFlow<()> {
     ControlFlow::Continue(())
 }
 
-/// Width along world x of the particles within `band` of y = 0 (1st–99th percentile).
-pub fn width_x(points: &[Point], band: f64) -> f64 {
+/// Width along world x (1st–99th percentile) of the particles within `band` of y = 0 and between
+/// 20 % and 80 % of `height` above the plane: where the fingers press, above the foot that the
+/// sticky floor holds and the finger tips do not reach.
+pub fn width_x(points: &[Point], band: f64, height: f64) -> f64 {
     let mut xs: Vec<f64> = points
         .iter()
-        .filter(|p| p.y.abs() < band)
+        .filter(|p| p.y.abs() < band && p.z > 0.2 * height && p.z < 0.8 * height)
         .map(|p| p.x)
         .collect();
     xs.sort_by(f64::total_cmp);
