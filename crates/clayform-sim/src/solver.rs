@@ -119,11 +119,6 @@ impl Solver {
         s
     }
 
-    /// The grid (after a substep: the velocities of the last update have been cleared).
-    pub fn grid(&self) -> &Grid {
-        &self.grid
-    }
-
     /// Advances one substep with the fingers as given.
     pub fn substep(&mut self, fingers: &[FingerSubstep]) {
         let t0 = std::time::Instant::now();
