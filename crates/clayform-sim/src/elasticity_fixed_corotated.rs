@@ -1,7 +1,7 @@
 //! Fixed-corotated elasticity (Stomakhin et al. 2012), in PlasticineLab's form: the Kirchhoff
 //! stress `τ = 2μ (F − R) Fᵀ + λ J (J − 1) I`, R the rotation of the polar decomposition of F.
 
-use crate::math::{Mat3, Real};
+use crate::math::{Mat3, Real, Vec3};
 
 /// Lamé parameters from Young's modulus and Poisson's ratio.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -34,9 +34,38 @@ pub fn kirchhoff_stress(f: &Mat3, r: &Mat3, lame: Lame) -> Mat3 {
     (f - r) * f.transpose() * (2.0 * lame.mu) + Mat3::identity() * (lame.lambda * j * (j - 1.0))
 }
 
+/// Principal Kirchhoff stresses of a deformation gradient with singular values `sigma`
+/// (`F = U Σ Vᵀ`, `R = U Vᵀ`): `τ = U · diag(result) · Uᵀ`. Since `(F − R)Fᵀ = U (Σ − I) Σ Uᵀ`
+/// and `J = Π σ_i`, this is [`kirchhoff_stress`] without forming F, R or their product.
+#[inline(always)]
+pub fn principal_kirchhoff_stress(sigma: &Vec3, lame: Lame) -> Vec3 {
+    let j = sigma.x * sigma.y * sigma.z;
+    let volumetric = lame.lambda * j * (j - 1.0);
+    sigma.map(|s| 2.0 * lame.mu * (s - 1.0) * s + volumetric)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn principal_form_equals_the_full_formula() {
+        use crate::plasticity_von_mises::u_diag_vt;
+        use crate::svd::svd3;
+        use rand::{Rng, SeedableRng};
+        let lame = Lame::from_young_poisson(5e3, 0.2);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..200 {
+            let f = Mat3::identity() + Mat3::from_fn(|_, _| rng.gen_range(-0.2..0.2));
+            let d = svd3(&f);
+            let full = kirchhoff_stress(&f, &(d.u * d.v.transpose()), lame);
+            let principal = u_diag_vt(&d.u, &principal_kirchhoff_stress(&d.sigma, lame), &d.u);
+            assert!(
+                (full - principal).norm() <= 1e-3 * full.norm().max(1.0),
+                "{full} vs {principal}"
+            );
+        }
+    }
 
     #[test]
     fn rest_and_rotation_are_stress_free() {

@@ -1,12 +1,12 @@
 //! Particle to grid: the constitutive update that produces each particle's APIC affine term, and
 //! the scatter of mass and momentum with quadratic B-spline weights.
 
-use crate::elasticity_fixed_corotated::kirchhoff_stress;
+use crate::elasticity_fixed_corotated::principal_kirchhoff_stress;
 use crate::grid::{Layout, NodesPtr};
 use crate::math::{Mat3, Real, Vec3};
 use crate::params::Params;
-use crate::plasticity_von_mises::return_mapping;
-use crate::svd::{LANES, svd3, svd3_lanes};
+use crate::plasticity_von_mises::{project_singular_values, u_diag_vt};
+use crate::svd::{LANES, Svd3, svd3, svd3_lanes};
 
 /// Quadratic B-spline stencil of a particle: base node and the weights along each axis.
 #[derive(Clone, Copy, Debug)]
@@ -55,12 +55,19 @@ impl Stencil {
 #[inline(always)]
 pub fn constitutive(p: &Params, c: &Mat3, f: &mut Mat3) -> Mat3 {
     let trial = (Mat3::identity() + c * p.dt) * *f;
-    let svd = svd3(&trial);
-    let (new_f, _) = return_mapping(&svd, p.yield_stress, p.lame.mu);
-    let r = svd.u * svd.v.transpose();
-    let stress = kirchhoff_stress(&new_f, &r, p.lame);
-    *f = new_f;
-    stress * (-p.dt * p.p_vol * 4.0 * p.inv_dx * p.inv_dx) + c * p.p_mass
+    finish_constitutive(p, c, f, &svd3(&trial))
+}
+
+/// The constitutive update from the trial F's SVD: plastic projection of the singular values,
+/// the new F, and the affine term with the stress in principal form
+/// (`τ = U diag(τ_i) Uᵀ`, see [`principal_kirchhoff_stress`]).
+#[inline(always)]
+fn finish_constitutive(p: &Params, c: &Mat3, f: &mut Mat3, svd: &Svd3) -> Mat3 {
+    let (sig, _) = project_singular_values(&svd.sigma, p.yield_stress, p.lame.mu);
+    *f = u_diag_vt(&svd.u, &sig, &svd.v);
+    let tau = principal_kirchhoff_stress(&sig, p.lame);
+    let k = -p.dt * p.p_vol * 4.0 * p.inv_dx * p.inv_dx;
+    u_diag_vt(&svd.u, &(tau * k), &svd.u) + c * p.p_mass
 }
 
 /// [`constitutive`] for [`LANES`] particles at once (one batched SVD); the same results to
@@ -69,13 +76,7 @@ pub fn constitutive(p: &Params, c: &Mat3, f: &mut Mat3) -> Mat3 {
 pub fn constitutive_lanes(p: &Params, c: &[Mat3; LANES], f: &mut [Mat3; LANES]) -> [Mat3; LANES] {
     let trial: [Mat3; LANES] = std::array::from_fn(|l| (Mat3::identity() + c[l] * p.dt) * f[l]);
     let svd = svd3_lanes(&trial);
-    std::array::from_fn(|l| {
-        let (new_f, _) = return_mapping(&svd[l], p.yield_stress, p.lame.mu);
-        let r = svd[l].u * svd[l].v.transpose();
-        let stress = kirchhoff_stress(&new_f, &r, p.lame);
-        f[l] = new_f;
-        stress * (-p.dt * p.p_vol * 4.0 * p.inv_dx * p.inv_dx) + c[l] * p.p_mass
-    })
+    std::array::from_fn(|l| finish_constitutive(p, &c[l], &mut f[l], &svd[l]))
 }
 
 /// Scatters the particles `order` (indices into `x`, `v`, `affine`) of one block, in order.

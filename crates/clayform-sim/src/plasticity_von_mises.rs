@@ -12,29 +12,41 @@ pub const SIGMA_MIN: Real = 0.05;
 /// new F and whether the particle yielded.
 #[inline(always)]
 pub fn return_mapping(svd: &Svd3, yield_stress: Real, mu: Real) -> (Mat3, bool) {
-    let sig = svd.sigma.map(|s| s.max(SIGMA_MIN));
-    let clamped = sig != svd.sigma;
+    let (sig, yielded) = project_singular_values(&svd.sigma, yield_stress, mu);
+    (u_diag_vt(&svd.u, &sig, &svd.v), yielded)
+}
+
+/// The return mapping on the singular values alone: the new F is `U · diag(result) · Vᵀ` with
+/// the trial F's `U` and `V`. Returns the new singular values and whether the particle yielded.
+#[inline(always)]
+pub fn project_singular_values(sigma: &Vec3, yield_stress: Real, mu: Real) -> (Vec3, bool) {
+    let sig = sigma.map(|s| s.max(SIGMA_MIN));
+    let clamped = sig != *sigma;
     let radius = yield_stress / (2.0 * mu);
     if !clamped && surely_elastic(&sig, radius) {
-        // Inside the yield surface F is the trial F (= U σ Vᵀ), and no logarithm is needed.
-        return (svd.u * Mat3::from_diagonal(&sig) * svd.v.transpose(), false);
+        // Inside the yield surface, and no logarithm needed to know it.
+        return (sig, false);
     }
     let eps = sig.map(|s| s.ln());
     let mean = (eps.x + eps.y + eps.z) / 3.0;
     let dev = eps - Vec3::repeat(mean);
     let norm = dev.norm();
     let dgamma = norm - radius;
-    let yielded = dgamma > 0.0 && norm > 0.0;
-    if !(yielded || clamped) {
-        return (svd.u * Mat3::from_diagonal(&sig) * svd.v.transpose(), false);
+    if !(dgamma > 0.0 && norm > 0.0) {
+        return (sig, false);
     }
-    let eps = if yielded {
-        eps - dev * (dgamma / norm)
-    } else {
-        eps
-    };
-    let f = svd.u * Mat3::from_diagonal(&eps.map(|e| e.exp())) * svd.v.transpose();
-    (f, yielded)
+    ((eps - dev * (dgamma / norm)).map(|e| e.exp()), true)
+}
+
+/// `U · diag(d) · Vᵀ` as the sum of three scaled outer products (what a diagonal middle factor
+/// costs, not a general product).
+#[inline(always)]
+pub fn u_diag_vt(u: &Mat3, d: &Vec3, v: &Mat3) -> Mat3 {
+    let mut m = Mat3::zeros();
+    for k in 0..3 {
+        m += (u.column(k) * d[k]) * v.column(k).transpose();
+    }
+    m
 }
 
 /// A cheap sufficient test for `‖dev(log σ)‖ < radius`, without logarithms: the deviatoric
