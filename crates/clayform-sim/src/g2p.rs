@@ -28,6 +28,8 @@ pub(crate) struct ParticleChunk<'a> {
     pub c: &'a mut [Mat3],
     pub f: &'a mut [Mat3],
     pub affine: &'a mut [Mat3],
+    /// Each particle's last SVD right rotation (the warm start of the next).
+    pub svd_v: &'a mut [Mat3],
     pub block: &'a mut [u32],
 }
 
@@ -40,6 +42,7 @@ pub(crate) fn advance_chunk(ctx: &AdvanceContext<'_>, chunk: ParticleChunk<'_>) 
         c,
         f,
         affine,
+        svd_v,
         block,
     } = chunk;
     let p = &ctx.p;
@@ -73,10 +76,16 @@ pub(crate) fn advance_chunk(ctx: &AdvanceContext<'_>, chunk: ParticleChunk<'_>) 
     let mut groups_c = c.chunks_exact(LANES);
     let mut groups_f = f.chunks_exact_mut(LANES);
     let mut groups_a = affine.chunks_exact_mut(LANES);
-    for ((cg, fg), ag) in (&mut groups_c).zip(&mut groups_f).zip(&mut groups_a) {
+    let groups_v = svd_v.chunks_exact_mut(LANES);
+    for (((cg, fg), ag), vg) in (&mut groups_c)
+        .zip(&mut groups_f)
+        .zip(&mut groups_a)
+        .zip(groups_v)
+    {
         let cg: &[Mat3; LANES] = cg.try_into().expect("exact chunk");
         let fg: &mut [Mat3; LANES] = fg.try_into().expect("exact chunk");
-        ag.copy_from_slice(&constitutive_lanes(p, cg, fg));
+        let vg: &mut [Mat3; LANES] = vg.try_into().expect("exact chunk");
+        ag.copy_from_slice(&constitutive_lanes(p, cg, fg, vg));
     }
     for ((cr, fr), ar) in groups_c
         .remainder()

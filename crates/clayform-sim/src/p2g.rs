@@ -6,7 +6,7 @@ use crate::grid::{Layout, NodesPtr};
 use crate::math::{Mat3, Real, Vec3};
 use crate::params::Params;
 use crate::plasticity_von_mises::{project_singular_values, u_diag_vt};
-use crate::svd::{LANES, Svd3, svd3, svd3_lanes};
+use crate::svd::{LANES, Svd3, svd3, svd3_lanes_warm};
 
 /// Quadratic B-spline stencil of a particle: base node and the weights along each axis.
 #[derive(Clone, Copy, Debug)]
@@ -70,13 +70,21 @@ fn finish_constitutive(p: &Params, c: &Mat3, f: &mut Mat3, svd: &Svd3) -> Mat3 {
     u_diag_vt(&svd.u, &(tau * k), &svd.u) + c * p.p_mass
 }
 
-/// [`constitutive`] for [`LANES`] particles at once (one batched SVD); the same results to
-/// rounding.
+/// [`constitutive`] for [`LANES`] particles at once (one batched SVD, warm-started from each
+/// particle's previous right rotation `v`, which is updated); the same results to rounding.
 #[inline(always)]
-pub fn constitutive_lanes(p: &Params, c: &[Mat3; LANES], f: &mut [Mat3; LANES]) -> [Mat3; LANES] {
+pub fn constitutive_lanes(
+    p: &Params,
+    c: &[Mat3; LANES],
+    f: &mut [Mat3; LANES],
+    v: &mut [Mat3; LANES],
+) -> [Mat3; LANES] {
     let trial: [Mat3; LANES] = std::array::from_fn(|l| (Mat3::identity() + c[l] * p.dt) * f[l]);
-    let svd = svd3_lanes(&trial);
-    std::array::from_fn(|l| finish_constitutive(p, &c[l], &mut f[l], &svd[l]))
+    let svd = svd3_lanes_warm(&trial, v);
+    std::array::from_fn(|l| {
+        v[l] = svd[l].v;
+        finish_constitutive(p, &c[l], &mut f[l], &svd[l])
+    })
 }
 
 /// Scatters the particles `order` (indices into `x`, `v`, `affine`) of one block, in order.

@@ -72,6 +72,8 @@ pub struct Solver {
     pub counters: Counters,
     grid: Grid,
     affine: Vec<Mat3>,
+    /// Right rotation of each particle's last SVD: the warm start of the next.
+    svd_v: Vec<Mat3>,
     block_of: Vec<u32>,
     order: Vec<u32>,
     block_start: Vec<u32>,
@@ -100,6 +102,7 @@ impl Solver {
             counters: Counters::default(),
             grid,
             affine: vec![Mat3::zeros(); n],
+            svd_v: vec![Mat3::identity(); n],
             block_of: vec![0; n],
             order: vec![0; n],
             block_start: vec![0; nb + 1],
@@ -261,18 +264,20 @@ impl Solver {
             c.par_chunks_mut(PARTICLE_CHUNK),
             f.par_chunks_mut(PARTICLE_CHUNK),
             self.affine.par_chunks_mut(PARTICLE_CHUNK),
+            self.svd_v.par_chunks_mut(PARTICLE_CHUNK),
             self.block_of.par_chunks_mut(PARTICLE_CHUNK),
             self.clamped.par_iter_mut(),
             self.projected.par_iter_mut(),
         )
             .into_par_iter()
-            .for_each(|(x, v, c, f, affine, block, clamped, projected)| {
+            .for_each(|(x, v, c, f, affine, svd_v, block, clamped, projected)| {
                 let chunk = crate::g2p::ParticleChunk {
                     x,
                     v,
                     c,
                     f,
                     affine,
+                    svd_v,
                     block,
                 };
                 (*clamped, *projected) = crate::g2p::advance_chunk(&ctx, chunk);

@@ -162,18 +162,68 @@ fn lanes(f: impl Fn(usize) -> Real) -> L {
 /// most of that latency (measured ≈ 3× the throughput of four scalar calls, docs/BENCHMARKS.md).
 /// Results agree with [`svd3`] to rounding.
 pub fn svd3_lanes(a: &[Mat3; LANES]) -> [Svd3; LANES] {
+    svd3_lanes_warm(a, &[Mat3::identity(); LANES])
+}
+
+/// [`svd3_lanes`] started from rotations `v0` near the answer (each particle's previous right
+/// rotation): Jacobi then works on `V0ᵀ AᵀA V0`, nearly diagonal, and mostly stops after one
+/// sweep instead of two or three. `v0` is re-orthonormalised first (Gram–Schmidt), so rounding
+/// cannot accumulate from substep to substep. The result does not depend on `v0` beyond rounding.
+pub fn svd3_lanes_warm(a: &[Mat3; LANES], v0: &[Mat3; LANES]) -> [Svd3; LANES] {
     let am: [[L; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| lanes(|l| a[l][(i, j)])));
-    let mut s = [[[0.0 as Real; LANES]; 3]; 3];
+    let mut v: [[L; 3]; 3] =
+        std::array::from_fn(|i| std::array::from_fn(|j| lanes(|l| v0[l][(i, j)])));
+    for l in 0..LANES {
+        // Columns c0, c1 by Gram–Schmidt, c2 = c0 × c1: a rotation again.
+        let col = |v: &[[L; 3]; 3], j: usize| Vec3::new(v[0][j][l], v[1][j][l], v[2][j][l]);
+        let c0 = col(&v, 0);
+        let n0 = c0.norm();
+        let c0 = if n0 > 0.5 { c0 / n0 } else { Vec3::x() };
+        let c1 = col(&v, 1);
+        let c1 = c1 - c0 * c0.dot(&c1);
+        let n1 = c1.norm();
+        let c1 = if n1 > 0.5 {
+            c1 / n1
+        } else {
+            c0.cross(&Vec3::z())
+                .try_normalize(0.1)
+                .unwrap_or_else(|| c0.cross(&Vec3::y()).normalize())
+        };
+        let c2 = c0.cross(&c1);
+        for (j, c) in [c0, c1, c2].iter().enumerate() {
+            for i in 0..3 {
+                v[i][j][l] = c[i];
+            }
+        }
+    }
+    let mut ata = [[[0.0 as Real; LANES]; 3]; 3];
     for i in 0..3 {
         for j in 0..3 {
-            s[i][j] = lanes(|l| {
+            ata[i][j] = lanes(|l| {
                 am[0][i][l] * am[0][j][l] + am[1][i][l] * am[1][j][l] + am[2][i][l] * am[2][j][l]
             });
         }
     }
+    // S = V0ᵀ (AᵀA) V0, made exactly symmetric.
+    let mut t = [[[0.0 as Real; LANES]; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            t[i][j] = lanes(|l| {
+                ata[i][0][l] * v[0][j][l] + ata[i][1][l] * v[1][j][l] + ata[i][2][l] * v[2][j][l]
+            });
+        }
+    }
+    let mut s = [[[0.0 as Real; LANES]; 3]; 3];
+    for i in 0..3 {
+        for j in 0..=i {
+            s[i][j] = lanes(|l| {
+                v[0][i][l] * t[0][j][l] + v[1][i][l] * t[1][j][l] + v[2][i][l] * t[2][j][l]
+            });
+            s[j][i] = s[i][j];
+        }
+    }
     let one = [1.0 as Real; LANES];
     let zero = [0.0 as Real; LANES];
-    let mut v = [[one, zero, zero], [zero, one, zero], [zero, zero, one]];
     let tol = lanes(|l| {
         let scale = (s[0][0][l] + s[1][1][l] + s[2][2][l]).max(Real::MIN_POSITIVE);
         (4.0 * Real::EPSILON * scale) * (4.0 * Real::EPSILON * scale)
@@ -352,6 +402,56 @@ mod tests {
                         && (d.v.determinant() - 1.0).abs() < 1e-5
                 );
             }
+        }
+    }
+
+    #[test]
+    fn warm_start_gives_the_same_decomposition() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        for _ in 0..500 {
+            let a: [Mat3; LANES] = std::array::from_fn(|_| {
+                Mat3::identity() + Mat3::from_fn(|_, _| rng.gen_range(-0.3..0.3))
+            });
+            let cold = svd3_lanes(&a);
+            // A nearby start, slightly off orthogonal, as a drifting previous V would be.
+            let r = nalgebra::Rotation3::from_euler_angles(0.01, -0.02, 0.015);
+            let v0: [Mat3; LANES] =
+                std::array::from_fn(|k| cold[k].v * r.matrix().map(|x| x as Real) * 1.001);
+            let warm = svd3_lanes_warm(&a, &v0);
+            for k in 0..LANES {
+                let d = warm[k];
+                let recon = d.u * Mat3::from_diagonal(&d.sigma) * d.v.transpose();
+                assert!((recon - a[k]).norm() < 3e-5);
+                assert!((d.sigma - cold[k].sigma).norm() < 3e-5);
+                assert!((d.v.transpose() * d.v - Mat3::identity()).norm() < 1e-5);
+                assert!((d.v.determinant() - 1.0).abs() < 1e-5);
+            }
+        }
+    }
+
+    #[test]
+    fn warm_start_chained_over_many_steps_stays_orthonormal() {
+        // The previous V fed back 100 000 times, as over a long simulation.
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let mut f = [Mat3::identity(); LANES];
+        let mut v = [Mat3::identity(); LANES];
+        for _ in 0..100_000 {
+            for m in &mut f {
+                *m = (Mat3::identity() + Mat3::from_fn(|_, _| rng.gen_range(-1e-3..1e-3))) * *m;
+                // Keep it near the identity (a particle that deforms and recovers).
+                *m = *m * 0.999 + Mat3::identity() * 0.001;
+            }
+            let d = svd3_lanes_warm(&f, &v);
+            for k in 0..LANES {
+                v[k] = d[k].v;
+            }
+        }
+        let d = svd3_lanes_warm(&f, &v);
+        for k in 0..LANES {
+            let recon = d[k].u * Mat3::from_diagonal(&d[k].sigma) * d[k].v.transpose();
+            assert!((recon - f[k]).norm() < 1e-5, "{}", (recon - f[k]).norm());
+            assert!((d[k].v.transpose() * d[k].v - Mat3::identity()).norm() < 1e-5);
+            assert!((d[k].u.transpose() * d[k].u - Mat3::identity()).norm() < 1e-5);
         }
     }
 
