@@ -7,7 +7,7 @@ use std::path::Path;
 use clayform_sim::math::{Mat3, Real};
 use clayform_sim::p2g::constitutive;
 use clayform_sim::params::Params;
-use clayform_sim::svd::{svd3, svd3_lanes};
+use clayform_sim::svd::{svd3, svd3_lanes, svd3_lanes_warm};
 use clayform_sim::{Scene, Simulator};
 use criterion::{Criterion, criterion_group, criterion_main};
 
@@ -45,6 +45,25 @@ fn kernels(c: &mut Criterion) {
             for m in mats.chunks_exact(4) {
                 let m: &[Mat3; 4] = m.try_into().unwrap();
                 black_box(svd3_lanes(black_box(m)));
+            }
+        })
+    });
+    // The previous substep's V as the start, for slightly changed matrices: the solver's case.
+    let v0: Vec<Mat3> = mats
+        .chunks_exact(4)
+        .flat_map(|m| svd3_lanes(m.try_into().unwrap()).map(|d| d.v))
+        .collect();
+    let moved: Vec<Mat3> = mats
+        .iter()
+        .map(|m| m * 1.001 + Mat3::from_element(1e-4))
+        .collect();
+    c.bench_function("svd3_lanes_warm x1024 (previous V as start)", |b| {
+        b.iter(|| {
+            for (m, v) in moved.chunks_exact(4).zip(v0.chunks_exact(4)) {
+                black_box(svd3_lanes_warm(
+                    black_box(m.try_into().unwrap()),
+                    v.try_into().unwrap(),
+                ));
             }
         })
     });
