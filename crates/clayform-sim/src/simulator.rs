@@ -208,9 +208,8 @@ impl Simulator {
         }
         let width = 2.0 * half;
         if width > f.open_width {
-            let wide = Grip { l: grip.l, ..*grip };
             let (lo, hi) = self.scene.interior();
-            let (a, b) = wide.finger_centres(width);
+            let (a, b) = grip.finger_centres(width);
             for q in [a, b] {
                 if (0..2).any(|ax| q[ax] - r < lo[ax] || q[ax] + r > hi[ax]) {
                     return Err(crate::SimError::Grip {
@@ -220,6 +219,18 @@ impl Simulator {
                         ),
                     });
                 }
+            }
+            // The wider stroke must still respect the per-substep travel limit of Grip::check.
+            let t = &self.scene.time;
+            let per_substep = 0.5 * (width - grip.l)
+                / (self.scene.grip.closing_frames * t.substeps_per_frame) as f64;
+            if per_substep > 0.25 * self.scene.grid.dx {
+                return Err(crate::SimError::Grip {
+                    index,
+                    message: format!(
+                        "the object reaches {half:.4} m along the grip line: closing from that wide would move the fingers {per_substep:.2e} m per substep, more than a quarter cell"
+                    ),
+                });
             }
         }
         Ok(width)
