@@ -26,10 +26,15 @@ pub fn load(spec: &str) -> anyhow::Result<(Scene, PathBuf)> {
     if path.exists() {
         return Ok((Scene::from_file(path)?, path.to_path_buf()));
     }
-    if let Some((_, file, text)) = BUILT_IN
-        .iter()
-        .find(|(name, file, _)| *name == spec || *file == spec || file.ends_with(spec))
-    {
+    let basename = |file: &str| {
+        Path::new(file)
+            .file_name()
+            .and_then(|n| n.to_str())
+            .map(str::to_owned)
+    };
+    if let Some((_, file, text)) = BUILT_IN.iter().find(|(name, file, _)| {
+        *name == spec || *file == spec || basename(file).as_deref() == Some(spec)
+    }) {
         let file = PathBuf::from(file);
         return Ok((Scene::from_toml(text, &file)?, file));
     }

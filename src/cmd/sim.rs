@@ -43,6 +43,7 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
 
     let mut sim = Simulator::new(scene.clone());
     let initial = sim.particles();
+    let mass_initial = sim.total_mass();
     write_points_f32(&args.out.join("particles_initial.npy"), &initial)?;
     let frames_per_grip = scene.grip.closing_frames + scene.grip.opening_frames;
     let total = (grips.len() * frames_per_grip + args.rest) as u64;
@@ -117,7 +118,7 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
         "nan": nan,
         "clamped": c.clamped,
         "projected": c.projected,
-        "mass_initial": sim.total_mass(),
+        "mass_initial": mass_initial,
         "mass_final": sim.total_mass(),
     });
     write_json(&summary_path, &summary)?;
