@@ -83,32 +83,43 @@ impl Grip {
                 floor + 0.5 * f.length
             )));
         }
-        let (lo, hi) = scene.interior();
+        let hi = scene.interior().1;
         if tip >= hi[2] {
             return Err(err(format!(
                 "the finger tips at z = {tip:.4} m are above the simulated domain (z < {:.4} m)",
                 hi[2]
             )));
         }
-        let (a, b) = self.finger_centres(f.open_width);
+        self.check_start_width(scene, f.open_width, index)
+    }
+
+    /// Checks that the fingers can start `width` apart (the open width, or wider when the
+    /// object reaches past it): both inside the domain, and the stroke from there to `l` slow
+    /// enough, less than a quarter cell per substep in the faster of closing and opening (the
+    /// coupling is per node).
+    pub fn check_start_width(&self, scene: &Scene, width: f64, index: usize) -> Result<()> {
+        let err = |message: String| SimError::Grip { index, message };
+        let (lo, hi) = scene.interior();
+        let r = scene.fingers.radius;
+        let (a, b) = self.finger_centres(width);
         for p in [a, b] {
-            for ax in 0..2 {
-                if p[ax] - f.radius < lo[ax] || p[ax] + f.radius > hi[ax] {
-                    return Err(err(format!(
-                        "an open finger at ({:.4}, {:.4}) leaves the domain interior x ∈ [{:.4}, {:.4}], y ∈ [{:.4}, {:.4}]",
-                        p[0], p[1], lo[0], hi[0], lo[1], hi[1]
-                    )));
-                }
+            if (0..2).any(|ax| p[ax] - r < lo[ax] || p[ax] + r > hi[ax]) {
+                return Err(err(format!(
+                    "a finger opened to {width:.4} m at ({:.4}, {:.4}) leaves the domain interior x ∈ [{:.4}, {:.4}], y ∈ [{:.4}, {:.4}]",
+                    p[0], p[1], lo[0], hi[0], lo[1], hi[1]
+                )));
             }
         }
-        // Each finger must move less than a quarter cell per substep (the coupling is per node).
         let g = &scene.grip;
-        let travel = 0.5 * (f.open_width - self.l);
-        let frames = g.closing_frames.min(g.opening_frames.max(1)) as f64;
-        let per_substep = travel / (frames * scene.time.substeps_per_frame as f64);
+        let frames = if g.opening_frames > 0 {
+            g.closing_frames.min(g.opening_frames)
+        } else {
+            g.closing_frames
+        };
+        let per_substep = 0.5 * (width - self.l) / (frames * scene.time.substeps_per_frame) as f64;
         if per_substep > 0.25 * scene.grid.dx {
             return Err(err(format!(
-                "fingers would move {per_substep:.2e} m per substep, more than a quarter cell ({:.2e} m): use more frames or a smaller stroke",
+                "from {width:.4} m open the fingers would move {per_substep:.2e} m per substep, more than a quarter cell ({:.2e} m): use more frames or a smaller stroke",
                 0.25 * scene.grid.dx
             )));
         }

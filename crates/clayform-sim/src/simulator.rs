@@ -50,13 +50,7 @@ impl Simulator {
         let origin = scene.grid.origin;
         let local = world
             .iter()
-            .map(|p| {
-                Vec3::new(
-                    (p.x - origin[0]) as Real,
-                    (p.y - origin[1]) as Real,
-                    (p.z - origin[2]) as Real,
-                )
-            })
+            .map(|p| to_local(origin, [p.x, p.y, p.z]))
             .collect();
         let solver = Solver::new(&scene, local);
         Simulator {
@@ -208,30 +202,7 @@ impl Simulator {
         }
         let width = 2.0 * half;
         if width > f.open_width {
-            let (lo, hi) = self.scene.interior();
-            let (a, b) = grip.finger_centres(width);
-            for q in [a, b] {
-                if (0..2).any(|ax| q[ax] - r < lo[ax] || q[ax] + r > hi[ax]) {
-                    return Err(crate::SimError::Grip {
-                        index,
-                        message: format!(
-                            "the object reaches {half:.4} m along the grip line: fingers opened that wide would leave the domain"
-                        ),
-                    });
-                }
-            }
-            // The wider stroke must still respect the per-substep travel limit of Grip::check.
-            let t = &self.scene.time;
-            let per_substep = 0.5 * (width - grip.l)
-                / (self.scene.grip.closing_frames * t.substeps_per_frame) as f64;
-            if per_substep > 0.25 * self.scene.grid.dx {
-                return Err(crate::SimError::Grip {
-                    index,
-                    message: format!(
-                        "the object reaches {half:.4} m along the grip line: closing from that wide would move the fingers {per_substep:.2e} m per substep, more than a quarter cell"
-                    ),
-                });
-            }
+            grip.check_start_width(&self.scene, width, index)?;
         }
         Ok(width)
     }
@@ -243,16 +214,9 @@ impl Simulator {
         for _ in 0..self.scene.time.substeps_per_frame {
             match &mut self.fingers {
                 Some(fs) => {
-                    let local = |c: [f64; 3]| {
-                        Vec3::new(
-                            (c[0] - o[0]) as Real,
-                            (c[1] - o[1]) as Real,
-                            (c[2] - o[2]) as Real,
-                        )
-                    };
                     let vl = Vec3::new(fs.velocity[0] as Real, fs.velocity[1] as Real, 0.0);
                     let cap = |c| Capsule {
-                        centre: local(c),
+                        centre: to_local(o, c),
                         radius: p.finger_radius,
                         half_height: p.finger_half_height,
                     };
@@ -294,4 +258,13 @@ impl Simulator {
             width,
         });
     }
+}
+
+/// Grid-local solver coordinates (metres from grid node 0) of a world point.
+fn to_local(origin: [f64; 3], c: [f64; 3]) -> Vec3 {
+    Vec3::new(
+        (c[0] - origin[0]) as Real,
+        (c[1] - origin[1]) as Real,
+        (c[2] - origin[2]) as Real,
+    )
 }
