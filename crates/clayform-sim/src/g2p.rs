@@ -60,12 +60,10 @@ pub(crate) fn advance_chunk(ctx: &AdvanceContext<'_>, chunk: ParticleChunk<'_>) 
             }
         }
         for a in 0..3 {
-            if !(nx[a] >= ctx.lo && nx[a] <= ctx.hi[a]) {
-                nx[a] = if nx[a].is_nan() {
-                    x[i][a]
-                } else {
-                    nx[a].clamp(ctx.lo, ctx.hi[a])
-                };
+            // NaN is left as it is, for `summary.json` to report: it is not hidden as a clamp,
+            // and a NaN stencil base casts to node 0, which stays in bounds.
+            if nx[a] < ctx.lo || nx[a] > ctx.hi[a] {
+                nx[a] = nx[a].clamp(ctx.lo, ctx.hi[a]);
                 clamped += 1;
             }
         }

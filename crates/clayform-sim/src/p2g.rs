@@ -21,7 +21,8 @@ pub struct Stencil {
 
 impl Stencil {
     /// The stencil of grid-local position `x` (metres from node 0). The caller keeps `x` inside
-    /// `[0.5, size − 1.5) · dx`.
+    /// `[0.5, size − 1.5) · dx`; a NaN coordinate gives base 0 (float-to-int casts saturate), so
+    /// even a blown-up particle indexes inside the grid.
     #[inline(always)]
     pub fn new(x: &Vec3, inv_dx: Real) -> Self {
         let g = x * inv_dx;
