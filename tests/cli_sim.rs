@@ -49,6 +49,14 @@ fn ok(out: &Output) {
     );
 }
 
+/// The run failed with exactly one line on stderr; returns it.
+fn one_line_error(out: &Output) -> String {
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    err
+}
+
 #[test]
 fn sim_writes_particles_fingers_snapshots_and_summary() {
     let scene = small_scene();
@@ -154,9 +162,7 @@ fn refused_grips_and_bad_scenes_are_one_line_errors_without_output() {
         ],
         None,
     );
-    assert!(!r.status.success());
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    let err = one_line_error(&r);
     assert!(
         err.contains("grip 0") && err.contains("operating plane"),
         "{err}"
@@ -172,13 +178,11 @@ fn refused_grips_and_bad_scenes_are_one_line_errors_without_output() {
     )
     .unwrap();
     let r = run(&["sim", "--scene", s(&bad), "--out", s(&out)], None);
-    assert!(!r.status.success());
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    let err = one_line_error(&r);
     assert!(err.contains("bad.toml") && err.contains("speed"), "{err}");
 
     let r = run(&["sim", "--scene", "nonesuch", "--out", s(&out)], None);
-    assert!(String::from_utf8_lossy(&r.stderr).contains("built-in"));
+    assert!(one_line_error(&r).contains("built-in"));
 }
 
 #[test]
