@@ -22,6 +22,13 @@ pub enum Command {
     Fps(FpsArgs),
     /// Simulate grips on a scene with the elasto-plastic MPM simulator.
     Sim(SimArgs),
+    /// Generate an episode dataset: random grips, six-camera RGB-D, particles and the occupancy
+    /// oracle of every frame (resumable, shardable).
+    Generate(GenerateArgs),
+    /// Check a dataset's completeness and checksums; exits non-zero on any problem.
+    Verify(VerifyArgs),
+    /// One picture of a stored frame: RGB views, depth maps, oracle occupancy.
+    View(ViewArgs),
     /// Benchmarks of the pipeline's stages.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -98,4 +105,70 @@ pub struct FpsArgs {
     /// Also write the chosen indices (int64 [k]) here.
     #[arg(long)]
     pub indices: Option<PathBuf>,
+}
+
+/// `clayform generate`.
+#[derive(Debug, clap::Args)]
+pub struct GenerateArgs {
+    /// Scene: a TOML file with [[cameras]], or a built-in name.
+    #[arg(long, default_value = "tabletop")]
+    pub scene: String,
+    /// Episodes in the whole dataset (all shards).
+    #[arg(long)]
+    pub episodes: usize,
+    /// Dataset directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Dataset seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Generate only shard I of N (episodes e with e mod N = I), e.g. 0/4.
+    #[arg(long, value_name = "I/N", value_parser = parse_shard)]
+    pub shard: Option<(usize, usize)>,
+    /// Rendered size WxH (default: the scene's [render] resolution).
+    #[arg(long, value_name = "WxH", value_parser = parse_resolution)]
+    pub resolution: Option<[u32; 2]>,
+    /// Exact depth: no sensor noise or dropouts.
+    #[arg(long)]
+    pub no_noise: bool,
+}
+
+/// `clayform verify DIR`.
+#[derive(Debug, clap::Args)]
+pub struct VerifyArgs {
+    /// Dataset directory.
+    pub dir: PathBuf,
+}
+
+/// `clayform view DIR --episode E --frame F --out sheet.png`.
+#[derive(Debug, clap::Args)]
+pub struct ViewArgs {
+    /// Dataset directory.
+    pub dir: PathBuf,
+    /// Episode number.
+    #[arg(long, default_value_t = 0)]
+    pub episode: usize,
+    /// Frame number (0 = the initial state).
+    #[arg(long, default_value_t = 0)]
+    pub frame: usize,
+    /// Output PNG.
+    #[arg(long, default_value = "sheet.png")]
+    pub out: PathBuf,
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let bad = || format!("'{s}' is not I/N with 0 ≤ I < N");
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    if i < n { Ok((i, n)) } else { Err(bad()) }
+}
+
+fn parse_resolution(s: &str) -> Result<[u32; 2], String> {
+    let bad = || format!("'{s}' is not WxH (e.g. 160x120)");
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?);
+    if w == 0 || h == 0 || w > 8192 || h > 8192 {
+        return Err(bad());
+    }
+    Ok([w, h])
 }

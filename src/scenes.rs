@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clayform_sim::Scene;
 
+
 /// Built-in scenes: (name, file it came from, text).
 const BUILT_IN: &[(&str, &str, &str)] = &[
     (
@@ -22,9 +23,18 @@ const BUILT_IN: &[(&str, &str, &str)] = &[
 
 /// Loads a scene given as a path or a built-in name; returns it with the name it goes by.
 pub fn load(spec: &str) -> anyhow::Result<(Scene, PathBuf)> {
+    let (text, path) = load_text(spec)?;
+    Ok((Scene::from_toml(&text, &path)?, path))
+}
+
+/// The text of a scene file given as a path or a built-in name, with the name it goes by (the
+/// other stages read their own sections of it).
+pub fn load_text(spec: &str) -> anyhow::Result<(String, PathBuf)> {
     let path = Path::new(spec);
     if path.exists() {
-        return Ok((Scene::from_file(path)?, path.to_path_buf()));
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: cannot read the scene", path.display()))?;
+        return Ok((text, path.to_path_buf()));
     }
     let basename = |file: &str| {
         Path::new(file)
@@ -35,8 +45,7 @@ pub fn load(spec: &str) -> anyhow::Result<(Scene, PathBuf)> {
     if let Some((_, file, text)) = BUILT_IN.iter().find(|(name, file, _)| {
         *name == spec || *file == spec || basename(file).as_deref() == Some(spec)
     }) {
-        let file = PathBuf::from(file);
-        return Ok((Scene::from_toml(text, &file)?, file));
+        return Ok((text.to_string(), PathBuf::from(file)));
     }
     let names: Vec<&str> = BUILT_IN.iter().map(|(n, _, _)| *n).collect();
     Err(anyhow::anyhow!(

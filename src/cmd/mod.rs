@@ -1,6 +1,7 @@
 //! One `run` per subcommand.
 
 mod bench;
+mod data;
 mod fps;
 mod metrics;
 mod sim;
@@ -13,6 +14,9 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Metrics(a) => metrics::run(a),
         Command::Fps(a) => fps::run(a),
         Command::Sim(a) => sim::run(a),
+        Command::Generate(a) => data::generate(a),
+        Command::Verify(a) => data::verify(a),
+        Command::View(a) => data::view(a),
         Command::Bench(crate::args::BenchCommand::Sim(a)) => bench::sim(a),
     }
 }

@@ -31,6 +31,9 @@ pub mod simulator;
 pub mod solver;
 pub mod svd;
 
+/// Version of the simulator (recorded with generated data).
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
 pub use error::{Result, SimError};
 pub use grip::{FingerFrame, Grip};
 pub use math::Real;
