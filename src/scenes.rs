@@ -6,7 +6,6 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clayform_sim::Scene;
 
-
 /// Built-in scenes: (name, file it came from, text).
 const BUILT_IN: &[(&str, &str, &str)] = &[
     (

@@ -34,10 +34,12 @@ pub fn generate(args: GenerateArgs) -> anyhow::Result<()> {
     })?;
     pb.finish_and_clear();
     let wall = t0.elapsed().as_secs_f64();
+    // The shard's first episode, however this run got there: a resumed run writes the same.
     let first = summary
         .generated
-        .first()
-        .or(summary.skipped.first())
+        .iter()
+        .chain(&summary.skipped)
+        .min()
         .copied();
     let preview = args.out.join("preview.png");
     if let Some(e) = first {

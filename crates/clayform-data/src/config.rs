@@ -82,7 +82,10 @@ impl GenerateConfig {
             if r.iter().all(|v| v.is_finite()) && r[0] <= r[1] && r[0] >= lo && r[1] <= hi {
                 Ok(())
             } else {
-                Err(err(key, format!("{r:?} is not a range within [{lo}, {hi}]")))
+                Err(err(
+                    key,
+                    format!("{r:?} is not a range within [{lo}, {hi}]"),
+                ))
             }
         };
         if self.grips == 0 {
@@ -113,13 +116,20 @@ mod tests {
     fn defaults_and_errors() {
         let g = GenerateConfig::from_toml("name = \"x\"\n", Path::new("s.toml")).unwrap();
         assert_eq!(g, GenerateConfig::default());
-        let e = GenerateConfig::from_toml("[generate]\ncolors = [\"mauve\"]\n", Path::new("s.toml"))
-            .unwrap_err()
-            .to_string();
-        assert!(e.starts_with("s.toml: generate.colors: unknown colour 'mauve'"), "{e}");
+        let e =
+            GenerateConfig::from_toml("[generate]\ncolors = [\"mauve\"]\n", Path::new("s.toml"))
+                .unwrap_err()
+                .to_string();
+        assert!(
+            e.starts_with("s.toml: generate.colors: unknown colour 'mauve'"),
+            "{e}"
+        );
         let e = GenerateConfig::from_toml("[generate]\ngrip = 3\n", Path::new("s.toml"))
             .unwrap_err()
             .to_string();
-        assert!(e.contains("s.toml: line 2") && e.contains("unknown field"), "{e}");
+        assert!(
+            e.contains("s.toml: line 2") && e.contains("unknown field"),
+            "{e}"
+        );
     }
 }

@@ -9,9 +9,7 @@ use clayform_geom::io::npy::{write_array, write_points_f32};
 use clayform_geom::io::png::{write_depth, write_rgb};
 use clayform_geom::{GridSpec, Point};
 use clayform_render::noise::image_seed;
-use clayform_render::{
-    Finger, RenderSetup, Renderer, SceneState, Surface, occupancy_oracle,
-};
+use clayform_render::{Finger, RenderSetup, Renderer, SceneState, Surface, occupancy_oracle};
 use clayform_sim::{FingerFrame, Grip, Scene, SimError, Simulator};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -74,7 +72,10 @@ impl DatasetSpec {
             return Err(DataError::invalid(scene_file, "resolution has a zero side"));
         }
         if episodes == 0 {
-            return Err(DataError::invalid(scene_file, "--episodes must be at least 1"));
+            return Err(DataError::invalid(
+                scene_file,
+                "--episodes must be at least 1",
+            ));
         }
         Ok(DatasetSpec {
             scene,
@@ -99,7 +100,10 @@ impl DatasetSpec {
     pub fn renderer(&self) -> Result<Renderer> {
         let mut cfg = self.render.render.clone();
         cfg.noise.enabled = self.noise && cfg.noise.enabled;
-        Ok(Renderer::new(cfg, self.render.cameras_at(Some(self.resolution))?))
+        Ok(Renderer::new(
+            cfg,
+            self.render.cameras_at(Some(self.resolution))?,
+        ))
     }
 
     /// The generation record.
@@ -233,7 +237,10 @@ pub fn generate(
 ) -> Result<Summary> {
     let (si, sn) = shard;
     if sn == 0 || si >= sn {
-        return Err(DataError::invalid(out, format!("shard {si}/{sn}: need 0 ≤ I < N")));
+        return Err(DataError::invalid(
+            out,
+            format!("shard {si}/{sn}: need 0 ≤ I < N"),
+        ));
     }
     std::fs::create_dir_all(out).map_err(|e| DataError::io(out, e))?;
     crate::manifest::claim(out, &spec.record())?;
@@ -331,8 +338,7 @@ fn generate_episode(
         let mut tries = 0;
         let grip = loop {
             let particles = sim.particles();
-            let Some(grip) =
-                sample_grip(&mut rng, &particles, scene, &spec.generate, GRIP_TRIES)
+            let Some(grip) = sample_grip(&mut rng, &particles, scene, &spec.generate, GRIP_TRIES)
             else {
                 return Err(DataError::invalid(
                     &spec.scene_file,
@@ -408,7 +414,12 @@ fn generate_episode(
 }
 
 /// The fingers of a logged frame as capsules.
-pub fn fingers_of(scene_radius: f64, length: f64, left: Option<[f64; 3]>, right: Option<[f64; 3]>) -> Vec<Finger> {
+pub fn fingers_of(
+    scene_radius: f64,
+    length: f64,
+    left: Option<[f64; 3]>,
+    right: Option<[f64; 3]>,
+) -> Vec<Finger> {
     [left, right]
         .into_iter()
         .flatten()
@@ -429,7 +440,12 @@ struct FrameWriter<'a> {
 }
 
 impl FrameWriter<'_> {
-    fn write(&mut self, frame: usize, particles: &[Point], log: Option<&FingerFrame>) -> Result<()> {
+    fn write(
+        &mut self,
+        frame: usize,
+        particles: &[Point],
+        log: Option<&FingerFrame>,
+    ) -> Result<()> {
         let scene = &self.spec.scene;
         let record = match log {
             Some(l) => FrameRecord {
@@ -451,7 +467,12 @@ impl FrameWriter<'_> {
                 width: 0.0,
             },
         };
-        let fingers = fingers_of(scene.fingers.radius, scene.fingers.length, record.left, record.right);
+        let fingers = fingers_of(
+            scene.fingers.radius,
+            scene.fingers.length,
+            record.left,
+            record.right,
+        );
         let t = std::time::Instant::now();
         let cfg = self.renderer.config();
         let surface = Surface::from_particles(particles, self.particle_volume, cfg.surface_cell);

@@ -86,7 +86,10 @@ mod tests {
         assert_eq!(parse_episode_name("ep_0007"), Some(7));
         assert_eq!(parse_episode_name("ep_12345"), Some(12345));
         assert_eq!(parse_episode_name("ep_0007.partial"), None);
-        assert_eq!(json_path(&frame_dir(123).join("cam0.rgb.png")), "frames/000123/cam0.rgb.png");
+        assert_eq!(
+            json_path(&frame_dir(123).join("cam0.rgb.png")),
+            "frames/000123/cam0.rgb.png"
+        );
         assert_eq!(frame_files(6).len(), 14);
     }
 }

@@ -227,10 +227,16 @@ fn build(out: &Path, spec: &DatasetSpec, names: &[String]) -> Result<Manifest> {
         })
         .collect();
     let g = GridSpec::occupancy();
-    let classes = [("empty", 0u8), ("plasticine", 1), ("gripper", 2), ("plane", 3), ("ignore", 255)]
-        .into_iter()
-        .map(|(k, v)| (k.to_string(), v))
-        .collect();
+    let classes = [
+        ("empty", 0u8),
+        ("plasticine", 1),
+        ("gripper", 2),
+        ("plane", 3),
+        ("ignore", 255),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect();
     Ok(Manifest {
         dataset: spec.record(),
         cameras,
@@ -270,7 +276,9 @@ pub fn verify(dir: &Path) -> Result<VerifyReport> {
     let record: DatasetRecord = match read_json(&record_path) {
         Ok(r) => r,
         Err(e) => {
-            report.problems.push(format!("{e} (not a clayform dataset?)"));
+            report
+                .problems
+                .push(format!("{e} (not a clayform dataset?)"));
             return Ok(report);
         }
     };
@@ -284,14 +292,19 @@ pub fn verify(dir: &Path) -> Result<VerifyReport> {
             return Ok(report);
         }
     };
-    if manifest.dataset.scene_sha256 != record.scene_sha256 || manifest.dataset.seed != record.seed {
-        report
-            .problems
-            .push(format!("{}: made for another dataset.json", manifest_path.display()));
+    if manifest.dataset.scene_sha256 != record.scene_sha256 || manifest.dataset.seed != record.seed
+    {
+        report.problems.push(format!(
+            "{}: made for another dataset.json",
+            manifest_path.display()
+        ));
     }
     report.episodes_found = manifest.episodes.len();
-    let listed: BTreeMap<&str, &EpisodeEntry> =
-        manifest.episodes.iter().map(|e| (e.name.as_str(), e)).collect();
+    let listed: BTreeMap<&str, &EpisodeEntry> = manifest
+        .episodes
+        .iter()
+        .map(|e| (e.name.as_str(), e))
+        .collect();
     for e in 0..record.episodes {
         let name = episode_name(e);
         if !listed.contains_key(name.as_str()) {
@@ -320,9 +333,10 @@ pub fn verify(dir: &Path) -> Result<VerifyReport> {
         }
         for rel in expected {
             if !manifest.files.contains_key(&rel) {
-                report
-                    .problems
-                    .push(format!("{}: not in manifest.json", dir.join(&rel).display()));
+                report.problems.push(format!(
+                    "{}: not in manifest.json",
+                    dir.join(&rel).display()
+                ));
             }
         }
     }
@@ -350,7 +364,9 @@ pub fn verify(dir: &Path) -> Result<VerifyReport> {
             .collect()
     };
     report.files_checked = checks.len();
-    report.problems.extend(checks.into_iter().filter_map(|(_, p)| p));
+    report
+        .problems
+        .extend(checks.into_iter().filter_map(|(_, p)| p));
     for entry in std::fs::read_dir(dir).map_err(|e| DataError::io(dir, e))? {
         let entry = entry.map_err(|e| DataError::io(dir, e))?;
         let name = entry.file_name().to_string_lossy().into_owned();

@@ -115,7 +115,11 @@ impl Variation {
             .iter()
             .map(|p| {
                 let (x, y) = ((p[0] - cx) * sx, (p[1] - cy) * sy);
-                Point::new(cx + c * x - s * y, cy + s * x + c * y, floor + (p[2] - floor) * sz)
+                Point::new(
+                    cx + c * x - s * y,
+                    cy + s * x + c * y,
+                    floor + (p[2] - floor) * sz,
+                )
             })
             .collect();
         let shape = &object.shape;

@@ -22,13 +22,19 @@ pub fn contact_sheet(dir: &Path, episode: usize, frame: usize) -> Result<RgbImag
     if !ep.join(EPISODE_JSON).is_file() {
         return Err(DataError::invalid(
             &ep,
-            format!("no such complete episode (the dataset has {})", record.episodes),
+            format!(
+                "no such complete episode (the dataset has {})",
+                record.episodes
+            ),
         ));
     }
     if frame >= record.frames_per_episode {
         return Err(DataError::invalid(
             &ep,
-            format!("no frame {frame} (frames 0..{})", record.frames_per_episode - 1),
+            format!(
+                "no frame {frame} (frames 0..{})",
+                record.frames_per_episode - 1
+            ),
         ));
     }
     let fdir = ep.join(frame_dir(frame));
@@ -58,7 +64,11 @@ pub fn contact_sheet(dir: &Path, episode: usize, frame: usize) -> Result<RgbImag
     for c in 0..cams {
         blit(c, 0, &read_rgb(&fdir.join(rgb_name(c)))?);
         let depth = read_depth(&fdir.join(depth_name(c)))?;
-        blit(c, 1, &colorize_depth(&depth.data, depth.width, depth.height));
+        blit(
+            c,
+            1,
+            &colorize_depth(&depth.data, depth.width, depth.height),
+        );
     }
     let occ = read_array_shaped::<u8>(&fdir.join(OCC_ORACLE), &[Some(100), Some(100), Some(40)])?;
     let dims = [100, 100, 40];

@@ -194,12 +194,15 @@ impl RenderSetup {
             return Err(err("render.ambient".into(), "must be in [0, 1]".into()));
         }
         if !(0.0..=1.0).contains(&r.plane_opacity) {
-            return Err(err("render.plane_opacity".into(), "must be in [0, 1]".into()));
+            return Err(err(
+                "render.plane_opacity".into(),
+                "must be in [0, 1]".into(),
+            ));
         }
-        if let Some([w, h]) = r.resolution {
-            if w == 0 || h == 0 {
-                return Err(err("render.resolution".into(), "has a zero side".into()));
-            }
+        if let Some([w, h]) = r.resolution
+            && (w == 0 || h == 0)
+        {
+            return Err(err("render.resolution".into(), "has a zero side".into()));
         }
         let n = &r.noise;
         positive("noise.baseline", n.baseline)?;
@@ -267,7 +270,10 @@ impl CameraConfig {
     /// The camera at its native resolution, or why it cannot be built.
     pub fn native_camera(&self) -> std::result::Result<Camera, String> {
         if self.width == 0 || self.height == 0 {
-            return Err(format!("image size {}×{} has a zero side", self.width, self.height));
+            return Err(format!(
+                "image size {}×{} has a zero side",
+                self.width, self.height
+            ));
         }
         let explicit = [self.fx, self.fy, self.cx, self.cy];
         let intrinsics = match (self.hfov_deg, explicit) {
@@ -291,13 +297,8 @@ impl CameraConfig {
         let camera = match (self.position, self.look_at, self.extrinsics) {
             (Some(p), Some(t), None) => {
                 let up = self.up.unwrap_or([0.0, 0.0, 1.0]);
-                Camera::look_at(
-                    intrinsics,
-                    Point::from(p),
-                    Point::from(t),
-                    Vector::from(up),
-                )
-                .map_err(|e| e.to_string())?
+                Camera::look_at(intrinsics, Point::from(p), Point::from(t), Vector::from(up))
+                    .map_err(|e| e.to_string())?
             }
             (None, None, Some(m)) => {
                 if self.up.is_some() {
@@ -381,13 +382,27 @@ look_at = [0.0, 0.0, 0.0]
     #[test]
     fn refuses_bad_cameras() {
         let bad = [
-            (CAM.replace("hfov_deg = 69.0", "hfov_deg = 69.0\nfx = 500.0"), "either hfov_deg"),
-            (CAM.replace("look_at = [0.0, 0.0, 0.0]", "look_at = [0.5, 0.5, 0.9]"), "looks away"),
-            (CAM.replace("width = 640", "width = 640\nfov = 3"), "unknown field"),
-            (CAM.replace("position = [0.0, -0.05, 0.4]\n", ""), "position and look_at"),
+            (
+                CAM.replace("hfov_deg = 69.0", "hfov_deg = 69.0\nfx = 500.0"),
+                "either hfov_deg",
+            ),
+            (
+                CAM.replace("look_at = [0.0, 0.0, 0.0]", "look_at = [0.5, 0.5, 0.9]"),
+                "looks away",
+            ),
+            (
+                CAM.replace("width = 640", "width = 640\nfov = 3"),
+                "unknown field",
+            ),
+            (
+                CAM.replace("position = [0.0, -0.05, 0.4]\n", ""),
+                "position and look_at",
+            ),
         ];
         for (text, want) in bad {
-            let e = RenderSetup::from_toml(&text, Path::new("s.toml")).unwrap_err().to_string();
+            let e = RenderSetup::from_toml(&text, Path::new("s.toml"))
+                .unwrap_err()
+                .to_string();
             assert!(e.contains("s.toml") && e.contains(want), "{e}");
         }
         let e = RenderSetup::from_toml("[render]\nsurface_cell = -1.0\n", Path::new("s.toml"))

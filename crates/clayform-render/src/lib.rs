@@ -10,6 +10,8 @@
 //!   sensor model of [`noise`]) for every camera.
 //! - [`occupancy_oracle`]: the 100 × 100 × 40 semantic occupancy of the same state.
 #![warn(missing_docs)]
+// Index loops mirror the rasteriser's and splatter's pixel/node arithmetic.
+#![allow(clippy::needless_range_loop)]
 
 pub mod config;
 pub mod error;

@@ -42,14 +42,16 @@ pub fn sensor_depth(
                 // Draws happen in a fixed order whatever the outcome, so one pixel's fate does
                 // not shift its neighbours' noise.
                 let (u_edge, u_graze, g) = (rng.r#gen::<f64>(), rng.r#gen::<f64>(), gaussian(rng));
-                let edge = [(0i64, -1i64), (0, 1), (-1, 0), (1, 0)].iter().any(|&(dx, dy)| {
-                    let (nx, ny) = (x as i64 + dx, y as i64 + dy);
-                    if nx < 0 || ny < 0 || nx >= width as i64 || ny >= height as i64 {
-                        return false;
-                    }
-                    let zn = depth[ny as usize * width + nx as usize];
-                    !valid(zn) || (zn - z).abs() as f64 > cfg.edge_threshold
-                });
+                let edge = [(0i64, -1i64), (0, 1), (-1, 0), (1, 0)]
+                    .iter()
+                    .any(|&(dx, dy)| {
+                        let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                        if nx < 0 || ny < 0 || nx >= width as i64 || ny >= height as i64 {
+                            return false;
+                        }
+                        let zn = depth[ny as usize * width + nx as usize];
+                        !valid(zn) || (zn - z).abs() as f64 > cfg.edge_threshold
+                    });
                 if edge && u_edge < cfg.edge_dropout {
                     continue;
                 }

@@ -36,26 +36,30 @@ pub fn occupancy_oracle(
     let plane_k = plane_k.map(|i| i[2]);
     let bounds = surface.bounds();
     let mut data = vec![class::EMPTY; spec.len()];
-    data.par_chunks_mut(ny * nz).enumerate().for_each(|(i, slab)| {
-        for j in 0..ny {
-            for k in 0..nz {
-                let c = spec.centre([i, j, k]);
-                let in_box = |(lo, hi): ([f64; 3], [f64; 3])| (0..3).all(|a| c[a] >= lo[a] && c[a] <= hi[a]);
-                slab[j * nz + k] = if fingers.iter().any(|f| f.contains(&c)) {
-                    class::GRIPPER
-                } else if bounds.is_some_and(in_box) && surface.contains(&c) {
-                    class::PLASTICINE
-                } else if Some(k) == plane_k
-                    && c.x.abs() <= 0.5 * plane_size[0]
-                    && c.y.abs() <= 0.5 * plane_size[1]
-                {
-                    class::PLANE
-                } else {
-                    class::EMPTY
-                };
+    data.par_chunks_mut(ny * nz)
+        .enumerate()
+        .for_each(|(i, slab)| {
+            for j in 0..ny {
+                for k in 0..nz {
+                    let c = spec.centre([i, j, k]);
+                    let in_box = |(lo, hi): ([f64; 3], [f64; 3])| {
+                        (0..3).all(|a| c[a] >= lo[a] && c[a] <= hi[a])
+                    };
+                    slab[j * nz + k] = if fingers.iter().any(|f| f.contains(&c)) {
+                        class::GRIPPER
+                    } else if bounds.is_some_and(in_box) && surface.contains(&c) {
+                        class::PLASTICINE
+                    } else if Some(k) == plane_k
+                        && c.x.abs() <= 0.5 * plane_size[0]
+                        && c.y.abs() <= 0.5 * plane_size[1]
+                    {
+                        class::PLANE
+                    } else {
+                        class::EMPTY
+                    };
+                }
             }
-        }
-    });
+        });
     let _ = nx;
     VoxelGrid::from_data(*spec, data).expect("sized to the spec")
 }
@@ -73,7 +77,11 @@ mod tests {
         for i in 0..20 {
             for j in 0..20 {
                 for k in 0..10 {
-                    pts.push(Point::new(-0.016 + (i as f64 + 0.5) * s, -0.016 + (j as f64 + 0.5) * s, (k as f64 + 0.5) * s));
+                    pts.push(Point::new(
+                        -0.016 + (i as f64 + 0.5) * s,
+                        -0.016 + (j as f64 + 0.5) * s,
+                        (k as f64 + 0.5) * s,
+                    ));
                 }
             }
         }
@@ -82,10 +90,19 @@ mod tests {
         let occ = occupancy_oracle(&spec, &surf, &[finger], [0.4, 0.4]);
         let count = |c: u8| occ.data.iter().filter(|&&v| v == c).count();
         assert_eq!(count(class::PLANE), 100 * 100);
-        assert!(occ.data.iter().enumerate().all(|(l, &v)| (v == class::PLANE) == (spec.unlinear(l)[2] == 4)));
+        assert!(
+            occ.data
+                .iter()
+                .enumerate()
+                .all(|(l, &v)| (v == class::PLANE) == (spec.unlinear(l)[2] == 4))
+        );
         // Without the finger: the box, 16 × 16 × 8 voxels less its rounded edges.
         let bare = occupancy_oracle(&spec, &surf, &[], [0.4, 0.4]);
-        let bare_plast = bare.data.iter().filter(|&&v| v == class::PLASTICINE).count();
+        let bare_plast = bare
+            .data
+            .iter()
+            .filter(|&&v| v == class::PLASTICINE)
+            .count();
         let ratio = bare_plast as f64 / (16.0 * 16.0 * 8.0);
         assert!(ratio > 0.95 && ratio <= 1.0, "{bare_plast}");
         // With it, the finger's voxels inside the box are gripper instead.

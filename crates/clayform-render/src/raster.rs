@@ -111,7 +111,11 @@ impl Framebuffer {
             .iter()
             .map(|&p| {
                 let q = cam.to_cam(p);
-                [cam.fx * q[0] / q[2] + cam.cx, cam.fy * q[1] / q[2] + cam.cy, q[2]]
+                [
+                    cam.fx * q[0] / q[2] + cam.cx,
+                    cam.fy * q[1] / q[2] + cam.cy,
+                    q[2],
+                ]
             })
             .collect();
         let (w, h) = (self.width as i64, self.height as i64);

@@ -192,14 +192,17 @@ impl Renderer {
 
     fn shade(&self, cam: &CamF, fb: &Framebuffer, color: [u8; 3]) -> RawView {
         let cfg = &self.config;
-        let lin = |c: [u8; 3]| c.map(|v| srgb_to_linear(v));
+        let lin = |c: [u8; 3]| c.map(srgb_to_linear);
         let albedo = [lin([0; 3]), lin(color), lin(FINGER_GREY), lin(FRAME_GREY)];
         let (sky, floor, tint) = (lin(SKY), lin(FLOOR), lin(cfg.plane_tint));
         let key = normalize(KEY.0);
         let fill = normalize(FILL.0);
         let ambient = cfg.ambient as f32;
         let alpha = cfg.plane_opacity as f32;
-        let half = [0.5 * cfg.plane_size[0] as f32, 0.5 * cfg.plane_size[1] as f32];
+        let half = [
+            0.5 * cfg.plane_size[0] as f32,
+            0.5 * cfg.plane_size[1] as f32,
+        ];
         let n = fb.width * fb.height;
         let mut rgb = vec![0u8; n * 3];
         let mut cos_incidence = vec![0f32; n];
@@ -224,7 +227,11 @@ impl Renderer {
                 if alpha > 0.0 && dw[2].abs() > 1e-6 {
                     let t_plane = -cam.c[2] / dw[2];
                     let ray_len = (dc[0] * dc[0] + dc[1] * dc[1] + 1.0).sqrt();
-                    let t_hit = if z.is_finite() { z * ray_len } else { f32::INFINITY };
+                    let t_hit = if z.is_finite() {
+                        z * ray_len
+                    } else {
+                        f32::INFINITY
+                    };
                     let px = cam.c[0] + t_plane * dw[0];
                     let py = cam.c[1] + t_plane * dw[1];
                     if t_plane > 0.0

@@ -70,8 +70,9 @@ impl Surface {
         let reach = 2.0 * spacing;
         let pad = (reach / cell).ceil() + 2.0;
         let origin = lo.map(|v| ((v - reach) / cell).floor() * cell - 2.0 * cell);
-        let dims: [usize; 3] =
-            std::array::from_fn(|a| ((hi[a] - origin[a]) / cell).ceil() as usize + pad as usize + 1);
+        let dims: [usize; 3] = std::array::from_fn(|a| {
+            ((hi[a] - origin[a]) / cell).ceil() as usize + pad as usize + 1
+        });
         let [nx, ny, _] = dims;
         let per = (2.0 * reach / cell).ceil() as usize + 1;
         let splat = |field: &mut Vec<f32>, p: &Point| {
@@ -163,7 +164,8 @@ impl Surface {
     /// World bounding box of the field's grid (`None` when empty): nothing is inside beyond it.
     pub fn bounds(&self) -> Option<([f64; 3], [f64; 3])> {
         (self.dims[0] > 0).then(|| {
-            let hi = std::array::from_fn(|a| self.origin[a] + (self.dims[a] - 1) as f64 * self.cell);
+            let hi =
+                std::array::from_fn(|a| self.origin[a] + (self.dims[a] - 1) as f64 * self.cell);
             (self.origin, hi)
         })
     }
@@ -206,13 +208,7 @@ fn extract(field: &[f32], dims: [usize; 3], origin: [f64; 3], cell: f64) -> Mesh
     // Negative inside, as the mesher expects; the field is stored in its x-fastest order.
     let sdf: Vec<f32> = field.iter().map(|&v| ISO_LEVEL - v).collect();
     let mut buf = SurfaceNetsBuffer::default();
-    surface_nets(
-        &sdf,
-        &shape,
-        [0; 3],
-        dims.map(|d| d as u32 - 1),
-        &mut buf,
-    );
+    surface_nets(&sdf, &shape, [0; 3], dims.map(|d| d as u32 - 1), &mut buf);
     let positions = buf
         .positions
         .iter()
@@ -272,9 +268,17 @@ mod tests {
         let surf = Surface::from_particles(&pts, s * s * s, 0.001);
         // Along the vertical line through the centre the field crosses ½ at the top face.
         let f = |z: f64| surf.field_at(&Point::new(0.0, 0.0, z));
-        eprintln!("{:?}", [0.005, 0.01, 0.015, 0.02, 0.021, 0.022, 0.024].map(f));
+        eprintln!(
+            "{:?}",
+            [0.005, 0.01, 0.015, 0.02, 0.021, 0.022, 0.024].map(f)
+        );
         assert!(f(0.010) > 0.99 && f(0.024) < 0.01);
-        assert!(f(0.0205) > 0.5 && f(0.0215) < 0.5, "{} {}", f(0.0205), f(0.0215));
+        assert!(
+            f(0.0205) > 0.5 && f(0.0215) < 0.5,
+            "{} {}",
+            f(0.0205),
+            f(0.0215)
+        );
         // Corners are rounded, so the volume is a little less than the box's.
         let v = 0.06 * 0.06 * 0.021;
         let got = surf.volume();
@@ -284,7 +288,13 @@ mod tests {
             let c = Point::new(p[0] as f64, p[1] as f64, p[2] as f64);
             assert!((surf.field_at(&c) - 0.5).abs() < 0.12, "{c:?}");
             let out = c - Point::new(0.0, 0.0, 0.0105);
-            assert!(out.dot(&nalgebra::Vector3::new(n[0] as f64, n[1] as f64, n[2] as f64)) > 0.0);
+            assert!(
+                out.dot(&nalgebra::Vector3::new(
+                    n[0] as f64,
+                    n[1] as f64,
+                    n[2] as f64
+                )) > 0.0
+            );
         }
     }
 

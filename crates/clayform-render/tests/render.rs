@@ -76,9 +76,16 @@ fn particle_sphere_renders_with_analytic_depth() {
         let cam = &nc.camera;
         let pts = back_project(cam, raw, Label::Plasticine);
         assert!(pts.len() > 300, "{}: {} pixels", nc.name, pts.len());
-        let err: Vec<f64> = pts.iter().map(|(_, p)| ((p - c).norm() - r).abs()).collect();
+        let err: Vec<f64> = pts
+            .iter()
+            .map(|(_, p)| ((p - c).norm() - r).abs())
+            .collect();
         let (med, max) = (median(err.clone()), err.iter().cloned().fold(0.0, f64::max));
-        assert!(med < 0.2e-3 && max < 0.8e-3, "{}: median {med}, max {max}", nc.name);
+        assert!(
+            med < 0.2e-3 && max < 0.8e-3,
+            "{}: median {med}, max {max}",
+            nc.name
+        );
         // The sensor's millimetres: still on the sphere.
         let w = raw.width as usize;
         let mm: Vec<f64> = pts
@@ -167,7 +174,11 @@ fn bottom_cameras_see_the_underside_through_the_plane() {
             assert!(median(err) < 0.2e-3, "{}", nc.name);
             // Nothing above the bottom face inside the footprint: that is inside the box.
             let hidden = |p: &Point| p.x.abs() < 0.025 && p.y.abs() < 0.025 && p.z > 0.004;
-            assert!(!pts.iter().any(|(_, p)| hidden(p)), "{} sees through", nc.name);
+            assert!(
+                !pts.iter().any(|(_, p)| hidden(p)),
+                "{} sees through",
+                nc.name
+            );
             // The acrylic tints the view but hides nothing: those pixels are bluish, not the room.
             for (k, _) in face {
                 let px = &raw.rgb[k * 3..k * 3 + 3];
@@ -252,7 +263,9 @@ fn depth_lands_on_the_surface_and_the_oracle() {
             (-1..=1).any(|dj| {
                 (-1..=1).any(|dk| {
                     let q = [c[0] + di, c[1] + dj, c[2] + dk];
-                    q.iter().zip(spec.dims).all(|(&x, n)| x >= 0 && (x as usize) < n)
+                    q.iter()
+                        .zip(spec.dims)
+                        .all(|(&x, n)| x >= 0 && (x as usize) < n)
                         && *occ.get(q.map(|x| x as usize)) == class::PLASTICINE
                 })
             })
@@ -293,6 +306,10 @@ fn depth_lands_on_the_surface_and_the_oracle() {
         assert!(n > 1000, "{}: {n}", nc.name);
         let med = median(err);
         assert!(med < 0.5e-3, "{}: median {med}", nc.name);
-        assert!(outside == 0, "{}: {outside} of {n} points off the oracle", nc.name);
+        assert!(
+            outside == 0,
+            "{}: {outside} of {n} points off the oracle",
+            nc.name
+        );
     }
 }
