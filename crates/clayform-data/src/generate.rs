@@ -124,25 +124,6 @@ impl DatasetSpec {
     }
 }
 
-/// Finger poses of one stored frame.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct FrameRecord {
-    /// Frame index (0 = initial state).
-    pub frame: usize,
-    /// Grip in progress (0-based), if any.
-    pub grip: Option<usize>,
-    /// "initial", "close" or "open".
-    pub phase: String,
-    /// Left finger centre (world m), when the gripper is down.
-    pub left: Option<[f64; 3]>,
-    /// Right finger centre.
-    pub right: Option<[f64; 3]>,
-    /// Gripper rotation about z (rad).
-    pub rz: f64,
-    /// Distance between the finger centres (m).
-    pub width: f64,
-}
-
 /// One executed grip.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GripRecord {
@@ -175,8 +156,9 @@ pub struct EpisodeRecord {
     pub finger_length: f64,
     /// The grips.
     pub grips: Vec<GripRecord>,
-    /// Every stored frame's finger poses.
-    pub frames: Vec<FrameRecord>,
+    /// Every stored frame's finger poses; frame 0 (the initial state) has phase "initial"
+    /// and no fingers.
+    pub frames: Vec<FingerFrame>,
     /// sha256 of every file of the episode (paths relative to its directory).
     pub files: BTreeMap<String, String>,
 }
@@ -347,7 +329,6 @@ fn generate_episode(
                     ),
                 ));
             };
-            let t0 = std::time::Instant::now();
             let mut sim_time = 0.0;
             let mut last = std::time::Instant::now();
             let result = sim.execute_grip(&grip, g, &mut |s: &Simulator| {
@@ -365,7 +346,6 @@ fn generate_episode(
                     }
                 }
             });
-            let _ = t0;
             writer.seconds.simulate += sim_time;
             match result {
                 Ok(_) => break grip,
@@ -435,7 +415,7 @@ struct FrameWriter<'a> {
     color: [u8; 3],
     particle_volume: f64,
     seconds: Seconds,
-    frames: Vec<FrameRecord>,
+    frames: Vec<FingerFrame>,
     error: Option<DataError>,
 }
 
@@ -448,16 +428,8 @@ impl FrameWriter<'_> {
     ) -> Result<()> {
         let scene = &self.spec.scene;
         let record = match log {
-            Some(l) => FrameRecord {
-                frame,
-                grip: l.grip,
-                phase: l.phase.clone(),
-                left: l.left,
-                right: l.right,
-                rz: l.rz,
-                width: l.width,
-            },
-            None => FrameRecord {
+            Some(l) => l.clone(),
+            None => FingerFrame {
                 frame,
                 grip: None,
                 phase: "initial".into(),

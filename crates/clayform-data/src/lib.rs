@@ -20,6 +20,6 @@ pub mod sheet;
 
 pub use config::GenerateConfig;
 pub use error::{DataError, Result};
-pub use generate::{DatasetSpec, EpisodeRecord, FrameRecord, Progress, Summary, generate};
+pub use generate::{DatasetSpec, EpisodeRecord, Progress, Summary, generate};
 pub use manifest::{DatasetRecord, Manifest, VerifyReport, verify};
 pub use sheet::contact_sheet;

@@ -94,6 +94,8 @@ const FRAME_GREY: [u8; 3] = [178, 181, 186];
 /// The room: light above, darker below.
 const SKY: [u8; 3] = [214, 218, 224];
 const FLOOR: [u8; 3] = [92, 90, 88];
+/// Surfaces this close to the plane (m) rest on it.
+const ON_PLANE: f32 = 0.002;
 /// Entries of the linear → sRGB table.
 const SRGB_LUT: usize = 4096;
 
@@ -224,21 +226,21 @@ impl Renderer {
                     albedo[label as usize].map(|a| a * light)
                 };
                 // The acrylic tints whatever lies beyond its plane z = 0 within its extent.
+                // What rests on it (within ON_PLANE of z = 0, its bottom as the surface rounds
+                // it) counts as beyond it from below and in front of it from above.
                 if alpha > 0.0 && dw[2].abs() > 1e-6 {
                     let t_plane = -cam.c[2] / dw[2];
                     let ray_len = (dc[0] * dc[0] + dc[1] * dc[1] + 1.0).sqrt();
-                    let t_hit = if z.is_finite() {
-                        z * ray_len
-                    } else {
-                        f32::INFINITY
-                    };
+                    let hit_z = cam.c[2] + z * ray_len * dw[2];
+                    let beyond = !z.is_finite()
+                        || if cam.c[2] < 0.0 {
+                            hit_z > -ON_PLANE
+                        } else {
+                            hit_z < -ON_PLANE
+                        };
                     let px = cam.c[0] + t_plane * dw[0];
                     let py = cam.c[1] + t_plane * dw[1];
-                    if t_plane > 0.0
-                        && t_plane <= t_hit + 1e-4
-                        && px.abs() <= half[0]
-                        && py.abs() <= half[1]
-                    {
+                    if t_plane > 0.0 && beyond && px.abs() <= half[0] && py.abs() <= half[1] {
                         c = std::array::from_fn(|i| c[i] * (1.0 - alpha) + tint[i] * alpha);
                     }
                 }

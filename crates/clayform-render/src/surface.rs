@@ -1,7 +1,8 @@
 //! The plasticine's surface: a smooth closed iso-surface of the particles' volume fraction.
 //!
 //! Each particle spreads its volume over a fine grid with a cubic B-spline scaled to the particle
-//! spacing (the cube root of a particle's volume), and the surface is the ½ level of that volume
+//! spacing (the cube root of a particle's volume), smoothed by one binomial pass per axis, and
+//! the surface is the ½ level of that volume
 //! fraction. Across a flat face of a uniformly filled body the symmetric kernel turns the step
 //! 1 → 0 into a ramp crossing ½ exactly at the face, so flat faces come out where the body ends,
 //! half a particle spacing beyond the outermost particles. The mesh is extracted
@@ -68,8 +69,8 @@ impl Surface {
         // lattice sum to exactly 1 inside and ½ on a face; it reaches 2 spacings.
         let spacing = particle_volume.cbrt();
         let reach = 2.0 * spacing;
-        let pad = (reach / cell).ceil() + 2.0;
-        let origin = lo.map(|v| ((v - reach) / cell).floor() * cell - 2.0 * cell);
+        let pad = (reach / cell).ceil() + 3.0;
+        let origin = lo.map(|v| ((v - reach) / cell).floor() * cell - 3.0 * cell);
         let dims: [usize; 3] = std::array::from_fn(|a| {
             ((hi[a] - origin[a]) / cell).ceil() as usize + pad as usize + 1
         });
@@ -122,6 +123,11 @@ impl Surface {
         // Each particle carries its volume: the sum is the volume fraction.
         let scale = (particle_volume / spacing.powi(3)) as f32;
         field.iter_mut().for_each(|v| *v *= scale);
+        // One binomial pass per axis takes out the jitter of the particle sampling (a speckled
+        // surface and normals); being symmetric it leaves flat faces where they are.
+        for (axis, stride) in [(0, 1), (1, nx), (2, nx * ny)] {
+            blur_axis(&mut field, dims, axis, stride);
+        }
         let mesh = extract(&field, dims, origin, cell);
         Surface {
             origin,
@@ -187,6 +193,28 @@ impl Surface {
             }
         }
         n as f64 * self.cell.powi(3)
+    }
+}
+
+/// One [1 2 1]/4 pass along `axis` (zero beyond the ends, which the padding keeps empty).
+fn blur_axis(field: &mut [f32], dims: [usize; 3], axis: usize, stride: usize) {
+    let n = dims[axis];
+    let mut line = vec![0f32; n];
+    for l in 0..field.len() / n {
+        // Index of the line's first node: lines are enumerated over the other two axes.
+        let start = match axis {
+            0 => l * n,
+            1 => (l / dims[0]) * dims[0] * n + l % dims[0],
+            _ => l,
+        };
+        for t in 0..n {
+            line[t] = field[start + t * stride];
+        }
+        for t in 0..n {
+            let prev = if t > 0 { line[t - 1] } else { 0.0 };
+            let next = if t + 1 < n { line[t + 1] } else { 0.0 };
+            field[start + t * stride] = 0.25 * prev + 0.5 * line[t] + 0.25 * next;
+        }
     }
 }
 

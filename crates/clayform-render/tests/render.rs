@@ -6,7 +6,8 @@ use std::path::Path;
 
 use clayform_geom::{Camera, GridSpec, Point, PointIndex};
 use clayform_render::{
-    Finger, Label, RawView, RenderSetup, Renderer, SceneState, Surface, class, occupancy_oracle,
+    Finger, Label, RawView, RenderSetup, Renderer, RgbdView, SceneState, Surface, class,
+    occupancy_oracle,
 };
 
 const TABLETOP: &str = include_str!("../../../configs/tabletop.toml");
@@ -51,6 +52,19 @@ fn back_project(cam: &Camera, view: &RawView, label: Label) -> Vec<(usize, Point
         .collect()
 }
 
+/// Exact and sensor images of the plasticine `surf` in `color` from the tabletop cameras.
+fn views(surf: &Surface, color: [u8; 3]) -> (Renderer, Vec<RawView>, Vec<RgbdView>) {
+    let rend = renderer([320, 240]);
+    let state = SceneState {
+        surface: surf,
+        color,
+        fingers: &[],
+    };
+    let raws = rend.render_raw(&state);
+    let sensors = rend.render(&state, None);
+    (rend, raws, sensors)
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -64,14 +78,7 @@ fn particle_sphere_renders_with_analytic_depth() {
     });
     let vol = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3) / pts.len() as f64;
     let surf = Surface::from_particles(&pts, vol, 0.001);
-    let rend = renderer([320, 240]);
-    let state = SceneState {
-        surface: &surf,
-        color: [40, 90, 210],
-        fingers: &[],
-    };
-    let raws = rend.render_raw(&state);
-    let sensors = rend.render(&state, None);
+    let (rend, raws, sensors) = views(&surf, [40, 90, 210]);
     for ((nc, raw), sensor) in rend.cameras().iter().zip(&raws).zip(&sensors) {
         let cam = &nc.camera;
         let pts = back_project(cam, raw, Label::Plasticine);
@@ -271,14 +278,7 @@ fn depth_lands_on_the_surface_and_the_oracle() {
             })
         })
     };
-    let rend = renderer([320, 240]);
-    let state = SceneState {
-        surface: &surf,
-        color: [235, 120, 170],
-        fingers: &[],
-    };
-    let raws = rend.render_raw(&state);
-    let sensors = rend.render(&state, None);
+    let (rend, raws, sensors) = views(&surf, [235, 120, 170]);
     for ((nc, raw), sensor) in rend.cameras().iter().zip(&raws).zip(&sensors) {
         let cam = &nc.camera;
         let w = raw.width as usize;
