@@ -1,6 +1,7 @@
 //! `clayform generate`, `verify` and `view` as a user runs them (issue #4): a two-episode
-//! dataset at 160×120, killed and resumed, byte-identical to an uninterrupted run; checksums
-//! that catch a flipped byte; files that numpy and an independent PNG decoder read.
+//! dataset at 160×120, made again as two concurrent shards, one killed and resumed,
+//! byte-identical to the uninterrupted run; checksums that catch a flipped byte; files that numpy
+//! and an independent PNG decoder read.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -86,43 +87,64 @@ fn generate_kill_resume_verify_view() {
     assert_eq!(summary["generated"], serde_json::json!([0, 1]));
     assert_eq!(summary["frames"], 242);
 
-    // Killed in the middle of the second episode, then resumed with the same arguments.
-    let mut child = bin()
-        .args([GEN, &["--out", s(&b)]].concat())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    // The same dataset as two shards running at once into one directory, shard 1 killed in
+    // the middle of its episode and resumed with the same arguments.
+    let spawn = |shard: &str| {
+        bin()
+            .args([GEN, &["--out", s(&b), "--shard", shard]].concat())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let shard0 = spawn("0/2");
+    let mut shard1 = spawn("1/2");
     let marker = b.join("ep_0001.partial/frames/000030/particles.npy");
     let t0 = Instant::now();
     while !marker.exists() {
         assert!(t0.elapsed() < Duration::from_secs(600), "no progress");
         assert!(
-            child.try_wait().unwrap().is_none(),
+            shard1.try_wait().unwrap().is_none(),
             "finished before it could be killed"
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-    child.kill().unwrap();
-    child.wait().unwrap();
+    shard1.kill().unwrap();
+    shard1.wait().unwrap();
+    let first = ok(&shard0.wait_with_output().unwrap());
+    assert_eq!(first["generated"], serde_json::json!([0]));
     assert!(b.join("ep_0000/episode.json").is_file());
-    assert!(!b.join("manifest.json").exists());
-    let resumed = ok(&run(&[GEN, &["--out", s(&b)]].concat()));
-    assert_eq!(resumed["skipped"], serde_json::json!([0]));
+    assert!(b.join("ep_0001.partial").is_dir());
+    let resumed = ok(&run(&[GEN, &["--out", s(&b), "--shard", "1/2"]].concat()));
     assert_eq!(resumed["redone"], serde_json::json!([1]));
     assert_eq!(resumed["generated"], serde_json::json!([1]));
+    let again = ok(&run(&[GEN, &["--out", s(&b), "--shard", "1/2"]].concat()));
+    assert_eq!(again["skipped"], serde_json::json!([1]));
+    assert_eq!(again["generated"], serde_json::json!([]));
 
-    // Byte-identical, file for file.
+    // Byte-identical to the uninterrupted, unsharded run, file for file; each shard wrote its
+    // own preview.
     let (fa, fb) = (files(&a), files(&b));
-    assert_eq!(fa, fb);
-    assert_eq!(fa.len(), 2 * 121 * 14 + 2 + 3, "{:?}", &fa[..5]);
-    for f in &fa {
+    let data = |f: &Vec<PathBuf>| -> Vec<PathBuf> {
+        f.iter()
+            .filter(|p| !p.to_string_lossy().starts_with("preview"))
+            .cloned()
+            .collect()
+    };
+    assert_eq!(data(&fa), data(&fb));
+    assert_eq!(data(&fa).len(), 2 * 121 * 14 + 2 + 2, "{:?}", &fa[..5]);
+    for f in &data(&fa) {
         assert!(
             std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
             "{} differs",
             f.display()
         );
     }
+    assert_eq!(
+        std::fs::read(a.join("preview.png")).unwrap(),
+        std::fs::read(b.join("preview.shard-0-of-2.png")).unwrap()
+    );
+    assert!(b.join("preview.shard-1-of-2.png").is_file());
 
     // A run with other arguments into the same directory is refused.
     let err = one_line_error(&run(&[

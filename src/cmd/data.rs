@@ -41,7 +41,11 @@ pub fn generate(args: GenerateArgs) -> anyhow::Result<()> {
         .chain(&summary.skipped)
         .min()
         .copied();
-    let preview = args.out.join("preview.png");
+    // Shards of one dataset each write their own preview, so that none overwrites another's.
+    let preview = match args.shard {
+        Some((i, n)) => args.out.join(format!("preview.shard-{i}-of-{n}.png")),
+        None => args.out.join("preview.png"),
+    };
     if let Some(e) = first {
         // The middle of the first grip: fingers down, object deformed.
         let f = (1 + spec.scene.grip.closing_frames).min(spec.frames_per_episode() - 1);

@@ -2,6 +2,7 @@
 //! against its own mesh and the oracle, and the bottom cameras' view through the plane. The
 //! cameras are the tabletop scene's (`configs/tabletop.toml`).
 
+use std::ops::ControlFlow;
 use std::path::Path;
 
 use clayform_geom::{Camera, GridSpec, Point, PointIndex};
@@ -9,6 +10,7 @@ use clayform_render::{
     Finger, Label, RawView, RenderSetup, Renderer, RgbdView, SceneState, Surface, class,
     occupancy_oracle,
 };
+use clayform_sim::{Scene, Simulator};
 
 const TABLETOP: &str = include_str!("../../../configs/tabletop.toml");
 
@@ -251,6 +253,42 @@ fn depth_lands_on_the_surface_and_the_oracle() {
         !(p.x.abs() < 0.008 && p.z > 0.012)
     });
     let surf = Surface::from_particles(&pts, s * s * s, 0.001);
+    lands_on_surface_and_oracle(&surf, &[]);
+}
+
+#[test]
+fn a_simulated_grip_lands_on_its_surface_and_oracle() {
+    // The tabletop slab 25 frames into its standard grip: fingers pressed in, material bulging.
+    let scene = Scene::from_toml(TABLETOP, Path::new("configs/tabletop.toml")).unwrap();
+    let mut sim = Simulator::new(scene.clone());
+    let mut frames = 0;
+    sim.execute_grip(&scene.standard_grip(), 0, &mut |_| {
+        frames += 1;
+        if frames < 25 {
+            ControlFlow::Continue(())
+        } else {
+            ControlFlow::Break(())
+        }
+    })
+    .unwrap();
+    let o = &scene.object;
+    let vol = o.shape.area() * o.shape.height() / o.particles as f64;
+    let surf = Surface::from_particles(&sim.particles(), vol, 0.001);
+    let log = sim.finger_log().last().unwrap();
+    let f = &scene.fingers;
+    let fingers: Vec<Finger> = [log.left, log.right]
+        .into_iter()
+        .flatten()
+        .map(|c| Finger::vertical(c, f.radius, f.length))
+        .collect();
+    assert_eq!(fingers.len(), 2);
+    lands_on_surface_and_oracle(&surf, &fingers);
+}
+
+/// Noise-free depth (whole millimetres) of the plasticine, back-projected by every camera, lies
+/// on the renderer's mesh (median < 0.5 mm) and within one voxel of an oracle plasticine voxel;
+/// finger pixels within one voxel of an oracle gripper voxel.
+fn lands_on_surface_and_oracle(surf: &Surface, fingers: &[Finger]) {
     let mesh = &surf.mesh;
     let v = |i: u32| {
         let p = mesh.positions[i as usize];
@@ -263,8 +301,8 @@ fn depth_lands_on_the_surface_and_the_oracle() {
         .collect();
     let index = PointIndex::new(&centroids);
     let spec = GridSpec::occupancy();
-    let occ = occupancy_oracle(&spec, &surf, &[], [0.4, 0.4]);
-    let near_plasticine = |p: &Point| {
+    let occ = occupancy_oracle(&spec, surf, fingers, [0.4, 0.4]);
+    let near = |p: &Point, class: u8| {
         let c = spec.cell_of(p);
         (-1..=1).any(|di| {
             (-1..=1).any(|dj| {
@@ -273,43 +311,67 @@ fn depth_lands_on_the_surface_and_the_oracle() {
                     q.iter()
                         .zip(spec.dims)
                         .all(|(&x, n)| x >= 0 && (x as usize) < n)
-                        && *occ.get(q.map(|x| x as usize)) == class::PLASTICINE
+                        && *occ.get(q.map(|x| x as usize)) == class
                 })
             })
         })
     };
-    let (rend, raws, sensors) = views(&surf, [235, 120, 170]);
+    let rend = renderer([320, 240]);
+    let state = SceneState {
+        surface: surf,
+        color: [235, 120, 170],
+        fingers,
+    };
+    let raws = rend.render_raw(&state);
+    let sensors = rend.render(&state, None);
     for ((nc, raw), sensor) in rend.cameras().iter().zip(&raws).zip(&sensors) {
         let cam = &nc.camera;
         let w = raw.width as usize;
         let mut err = Vec::new();
-        let mut outside = 0;
-        let mut n = 0;
+        let (mut outside, mut n, mut finger_off, mut nf) = (0, 0, 0, 0);
         for k in 0..raw.depth.len() {
-            if raw.label[k] != Label::Plasticine || sensor.depth.data[k] == 0 {
+            if sensor.depth.data[k] == 0 {
                 continue;
             }
             let d = sensor.depth.data[k] as f64 / 1000.0;
             let p = cam.back_project((k % w) as f64, (k / w) as f64, d);
-            let dist = index
-                .k_nearest(&p, 12)
-                .iter()
-                .map(|nb| {
-                    let t = mesh.triangles[nb.index];
-                    point_triangle(p, v(t[0]), v(t[1]), v(t[2]))
-                })
-                .fold(f64::INFINITY, f64::min);
-            err.push(dist);
-            outside += !near_plasticine(&p) as usize;
-            n += 1;
+            match raw.label[k] {
+                Label::Plasticine => {
+                    let dist = index
+                        .k_nearest(&p, 12)
+                        .iter()
+                        .map(|nb| {
+                            let t = mesh.triangles[nb.index];
+                            point_triangle(p, v(t[0]), v(t[1]), v(t[2]))
+                        })
+                        .fold(f64::INFINITY, f64::min);
+                    err.push(dist);
+                    outside += !near(&p, class::PLASTICINE) as usize;
+                    n += 1;
+                }
+                // Within the occupancy grid's height.
+                Label::Finger if p.z < 0.068 => {
+                    finger_off += !near(&p, class::GRIPPER) as usize;
+                    nf += 1;
+                }
+                _ => {}
+            }
         }
         assert!(n > 1000, "{}: {n}", nc.name);
         let med = median(err);
         assert!(med < 0.5e-3, "{}: median {med}", nc.name);
-        assert!(
-            outside == 0,
+        assert_eq!(
+            outside, 0,
             "{}: {outside} of {n} points off the oracle",
             nc.name
         );
+        assert_eq!(
+            finger_off, 0,
+            "{}: {finger_off} of {nf} finger points off the oracle",
+            nc.name
+        );
+        if !fingers.is_empty() {
+            assert!(nf > 50, "{}: {nf}", nc.name);
+        }
     }
 }
