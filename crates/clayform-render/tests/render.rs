@@ -262,15 +262,15 @@ fn a_simulated_grip_lands_on_its_surface_and_oracle() {
     let scene = Scene::from_toml(TABLETOP, Path::new("configs/tabletop.toml")).unwrap();
     let mut sim = Simulator::new(scene.clone());
     let mut frames = 0;
-    sim.execute_grip(&scene.standard_grip(), 0, &mut |_| {
+    let run = sim.execute_grip(&scene.standard_grip(), 0, &mut |_| {
         frames += 1;
         if frames < 25 {
             ControlFlow::Continue(())
         } else {
             ControlFlow::Break(())
         }
-    })
-    .unwrap();
+    });
+    assert!(run.unwrap().is_break());
     let o = &scene.object;
     let vol = o.shape.area() * o.shape.height() / o.particles as f64;
     let surf = Surface::from_particles(&sim.particles(), vol, 0.001);
