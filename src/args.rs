@@ -29,6 +29,12 @@ pub enum Command {
     Verify(VerifyArgs),
     /// One picture of a stored frame: RGB views, depth maps, oracle occupancy.
     View(ViewArgs),
+    /// Occupancy ground truth from each frame's RGB-D views (the paper's Sec. IV pipeline):
+    /// writes occ_gt.npy and occ_gt_rgb.npy next to every frame's images.
+    Occgt(OccgtArgs),
+    /// Scores against the simulator's truth.
+    #[command(subcommand)]
+    Eval(EvalCommand),
     /// Benchmarks of the pipeline's stages.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -177,4 +183,70 @@ fn parse_resolution(s: &str) -> Result<[u32; 2], String> {
         return Err(bad());
     }
     Ok([w, h])
+}
+
+/// `clayform occgt DIR`.
+#[derive(Debug, clap::Args)]
+pub struct OccgtArgs {
+    /// Dataset directory.
+    pub dir: PathBuf,
+    /// Cameras to use (indices); a subset writes occ_gt_cams-0-1-2-3.npy etc. instead.
+    #[arg(long, value_delimiter = ',', value_name = "I,J,...")]
+    pub cameras: Option<Vec<usize>>,
+    /// Scene file with the [occgt] section (default: the dataset's scene.toml).
+    #[arg(long)]
+    pub scene: Option<String>,
+    /// Only this episode.
+    #[arg(long)]
+    pub episode: Option<usize>,
+    /// Only this frame (of every selected episode).
+    #[arg(long)]
+    pub frame: Option<usize>,
+    /// Write every stage's cloud and mesh as PLY into the frame's occgt_debug/ directory.
+    #[arg(long)]
+    pub debug: bool,
+    /// Recompute frames that already have their output.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// `clayform eval ...`.
+#[derive(Debug, Subcommand)]
+pub enum EvalCommand {
+    /// IoU of the RGB-D occupancy (occ_gt.npy) against the simulator's oracle; one JSON line.
+    Occgt(EvalOccgtArgs),
+    /// A state representation (paper Table I) against FPS of the particles: EMD, DCD, CD.
+    State(EvalStateArgs),
+}
+
+/// `clayform eval state DIR --method M`.
+#[derive(Debug, clap::Args)]
+pub struct EvalStateArgs {
+    /// Dataset directory.
+    pub dir: PathBuf,
+    /// occ-gt (FPS of occ_gt.npy's plasticine), crop and patch (RoboCraft), surface (RoboCook).
+    #[arg(long, value_parser = ["occ-gt", "crop", "patch", "surface"])]
+    pub method: String,
+    /// DCD temperature α (1/m²); default: the paper's 500 scaled to the scene's object size.
+    #[arg(long)]
+    pub alpha: Option<f64>,
+    /// DCD density exponent λ.
+    #[arg(long, default_value_t = 0.5)]
+    pub lambda: f64,
+    /// Cameras of the point-cloud methods (default: the ones above the plane).
+    #[arg(long, value_delimiter = ',', value_name = "I,J,...")]
+    pub cameras: Option<Vec<usize>>,
+    /// Scene file with the [occgt] section (default: the dataset's scene.toml).
+    #[arg(long)]
+    pub scene: Option<String>,
+}
+
+/// `clayform eval occgt DIR`.
+#[derive(Debug, clap::Args)]
+pub struct EvalOccgtArgs {
+    /// Dataset directory.
+    pub dir: PathBuf,
+    /// Score the output of `occgt --cameras` with these cameras.
+    #[arg(long, value_delimiter = ',', value_name = "I,J,...")]
+    pub cameras: Option<Vec<usize>>,
 }

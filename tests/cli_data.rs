@@ -132,7 +132,7 @@ fn generate_kill_resume_verify_view() {
             .collect()
     };
     assert_eq!(data(&fa), data(&fb));
-    assert_eq!(data(&fa).len(), 2 * 121 * 14 + 2 + 2, "{:?}", &fa[..5]);
+    assert_eq!(data(&fa).len(), 2 * 121 * 14 + 2 + 3, "{:?}", &fa[..5]);
     for f in &data(&fa) {
         assert!(
             std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),

@@ -4,6 +4,7 @@ mod bench;
 mod data;
 mod fps;
 mod metrics;
+mod occgt;
 mod sim;
 
 use crate::args::Command;
@@ -17,6 +18,9 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Generate(a) => data::generate(a),
         Command::Verify(a) => data::verify(a),
         Command::View(a) => data::view(a),
+        Command::Occgt(a) => occgt::run(a),
+        Command::Eval(crate::args::EvalCommand::Occgt(a)) => occgt::eval(a),
+        Command::Eval(crate::args::EvalCommand::State(a)) => occgt::state(a),
         Command::Bench(crate::args::BenchCommand::Sim(a)) => bench::sim(a),
     }
 }

@@ -226,6 +226,13 @@ pub fn generate(
     }
     std::fs::create_dir_all(out).map_err(|e| DataError::io(out, e))?;
     crate::manifest::claim(out, &spec.record())?;
+    // The scene as it was, so that later stages (occupancy GT, training) read the same one.
+    let scene_copy = out.join(SCENE_TOML);
+    if !scene_copy.exists() {
+        clayform_geom::io::write_atomically(&scene_copy, |w| {
+            std::io::Write::write_all(w, spec.scene_text.as_bytes())
+        })?;
+    }
     let renderer = spec.renderer()?;
     let mut summary = Summary::default();
     let mut pending = Vec::new();

@@ -3,6 +3,7 @@
 //! ```text
 //! DIR/
 //!   dataset.json               how it was generated (scene, seed, episodes, resolution, noise)
+//!   scene.toml                 the scene file, verbatim (its sha256 is in dataset.json)
 //!   manifest.json              scene, cameras, episodes, sha256 of every file
 //!   ep_0000/
 //!     episode.json             variation, grips, per-frame finger poses, sha256 of its files
@@ -19,6 +20,8 @@ use std::path::{Path, PathBuf};
 
 /// The generation record.
 pub const DATASET_JSON: &str = "dataset.json";
+/// The scene file the dataset was generated from, verbatim.
+pub const SCENE_TOML: &str = "scene.toml";
 /// The manifest.
 pub const MANIFEST_JSON: &str = "manifest.json";
 /// An episode's record.

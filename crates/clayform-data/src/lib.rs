@@ -22,4 +22,4 @@ pub use config::GenerateConfig;
 pub use error::{DataError, Result};
 pub use generate::{DatasetSpec, EpisodeRecord, Progress, Summary, generate};
 pub use manifest::{DatasetRecord, Manifest, VerifyReport, verify};
-pub use sheet::contact_sheet;
+pub use sheet::{contact_sheet, occupancy_views};

@@ -61,6 +61,30 @@ pub struct CameraRecord {
     pub depth_scale: f64,
 }
 
+impl CameraRecord {
+    /// The calibrated camera.
+    pub fn camera(&self) -> clayform_geom::Camera {
+        let k = &self.intrinsics;
+        let m = nalgebra::Matrix4::from_fn(|i, j| self.extrinsics[i][j]);
+        let rot = nalgebra::Rotation3::from_matrix(&m.fixed_view::<3, 3>(0, 0).into_owned());
+        let t = nalgebra::Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]);
+        clayform_geom::Camera {
+            intrinsics: clayform_geom::Intrinsics {
+                fx: k[0][0],
+                fy: k[1][1],
+                cx: k[0][2],
+                cy: k[1][2],
+                width: self.width,
+                height: self.height,
+            },
+            extrinsics: clayform_geom::Isometry::from_parts(
+                t,
+                nalgebra::UnitQuaternion::from_rotation_matrix(&rot),
+            ),
+        }
+    }
+}
+
 /// An episode in the manifest.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeEntry {
@@ -298,6 +322,16 @@ pub fn verify(dir: &Path) -> Result<VerifyReport> {
             "{}: made for another dataset.json",
             manifest_path.display()
         ));
+    }
+    match std::fs::read(dir.join(SCENE_TOML)) {
+        Ok(text) if sha256_hex(&text) == record.scene_sha256 => {}
+        Ok(_) => report.problems.push(format!(
+            "{}: not the scene dataset.json was generated from (sha256 differs)",
+            dir.join(SCENE_TOML).display()
+        )),
+        Err(e) => report
+            .problems
+            .push(format!("{}: {e}", dir.join(SCENE_TOML).display())),
     }
     report.episodes_found = manifest.episodes.len();
     let listed: BTreeMap<&str, &EpisodeEntry> = manifest

@@ -71,9 +71,8 @@ pub fn contact_sheet(dir: &Path, episode: usize, frame: usize) -> Result<RgbImag
         );
     }
     let occ = read_array_shaped::<u8>(&fdir.join(OCC_ORACLE), &[Some(100), Some(100), Some(40)])?;
-    let dims = [100, 100, 40];
-    for (col, view) in [View::Top, View::Front, View::Side].into_iter().enumerate() {
-        blit(col, 2, &oracle_view(&occ.data, dims, view, tw, th));
+    for (col, img) in occupancy_views(&occ.data, [100, 100, 40], tw, th).iter().enumerate() {
+        blit(col, 2, img);
     }
     Ok(RgbImage {
         width: sw as u32,
@@ -122,6 +121,14 @@ fn ramp(t: f64) -> [u8; 3] {
     let i = (x.floor() as usize).min(stops.len() - 2);
     let f = x - i as f64;
     std::array::from_fn(|c| (stops[i][c] * (1.0 - f) + stops[i + 1][c] * f) as u8)
+}
+
+/// Top, front and side orthographic views of a class grid, each fitted into `tw × th`.
+pub fn occupancy_views(occ: &[u8], dims: [usize; 3], tw: usize, th: usize) -> Vec<RgbImage> {
+    [View::Top, View::Front, View::Side]
+        .into_iter()
+        .map(|v| oracle_view(occ, dims, v, tw, th))
+        .collect()
 }
 
 #[derive(Clone, Copy)]

@@ -6,6 +6,7 @@
 //! - [`PointCloud`]: points with optional colours and normals.
 //! - [`GridSpec`] / [`VoxelGrid`]: dense `[x][y][z]` voxel grids with world ↔ index maps; the
 //!   occupancy grid of the paper (Sec. V-B, 100 × 100 × 40 voxels of 2 mm) is [`GridSpec::occupancy`].
+//! - [`Capsule`]: the fingers' shape.
 //! - [`Camera`]: pinhole cameras in the OpenCV convention with world-from-camera extrinsics.
 //! - [`PointIndex`]: k-d tree queries (nearest, k nearest, radius).
 //! - [`farthest_point_sampling`]: the deterministic FPS that turns occupancy into the k-point
@@ -17,6 +18,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod camera;
+pub mod capsule;
 pub mod error;
 pub mod fps;
 pub mod io;
@@ -27,6 +29,7 @@ pub mod pointcloud;
 pub mod voxel;
 
 pub use camera::{Camera, Intrinsics, Projection};
+pub use capsule::Capsule;
 pub use error::{GeomError, Result};
 pub use fps::farthest_point_sampling;
 pub use kdtree::PointIndex;

@@ -10,35 +10,8 @@ use crate::noise::sensor_depth;
 use crate::raster::{CamF, Framebuffer, Label, normalize};
 use crate::surface::{Mesh, Surface};
 
-/// A capsule finger: the points within `radius` of the segment `a`–`b` (world m).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Finger {
-    /// One end of the axis segment.
-    pub a: Point,
-    /// The other end.
-    pub b: Point,
-    /// Radius (m).
-    pub radius: f64,
-}
-
-impl Finger {
-    /// A vertical finger of total `length` (tip to tip) centred at `centre`.
-    pub fn vertical(centre: [f64; 3], radius: f64, length: f64) -> Finger {
-        let half = 0.5 * length - radius;
-        Finger {
-            a: Point::new(centre[0], centre[1], centre[2] - half),
-            b: Point::new(centre[0], centre[1], centre[2] + half),
-            radius,
-        }
-    }
-
-    /// Whether a world point is inside.
-    pub fn contains(&self, p: &Point) -> bool {
-        let ba = self.b - self.a;
-        let h = ((p - self.a).dot(&ba) / ba.norm_squared().max(1e-30)).clamp(0.0, 1.0);
-        (p - (self.a + ba * h)).norm() <= self.radius
-    }
-}
+/// A capsule finger (the geometry core's [`Capsule`](clayform_geom::Capsule)).
+pub use clayform_geom::Capsule as Finger;
 
 /// What is in front of the cameras.
 #[derive(Clone, Copy, Debug)]

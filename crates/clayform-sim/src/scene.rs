@@ -39,14 +39,16 @@ pub struct Scene {
     pub grip: GripTiming,
     /// The initial object.
     pub object: ObjectConfig,
-    /// `[[cameras]]`, `[render]` and `[generate]` belong to the rendering and dataset stages,
-    /// which read them from the same file; the simulator only lets them through.
+    /// `[[cameras]]`, `[render]`, `[generate]` and `[occgt]` belong to the rendering, dataset and
+    /// occupancy stages, which read them from the same file; the simulator only lets them through.
     #[serde(default, rename = "cameras")]
     _cameras: serde::de::IgnoredAny,
     #[serde(default, rename = "render")]
     _render: serde::de::IgnoredAny,
     #[serde(default, rename = "generate")]
     _generate: serde::de::IgnoredAny,
+    #[serde(default, rename = "occgt")]
+    _occgt: serde::de::IgnoredAny,
 }
 
 /// The background grid. Node `I` sits at world `origin + I·dx`.

@@ -1,0 +1,200 @@
+//! The state representations of the paper's Table I: 300 points standing for the plasticine,
+//! from this pipeline's occupancy (`occ-gt`) or from RoboCraft's and RoboCook's point-cloud
+//! methods on the four upper RGB-D views (`crop`, `patch`, `surface`).
+
+use clayform_geom::{Capsule, Point, PointIndex, farthest_point_sampling};
+
+use crate::config::OccGtConfig;
+use crate::error::{OccGtError, Result};
+use crate::normals::oriented_normals;
+use crate::poisson::{Implicit, PoissonParams};
+use crate::segment::{View, back_project, colour_filter, platform_and_roi};
+
+/// Points in the state.
+pub const STATE_POINTS: usize = 300;
+
+/// FPS of the plasticine voxel centres of a class grid (`occ-gt`).
+pub fn occupancy_state(spec: &clayform_geom::GridSpec, classes: &[u8], k: usize) -> Result<Vec<Point>> {
+    let pts: Vec<Point> = (0..classes.len())
+        .filter(|&l| classes[l] == crate::class::PLASTICINE)
+        .map(|l| spec.centre(spec.unlinear(l)))
+        .collect();
+    fps(&pts, k)
+}
+
+fn fps(points: &[Point], k: usize) -> Result<Vec<Point>> {
+    if points.len() < k {
+        return Err(OccGtError::Input(format!(
+            "only {} plasticine points for a {k}-point state",
+            points.len()
+        )));
+    }
+    let idx = farthest_point_sampling(points, k, 0)
+        .map_err(|e| OccGtError::Input(e.to_string()))?;
+    Ok(idx.into_iter().map(|i| points[i]).collect())
+}
+
+/// RoboCraft's reconstruction shared by `crop` and `patch`: the views fused, cropped to the
+/// platform and ROI, colour-segmented, Poisson-meshed; a lattice of points inside the mesh,
+/// less those inside the fingers, less statistical outliers. Dense (before FPS).
+pub fn robocraft_points(
+    views: &[View<'_>],
+    fingers: &[Capsule],
+    cfg: &OccGtConfig,
+    lattice: f64,
+) -> Result<Vec<Point>> {
+    let implicit = plasticine_implicit(views, cfg)?;
+    let (lo, hi) = implicit.bounds();
+    let n: [usize; 3] = std::array::from_fn(|a| ((hi[a] - lo[a]) / lattice).floor() as usize);
+    let mut pts = Vec::new();
+    for i in 0..n[0] {
+        for j in 0..n[1] {
+            for k in 0..n[2] {
+                let p = Point::new(
+                    lo[0] + (i as f64 + 0.5) * lattice,
+                    lo[1] + (j as f64 + 0.5) * lattice,
+                    lo[2] + (k as f64 + 0.5) * lattice,
+                );
+                if p.z >= 0.0 && implicit.contains(&p) && !fingers.iter().any(|f| f.contains(&p)) {
+                    pts.push(p);
+                }
+            }
+        }
+    }
+    Ok(remove_outliers(&pts, 20, 2.0))
+}
+
+fn plasticine_implicit(views: &[View<'_>], cfg: &OccGtConfig) -> Result<Implicit> {
+    let eyes: Vec<Point> = views.iter().map(|v| v.camera.centre()).collect();
+    let cloud = back_project(views)?;
+    let roi = platform_and_roi(&cloud, cfg);
+    let (plasticine, _) = colour_filter(&roi, cfg);
+    let own: Vec<Point> = plasticine.camera.iter().map(|&c| eyes[c as usize]).collect();
+    let (normals, areas) = oriented_normals(&plasticine.points, &own, cfg.normal_neighbours);
+    let params = PoissonParams {
+        cell: cfg.poisson_cell,
+        anchor: [0.001; 3],
+        margin: 4,
+        iterations: cfg.poisson_iterations,
+        tolerance: cfg.poisson_tolerance,
+    };
+    Implicit::reconstruct(&plasticine.points, &normals, &areas, &params)
+        .ok_or_else(|| OccGtError::Input("no plasticine in view".into()))
+}
+
+/// Statistical outlier removal (Open3D's `remove_statistical_outlier`): drop points whose mean
+/// distance to their `k` nearest neighbours exceeds the mean of that over all points by
+/// `std_ratio` standard deviations.
+pub fn remove_outliers(points: &[Point], k: usize, std_ratio: f64) -> Vec<Point> {
+    if points.len() <= k {
+        return points.to_vec();
+    }
+    let index = PointIndex::new(points);
+    let mean_d: Vec<f64> = points
+        .iter()
+        .map(|p| {
+            let nb = index.k_nearest(p, k + 1);
+            nb.iter().skip(1).map(|n| n.distance).sum::<f64>() / k as f64
+        })
+        .collect();
+    let n = mean_d.len() as f64;
+    let mu = mean_d.iter().sum::<f64>() / n;
+    let sd = (mean_d.iter().map(|d| (d - mu).powi(2)).sum::<f64>() / n).sqrt();
+    points
+        .iter()
+        .zip(&mean_d)
+        .filter(|(_, d)| **d <= mu + std_ratio * sd)
+        .map(|(p, _)| *p)
+        .collect()
+}
+
+/// `crop`: FPS of [`robocraft_points`].
+pub fn crop_state(dense: &[Point], k: usize) -> Result<Vec<Point>> {
+    fps(dense, k)
+}
+
+/// `patch`: [`robocraft_points`] with the regions the fingers hide filled from the previous
+/// frame's dense points: a previous point joins when it is outside the fingers, within
+/// `reach` of one (where they occlude), and farther than `gap` from every current point.
+pub fn patch_points(
+    dense: &[Point],
+    previous: &[Point],
+    fingers: &[Capsule],
+    reach: f64,
+    gap: f64,
+) -> Vec<Point> {
+    if fingers.is_empty() || previous.is_empty() {
+        return dense.to_vec();
+    }
+    let index = PointIndex::new(dense);
+    let mut out = dense.to_vec();
+    for p in previous {
+        let near_finger = fingers
+            .iter()
+            .any(|f| f.signed_distance(p) > 0.0 && f.signed_distance(p) < reach);
+        let uncovered = index.nearest(p).is_none_or(|n| n.distance > gap);
+        if near_finger && uncovered {
+            out.push(*p);
+        }
+    }
+    out
+}
+
+/// `surface` (RoboCook): points on the reconstructed surface, Poisson-disk sampled to `k`.
+/// RoboCook meshes with an alpha shape; here the surface is the same Poisson mesh `crop`
+/// uses, and the Poisson-disk sample is taken by farthest-point selection over a dense,
+/// area-uniform sample of its triangles (FPS yields a Poisson-disk set).
+pub fn surface_state(views: &[View<'_>], cfg: &OccGtConfig, k: usize) -> Result<Vec<Point>> {
+    let implicit = plasticine_implicit(views, cfg)?;
+    let (verts, tris) = implicit.mesh();
+    // Triangles above the plane, sampled by area at a fixed density (deterministic).
+    let mut dense = Vec::new();
+    let spacing = 0.5e-3;
+    for t in &tris {
+        let [a, b, c] = t.map(|i| verts[i as usize]);
+        let area = 0.5 * (b - a).cross(&(c - a)).norm();
+        let n = (area / (spacing * spacing)).ceil().max(1.0) as usize;
+        // A fixed low-discrepancy pattern on the triangle.
+        for s in 0..n {
+            let u = (s as f64 + 0.5) / n as f64;
+            let v = ((s as f64 * 0.618_033_988_749_895) + 0.5).fract();
+            let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
+            let p = a + (b - a) * u + (c - a) * v;
+            if p.z >= 0.0 {
+                dense.push(p);
+            }
+        }
+    }
+    fps(&dense, k)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outliers_go() {
+        let mut pts: Vec<Point> = (0..1000)
+            .map(|i| Point::new((i % 10) as f64 * 1e-3, ((i / 10) % 10) as f64 * 1e-3, (i / 100) as f64 * 1e-3))
+            .collect();
+        pts.push(Point::new(0.5, 0.5, 0.5));
+        let kept = remove_outliers(&pts, 20, 2.0);
+        assert_eq!(kept.len(), 1000);
+        assert!(kept.iter().all(|p| p.x < 0.1));
+    }
+
+    #[test]
+    fn patch_fills_only_near_the_fingers() {
+        let f = [Capsule::vertical([0.0, 0.0, 0.08], 0.0075, 0.15)];
+        let dense = vec![Point::new(0.03, 0.0, 0.01)];
+        let previous = vec![
+            Point::new(0.0095, 0.0, 0.01), // 2 mm off the finger, uncovered: joins
+            Point::new(0.005, 0.0, 0.01),  // inside the finger: no
+            Point::new(0.03, 0.0005, 0.01), // covered by a current point: no
+            Point::new(0.05, 0.0, 0.01),   // far from the finger: no
+        ];
+        let out = patch_points(&dense, &previous, &f, 0.01, 0.002);
+        assert_eq!(out.len(), 2);
+        assert_eq!(out[1], previous[0]);
+    }
+}
