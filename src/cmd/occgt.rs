@@ -22,8 +22,15 @@ fn output_names(cameras: Option<&[usize]>) -> (String, String) {
     match cameras {
         None => ("occ_gt.npy".into(), "occ_gt_rgb.npy".into()),
         Some(c) => {
-            let tag = c.iter().map(|i| i.to_string()).collect::<Vec<_>>().join("-");
-            (format!("occ_gt_cams-{tag}.npy"), format!("occ_gt_rgb_cams-{tag}.npy"))
+            let tag = c
+                .iter()
+                .map(|i| i.to_string())
+                .collect::<Vec<_>>()
+                .join("-");
+            (
+                format!("occ_gt_cams-{tag}.npy"),
+                format!("occ_gt_rgb_cams-{tag}.npy"),
+            )
         }
     }
 }
@@ -35,7 +42,10 @@ fn selection(cameras: &Option<Vec<usize>>, n: usize) -> anyhow::Result<Option<Ve
         anyhow::bail!("--cameras: no camera given");
     }
     if let Some(bad) = c.iter().find(|&&i| i >= n) {
-        anyhow::bail!("--cameras: camera {bad} does not exist (the dataset has {n}: 0..{})", n - 1);
+        anyhow::bail!(
+            "--cameras: camera {bad} does not exist (the dataset has {n}: 0..{})",
+            n - 1
+        );
     }
     let mut sorted = c.clone();
     sorted.sort_unstable();
@@ -53,7 +63,12 @@ struct Job {
     fingers: Vec<Capsule>,
 }
 
-fn jobs(dir: &Path, manifest: &Manifest, episode: Option<usize>, frame: Option<usize>) -> anyhow::Result<Vec<Job>> {
+fn jobs(
+    dir: &Path,
+    manifest: &Manifest,
+    episode: Option<usize>,
+    frame: Option<usize>,
+) -> anyhow::Result<Vec<Job>> {
     let mut out = Vec::new();
     let mut found = false;
     for ep in &manifest.episodes {
@@ -86,7 +101,11 @@ fn jobs(dir: &Path, manifest: &Manifest, episode: Option<usize>, frame: Option<u
         );
     }
     if out.is_empty() {
-        anyhow::bail!("{}: no frame {} in the selected episodes", dir.display(), frame.unwrap_or(0));
+        anyhow::bail!(
+            "{}: no frame {} in the selected episodes",
+            dir.display(),
+            frame.unwrap_or(0)
+        );
     }
     Ok(out)
 }
@@ -94,7 +113,10 @@ fn jobs(dir: &Path, manifest: &Manifest, episode: Option<usize>, frame: Option<u
 fn load_manifest(dir: &Path) -> anyhow::Result<Manifest> {
     let path = dir.join(MANIFEST_JSON);
     if !path.is_file() {
-        anyhow::bail!("{}: no manifest.json (not a dataset, or generation unfinished)", dir.display());
+        anyhow::bail!(
+            "{}: no manifest.json (not a dataset, or generation unfinished)",
+            dir.display()
+        );
     }
     Ok(read_json(&path)?)
 }
@@ -106,7 +128,10 @@ fn scene_text(dir: &Path, scene: &Option<String>) -> anyhow::Result<(String, Pat
         None => {
             let p = dir.join(SCENE_TOML);
             let t = std::fs::read_to_string(&p).with_context(|| {
-                format!("{}: cannot read the dataset's scene (give --scene)", p.display())
+                format!(
+                    "{}: cannot read the dataset's scene (give --scene)",
+                    p.display()
+                )
             })?;
             (t, p)
         }
@@ -117,7 +142,12 @@ fn scene_text(dir: &Path, scene: &Option<String>) -> anyhow::Result<(String, Pat
 fn read_views(fdir: &Path, cameras: &[usize]) -> anyhow::Result<Vec<(RgbImage, DepthImage)>> {
     cameras
         .iter()
-        .map(|&c| Ok((read_rgb(&fdir.join(rgb_name(c)))?, read_depth(&fdir.join(depth_name(c)))?)))
+        .map(|&c| {
+            Ok((
+                read_rgb(&fdir.join(rgb_name(c)))?,
+                read_depth(&fdir.join(depth_name(c)))?,
+            ))
+        })
         .collect()
 }
 
@@ -136,7 +166,9 @@ pub fn run(args: OccgtArgs) -> anyhow::Result<()> {
         .iter()
         .filter(|j| {
             let f = dir.join(&j.episode).join(frame_dir(j.frame));
-            args.force || args.debug || !(f.join(&name).is_file() && f.join(&rgb_name_out).is_file())
+            args.force
+                || args.debug
+                || !(f.join(&name).is_file() && f.join(&rgb_name_out).is_file())
         })
         .collect();
     let spec = GridSpec::occupancy();
@@ -149,7 +181,11 @@ pub fn run(args: OccgtArgs) -> anyhow::Result<()> {
         let views: Vec<View<'_>> = used
             .iter()
             .zip(&images)
-            .map(|(&c, (rgb, depth))| View { camera: &all[c], rgb, depth })
+            .map(|(&c, (rgb, depth))| View {
+                camera: &all[c],
+                rgb,
+                depth,
+            })
             .collect();
         let mut stages = args.debug.then(Stages::default);
         let occ = occupancy_gt(&views, &job.fingers, &cfg, &spec, stages.as_mut())
@@ -197,7 +233,11 @@ pub fn eval(args: EvalOccgtArgs) -> anyhow::Result<()> {
             let fdir = dir.join(&j.episode).join(frame_dir(j.frame));
             let gt = fdir.join(&name);
             if !gt.is_file() {
-                anyhow::bail!("{}: missing (run `clayform occgt {}` first)", gt.display(), dir.display());
+                anyhow::bail!(
+                    "{}: missing (run `clayform occgt {}` first)",
+                    gt.display(),
+                    dir.display()
+                );
             }
             let pred = read_array_shaped::<u8>(&gt, &shape)?;
             let truth = read_array_shaped::<u8>(&fdir.join(OCC_ORACLE), &shape)?;
@@ -237,7 +277,11 @@ fn state_of(
         "occ-gt" => {
             let path = fdir.join("occ_gt.npy");
             if !path.is_file() {
-                anyhow::bail!("{}: missing (run `clayform occgt {}` first)", path.display(), dir.display());
+                anyhow::bail!(
+                    "{}: missing (run `clayform occgt {}` first)",
+                    path.display(),
+                    dir.display()
+                );
             }
             let occ = read_array_shaped::<u8>(&path, &[Some(100), Some(100), Some(40)])?;
             occupancy_state(&GridSpec::occupancy(), &occ.data, STATE_POINTS)
@@ -248,7 +292,11 @@ fn state_of(
             let views: Vec<View<'_>> = upper
                 .iter()
                 .zip(&images)
-                .map(|(&c, (rgb, depth))| View { camera: &cameras[c], rgb, depth })
+                .map(|(&c, (rgb, depth))| View {
+                    camera: &cameras[c],
+                    rgb,
+                    depth,
+                })
                 .collect();
             let r = if method == "surface" {
                 surface_state(&views, cfg, STATE_POINTS)
@@ -276,11 +324,18 @@ pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
         let w = (scene.object.shape.area()).sqrt();
         500.0 * (0.25 / w).powi(2)
     });
-    let params = DcdParams { alpha, lambda: args.lambda };
+    let params = DcdParams {
+        alpha,
+        lambda: args.lambda,
+    };
     let cameras: Vec<Camera> = manifest.cameras.iter().map(|c| c.camera()).collect();
     let upper: Vec<usize> = match &args.cameras {
-        Some(_) => selection(&args.cameras, cameras.len())?.unwrap_or_else(|| (0..cameras.len()).collect()),
-        None => (0..cameras.len()).filter(|&c| cameras[c].centre().z > 0.0).collect(),
+        Some(_) => {
+            selection(&args.cameras, cameras.len())?.unwrap_or_else(|| (0..cameras.len()).collect())
+        }
+        None => (0..cameras.len())
+            .filter(|&c| cameras[c].centre().z > 0.0)
+            .collect(),
     };
     let jobs = jobs(dir, &manifest, None, None)?;
     let pb = progress::bar(jobs.len() as u64, "state");
@@ -300,7 +355,13 @@ pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
             let mut out = Vec::with_capacity(jobs.len());
             for (i, j) in jobs.iter().enumerate() {
                 let dense = if method == "patch" && i > 0 && jobs[i - 1].episode == j.episode {
-                    clayform_occgt::state::patch_points(&per_frame[i], &per_frame[i - 1], &j.fingers, 0.01, 0.002)
+                    clayform_occgt::state::patch_points(
+                        &per_frame[i],
+                        &per_frame[i - 1],
+                        &j.fingers,
+                        0.01,
+                        0.002,
+                    )
                 } else {
                     per_frame[i].clone()
                 };
@@ -317,7 +378,10 @@ pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
         .par_iter()
         .zip(&states)
         .map(|(j, s)| {
-            let path = dir.join(&j.episode).join(frame_dir(j.frame)).join(PARTICLES);
+            let path = dir
+                .join(&j.episode)
+                .join(frame_dir(j.frame))
+                .join(PARTICLES);
             let particles = clayform_geom::io::npy::read_points(&path)?;
             let idx = clayform_geom::farthest_point_sampling(&particles, s.len(), 0)?;
             let truth: Vec<clayform_geom::Point> = idx.into_iter().map(|i| particles[i]).collect();

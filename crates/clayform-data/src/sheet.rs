@@ -71,7 +71,10 @@ pub fn contact_sheet(dir: &Path, episode: usize, frame: usize) -> Result<RgbImag
         );
     }
     let occ = read_array_shaped::<u8>(&fdir.join(OCC_ORACLE), &[Some(100), Some(100), Some(40)])?;
-    for (col, img) in occupancy_views(&occ.data, [100, 100, 40], tw, th).iter().enumerate() {
+    for (col, img) in occupancy_views(&occ.data, [100, 100, 40], tw, th)
+        .iter()
+        .enumerate()
+    {
         blit(col, 2, img);
     }
     Ok(RgbImage {

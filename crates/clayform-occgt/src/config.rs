@@ -118,7 +118,7 @@ impl OccGtConfig {
         if !(self.dilation.is_finite() && self.dilation >= 0.0) {
             return Err(err("dilation", "must be ≥ 0".into()));
         }
-        if (0..3).any(|a| !(self.roi_min[a] < self.roi_max[a])) {
+        if (0..3).any(|a| self.roi_min[a] >= self.roi_max[a] || self.roi_min[a].is_nan()) {
             return Err(err("roi_min", "must be below roi_max on every axis".into()));
         }
         for (key, r, hi) in [

@@ -122,12 +122,14 @@ pub fn occupancy_gt(
     if let Some(s) = stages.as_deref_mut() {
         s.clouds.push(("raw".into(), as_ply(&raw)));
         s.clouds.push(("roi".into(), as_ply(&roi)));
-        s.clouds.push(("plasticine_coloured".into(), as_ply(&plasticine)));
+        s.clouds
+            .push(("plasticine_coloured".into(), as_ply(&plasticine)));
         s.clouds.push(("gripper_coloured".into(), as_ply(&gripper)));
         for (i, f) in finger_clouds.iter().enumerate() {
             s.clouds.push((format!("finger{i}_refined"), as_ply(f)));
         }
-        s.clouds.push(("plasticine_refined".into(), as_ply(&plasticine)));
+        s.clouds
+            .push(("plasticine_refined".into(), as_ply(&plasticine)));
     }
     // The four reconstructions are independent.
     let mut jobs: Vec<&Cloud> = vec![&whole, &plasticine];
@@ -146,7 +148,8 @@ pub fn occupancy_gt(
                     i => format!("finger{}", i - 2),
                 };
                 let (v, f) = implicit.mesh();
-                st.meshes.push((name.clone(), PointCloud::from_points(v), f));
+                st.meshes
+                    .push((name.clone(), PointCloud::from_points(v), f));
                 st.clouds.push((
                     format!("{name}_normals"),
                     PointCloud {

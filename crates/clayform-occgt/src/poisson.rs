@@ -65,7 +65,11 @@ impl Implicit {
         });
         let dims: [usize; 3] =
             std::array::from_fn(|a| ((hi[a] + m * h - origin[a]) / h).ceil() as usize + 1);
-        let fine = Grid { origin, cell: h, dims };
+        let fine = Grid {
+            origin,
+            cell: h,
+            dims,
+        };
         let b = fine.rhs(points, normals, areas);
         // Coarse-to-fine: the half-resolution solution, interpolated, starts the fine solve.
         let mut iterations = 0;
@@ -135,7 +139,13 @@ impl Implicit {
         let shape = RuntimeShape::<u32, 3>::new(self.dims.map(|d| d as u32));
         let sdf: Vec<f32> = self.chi.iter().map(|&c| (self.iso - c) as f32).collect();
         let mut buf = SurfaceNetsBuffer::default();
-        surface_nets(&sdf, &shape, [0; 3], self.dims.map(|d| d as u32 - 1), &mut buf);
+        surface_nets(
+            &sdf,
+            &shape,
+            [0; 3],
+            self.dims.map(|d| d as u32 - 1),
+            &mut buf,
+        );
         let v = buf
             .positions
             .iter()
@@ -147,7 +157,11 @@ impl Implicit {
                 )
             })
             .collect();
-        let t = buf.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+        let t = buf
+            .indices
+            .chunks_exact(3)
+            .map(|t| [t[0], t[1], t[2]])
+            .collect();
         (v, t)
     }
 }
@@ -209,8 +223,16 @@ impl Grid {
                     let l = self.idx(i, j, k);
                     let mut s = 0.0;
                     for axis in 0..3 {
-                        let up = if c[axis] + 1 < self.dims[axis] { v[axis][l] } else { 0.0 };
-                        let down = if c[axis] > 0 { v[axis][l - strides[axis]] } else { 0.0 };
+                        let up = if c[axis] + 1 < self.dims[axis] {
+                            v[axis][l]
+                        } else {
+                            0.0
+                        };
+                        let down = if c[axis] > 0 {
+                            v[axis][l - strides[axis]]
+                        } else {
+                            0.0
+                        };
                         s += (down - up) / h;
                     }
                     out[l] = s;
@@ -237,7 +259,12 @@ impl Grid {
                 let row = nx * (j + ny * k);
                 for i in 1..nx - 1 {
                     let l = row + i;
-                    y[l] = (6.0 * x[l] - x[l - 1] - x[l + 1] - x[l - sy] - x[l + sy] - x[l - sz]
+                    y[l] = (6.0 * x[l]
+                        - x[l - 1]
+                        - x[l + 1]
+                        - x[l - sy]
+                        - x[l + sy]
+                        - x[l - sz]
                         - x[l + sz])
                         * inv;
                 }
@@ -260,8 +287,14 @@ impl Grid {
         }
         let mut ax = vec![0.0; n];
         self.apply(&x, &mut ax);
-        let mut r: Vec<f64> = (0..n).map(|l| if mask[l] { b[l] - ax[l] } else { 0.0 }).collect();
-        let bnorm = (0..n).filter(|&l| mask[l]).map(|l| b[l] * b[l]).sum::<f64>().sqrt();
+        let mut r: Vec<f64> = (0..n)
+            .map(|l| if mask[l] { b[l] - ax[l] } else { 0.0 })
+            .collect();
+        let bnorm = (0..n)
+            .filter(|&l| mask[l])
+            .map(|l| b[l] * b[l])
+            .sum::<f64>()
+            .sqrt();
         if bnorm == 0.0 {
             return (x, 0);
         }
@@ -365,7 +398,10 @@ mod tests {
         }
         let (verts, tris) = imp.mesh();
         assert!(!tris.is_empty());
-        let worst = verts.iter().map(|v| ((v - c).norm() - r).abs()).fold(0.0, f64::max);
+        let worst = verts
+            .iter()
+            .map(|v| ((v - c).norm() - r).abs())
+            .fold(0.0, f64::max);
         assert!(worst < 0.001, "{worst}");
     }
 }

@@ -88,7 +88,11 @@ pub fn back_project(views: &[View<'_>]) -> Result<Cloud> {
             }
             let (u, r) = ((i % w) as f64, (i / w) as f64);
             let p = v.camera.back_project(u, r, d as f64 * 1e-3);
-            let rgb = [v.rgb.data[i * 3], v.rgb.data[i * 3 + 1], v.rgb.data[i * 3 + 2]];
+            let rgb = [
+                v.rgb.data[i * 3],
+                v.rgb.data[i * 3 + 1],
+                v.rgb.data[i * 3 + 2],
+            ];
             cloud.push(p, rgb, c as u16);
         }
         if cloud.len() == before {
@@ -105,7 +109,8 @@ pub fn platform_and_roi(cloud: &Cloud, cfg: &OccGtConfig) -> Cloud {
     let [l, w, h] = cfg.platform;
     cloud.filter(|i| {
         let p = &cloud.points[i];
-        let on_platform = p.x.abs() <= 0.5 * l && p.y.abs() <= 0.5 * w && p.z >= -cfg.below && p.z <= h;
+        let on_platform =
+            p.x.abs() <= 0.5 * l && p.y.abs() <= 0.5 * w && p.z >= -cfg.below && p.z <= h;
         on_platform && (0..3).all(|a| p[a] >= cfg.roi_min[a] && p[a] <= cfg.roi_max[a])
     })
 }
@@ -213,7 +218,9 @@ pub fn fingers(gripper: &Cloud, known: &[Capsule], cfg: &OccGtConfig) -> Vec<Clo
     }
     if known.is_empty() {
         // No poses: the two largest clusters are the fingers.
-        let mut order: Vec<usize> = (0..n).filter(|&c| sizes[c] >= cfg.min_finger_points).collect();
+        let mut order: Vec<usize> = (0..n)
+            .filter(|&c| sizes[c] >= cfg.min_finger_points)
+            .collect();
         order.sort_by_key(|&c| std::cmp::Reverse(sizes[c]));
         order.truncate(2);
         return order

@@ -14,7 +14,11 @@ use crate::segment::{View, back_project, colour_filter, platform_and_roi};
 pub const STATE_POINTS: usize = 300;
 
 /// FPS of the plasticine voxel centres of a class grid (`occ-gt`).
-pub fn occupancy_state(spec: &clayform_geom::GridSpec, classes: &[u8], k: usize) -> Result<Vec<Point>> {
+pub fn occupancy_state(
+    spec: &clayform_geom::GridSpec,
+    classes: &[u8],
+    k: usize,
+) -> Result<Vec<Point>> {
     let pts: Vec<Point> = (0..classes.len())
         .filter(|&l| classes[l] == crate::class::PLASTICINE)
         .map(|l| spec.centre(spec.unlinear(l)))
@@ -29,8 +33,8 @@ fn fps(points: &[Point], k: usize) -> Result<Vec<Point>> {
             points.len()
         )));
     }
-    let idx = farthest_point_sampling(points, k, 0)
-        .map_err(|e| OccGtError::Input(e.to_string()))?;
+    let idx =
+        farthest_point_sampling(points, k, 0).map_err(|e| OccGtError::Input(e.to_string()))?;
     Ok(idx.into_iter().map(|i| points[i]).collect())
 }
 
@@ -69,7 +73,11 @@ fn plasticine_implicit(views: &[View<'_>], cfg: &OccGtConfig) -> Result<Implicit
     let cloud = back_project(views)?;
     let roi = platform_and_roi(&cloud, cfg);
     let (plasticine, _) = colour_filter(&roi, cfg);
-    let own: Vec<Point> = plasticine.camera.iter().map(|&c| eyes[c as usize]).collect();
+    let own: Vec<Point> = plasticine
+        .camera
+        .iter()
+        .map(|&c| eyes[c as usize])
+        .collect();
     let (normals, areas) = oriented_normals(&plasticine.points, &own, cfg.normal_neighbours);
     let params = PoissonParams {
         cell: cfg.poisson_cell,
@@ -158,7 +166,11 @@ pub fn surface_state(views: &[View<'_>], cfg: &OccGtConfig, k: usize) -> Result<
         for s in 0..n {
             let u = (s as f64 + 0.5) / n as f64;
             let v = ((s as f64 * 0.618_033_988_749_895) + 0.5).fract();
-            let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
+            let (u, v) = if u + v > 1.0 {
+                (1.0 - u, 1.0 - v)
+            } else {
+                (u, v)
+            };
             let p = a + (b - a) * u + (c - a) * v;
             if p.z >= 0.0 {
                 dense.push(p);
@@ -175,7 +187,13 @@ mod tests {
     #[test]
     fn outliers_go() {
         let mut pts: Vec<Point> = (0..1000)
-            .map(|i| Point::new((i % 10) as f64 * 1e-3, ((i / 10) % 10) as f64 * 1e-3, (i / 100) as f64 * 1e-3))
+            .map(|i| {
+                Point::new(
+                    (i % 10) as f64 * 1e-3,
+                    ((i / 10) % 10) as f64 * 1e-3,
+                    (i / 100) as f64 * 1e-3,
+                )
+            })
             .collect();
         pts.push(Point::new(0.5, 0.5, 0.5));
         let kept = remove_outliers(&pts, 20, 2.0);
@@ -188,10 +206,10 @@ mod tests {
         let f = [Capsule::vertical([0.0, 0.0, 0.08], 0.0075, 0.15)];
         let dense = vec![Point::new(0.03, 0.0, 0.01)];
         let previous = vec![
-            Point::new(0.0095, 0.0, 0.01), // 2 mm off the finger, uncovered: joins
-            Point::new(0.005, 0.0, 0.01),  // inside the finger: no
+            Point::new(0.0095, 0.0, 0.01),  // 2 mm off the finger, uncovered: joins
+            Point::new(0.005, 0.0, 0.01),   // inside the finger: no
             Point::new(0.03, 0.0005, 0.01), // covered by a current point: no
-            Point::new(0.05, 0.0, 0.01),   // far from the finger: no
+            Point::new(0.05, 0.0, 0.01),    // far from the finger: no
         ];
         let out = patch_points(&dense, &previous, &f, 0.01, 0.002);
         assert_eq!(out.len(), 2);

@@ -1,0 +1,150 @@
+//! `clayform occgt`, `eval occgt` and `eval state` as a user runs them (issue #5), on a freshly
+//! generated one-episode dataset at 160×120 with sensor noise: the IoU goals against the
+//! oracle, the drop without the bottom cameras, Table I's ordering, bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("clayform-cli-occgt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_clayform"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn ok(out: &Output) -> Value {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    serde_json::from_str(text.lines().last().unwrap()).unwrap()
+}
+
+fn one_line_error(out: &Output) -> String {
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    err
+}
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap()
+}
+
+#[test]
+fn occupancy_gt_and_state_table() {
+    let d = tmp("ds");
+    let _ = std::fs::remove_dir_all(&d);
+    ok(&run(&[
+        "generate",
+        "--episodes",
+        "1",
+        "--resolution",
+        "160x120",
+        "--seed",
+        "2",
+        "--out",
+        s(&d),
+    ]));
+
+    let err = one_line_error(&run(&["eval", "occgt", s(&d)]));
+    assert!(
+        err.contains("occ_gt.npy") && err.contains("clayform occgt"),
+        "{err}"
+    );
+
+    let first = ok(&run(&["occgt", s(&d)]));
+    assert_eq!(first["frames"], 121);
+    let again = ok(&run(&["occgt", s(&d)]));
+    assert_eq!(
+        (again["frames"].as_u64(), again["skipped"].as_u64()),
+        (Some(0), Some(121))
+    );
+    let six = ok(&run(&["eval", "occgt", s(&d)]));
+    assert_eq!(six["frames"], 121);
+    let p = &six["plasticine_iou"];
+    assert!(f(&p["mean"]) >= 0.85 && f(&p["worst"]) >= 0.75, "{six}");
+    assert!(f(&six["gripper_iou"]["mean"]) >= 0.7, "{six}");
+    assert!(f(&six["plane_iou"]["mean"]) >= 0.95, "{six}");
+    // The frames with the gripper down have a gripper IoU; the initial one does not.
+    assert_eq!(six["gripper_iou"]["frames"], 120);
+
+    // Without the two bottom cameras the plasticine is reconstructed worse.
+    ok(&run(&["occgt", s(&d), "--cameras", "0,1,2,3"]));
+    assert!(
+        d.join("ep_0000/frames/000050/occ_gt_cams-0-1-2-3.npy")
+            .is_file()
+    );
+    let four = ok(&run(&["eval", "occgt", s(&d), "--cameras", "0,1,2,3"]));
+    assert!(
+        f(&four["plasticine_iou"]["mean"]) < f(&p["mean"]),
+        "{four} vs {six}"
+    );
+
+    // Table I: occ-gt better than crop and patch on EMD, DCD and CD.
+    let table: Vec<Value> = ["occ-gt", "crop", "patch", "surface"]
+        .iter()
+        .map(|m| ok(&run(&["eval", "state", s(&d), "--method", m])))
+        .collect();
+    for row in &table {
+        assert_eq!(row["frames"], 121);
+        assert!((f(&row["alpha"]) - 6377.55).abs() < 0.1 && f(&row["lambda"]) == 0.5);
+    }
+    for other in &table[1..3] {
+        for metric in ["emd", "dcd", "cd"] {
+            assert!(
+                f(&table[0][metric]["mean"]) < f(&other[metric]["mean"]),
+                "{metric}: {} vs {}",
+                table[0],
+                other
+            );
+        }
+    }
+    assert_eq!(table[1]["cameras"], serde_json::json!([0, 1, 2, 3]));
+
+    // Debug output of one frame: each stage as PLY.
+    ok(&run(&[
+        "occgt",
+        s(&d),
+        "--episode",
+        "0",
+        "--frame",
+        "60",
+        "--debug",
+    ]));
+    let dbg = d.join("ep_0000/frames/000060/occgt_debug");
+    for name in [
+        "00_raw.ply",
+        "02_plasticine_coloured.ply",
+        "mesh_plasticine.ply",
+        "mesh_finger0.ply",
+    ] {
+        assert!(dbg.join(name).is_file(), "{name}");
+    }
+
+    // Bad input.
+    let err = one_line_error(&run(&["occgt", s(&d), "--cameras", "0,9"]));
+    assert!(err.contains("camera 9"), "{err}");
+    let err = one_line_error(&run(&["occgt", s(&tmp("nothing"))]));
+    assert!(err.contains("manifest.json"), "{err}");
+    let victim = d.join("ep_0000/frames/000007/cam3.rgb.png");
+    std::fs::remove_file(&victim).unwrap();
+    let err = one_line_error(&run(&["occgt", s(&d), "--frame", "7", "--force"]));
+    assert!(err.contains("ep_0000/frames/000007/cam3.rgb.png"), "{err}");
+    let err = one_line_error(&run(&["occgt", s(&d), "--episode", "4"]));
+    assert!(err.contains("ep_0004"), "{err}");
+}
