@@ -224,8 +224,9 @@ pub enum EvalCommand {
 pub struct EvalStateArgs {
     /// Dataset directory.
     pub dir: PathBuf,
-    /// occ-gt (FPS of occ_gt.npy's plasticine), crop and patch (RoboCraft), surface (RoboCook).
-    #[arg(long, value_parser = ["occ-gt", "crop", "patch", "surface"])]
+    /// occ-gt (FPS of occ_gt.npy's plasticine), crop and patch (RoboCraft), surface (RoboCook);
+    /// oracle (FPS of occ_oracle.npy's plasticine: the floor that voxels and sampling set).
+    #[arg(long, value_parser = ["occ-gt", "crop", "patch", "surface", "oracle"])]
     pub method: String,
     /// DCD temperature α (1/m²); default: the paper's 500 scaled to the scene's object size.
     #[arg(long)]

@@ -4,47 +4,18 @@
 //! and an independent PNG decoder read.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use clayform_geom::io::npy::read_array;
 use clayform_geom::io::png::{read_depth, read_rgb};
 use serde_json::Value;
 
+mod common;
+use common::{bin, ok, one_line_error, run, s};
+
 fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("clayform-cli-data-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
-}
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_clayform"))
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().unwrap()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn ok(out: &Output) -> Value {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8_lossy(&out.stdout);
-    serde_json::from_str(text.lines().last().unwrap()).unwrap()
-}
-
-/// The run failed with exactly one line on stderr; returns it.
-fn one_line_error(out: &Output) -> String {
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
-    err
+    common::tmp("cli-data", name)
 }
 
 /// Every file under `dir`, relative, sorted.

@@ -8,7 +8,7 @@ use clayform_data::layout::*;
 use clayform_data::manifest::read_json;
 use clayform_data::{EpisodeRecord, Manifest};
 use clayform_geom::io::npy::{read_array_shaped, write_array};
-use clayform_geom::io::png::{DepthImage, RgbImage, read_depth, read_rgb};
+use clayform_geom::io::png::{DepthImage, RgbImage, read_depth, read_rgb, write_rgb};
 use clayform_geom::{Camera, Capsule, GridSpec};
 use clayform_occgt::iou::{score, summarise};
 use clayform_occgt::{OccGtConfig, Stages, View, occupancy_gt};
@@ -203,18 +203,38 @@ pub fn run(args: OccgtArgs) -> anyhow::Result<()> {
     pb.finish_and_clear();
     let wall = t0.elapsed().as_secs_f64();
     let n = done.load(Ordering::Relaxed);
+    // A picture to look at: oracle and RGB-D occupancy side by side, mid-grip where possible.
+    let preview = dir.join("occgt_preview.png");
+    let shown = jobs.iter().find(|j| j.frame == 31).unwrap_or(&jobs[0]);
+    let episode = parse_episode_name(&shown.episode).unwrap_or(0);
+    if subset.is_none() {
+        write_rgb(
+            &preview,
+            &clayform_data::contact_sheet(dir, episode, shown.frame)?,
+        )?;
+    }
     eprintln!(
-        "occgt: {n} frames in {wall:.1} s ({:.2} s/frame on {} threads), {} already done; cameras {:?}; wrote {name} and {rgb_name_out} in each frame of {}",
+        "occgt: {n} frames in {wall:.1} s ({:.2} s/frame on {} threads), {} already done; cameras {:?}; wrote {name} and {rgb_name_out} in each frame of {}{}",
         wall / n.max(1) as f64,
         rayon::current_num_threads(),
         jobs.len() - todo.len(),
         used,
-        dir.display()
+        dir.display(),
+        if subset.is_none() {
+            format!(
+                " (preview {}: {} frame {})",
+                preview.display(),
+                shown.episode,
+                shown.frame
+            )
+        } else {
+            String::new()
+        }
     );
     println!(
         "{}",
         serde_json::json!({"frames": n, "skipped": jobs.len() - todo.len(), "wall_s": wall,
-            "seconds_per_frame": wall / n.max(1) as f64, "cameras": used, "output": name})
+            "seconds_per_frame": (n > 0).then(|| wall / n as f64), "cameras": used, "output": name})
     );
     Ok(())
 }
@@ -274,8 +294,12 @@ fn state_of(
     use clayform_occgt::state::*;
     let fdir = dir.join(&job.episode).join(frame_dir(job.frame));
     Ok(match method {
-        "occ-gt" => {
-            let path = fdir.join("occ_gt.npy");
+        "occ-gt" | "oracle" => {
+            let path = fdir.join(if method == "oracle" {
+                OCC_ORACLE
+            } else {
+                "occ_gt.npy"
+            });
             if !path.is_file() {
                 anyhow::bail!(
                     "{}: missing (run `clayform occgt {}` first)",
@@ -404,7 +428,7 @@ pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
             "emd": stat(scored.iter().map(|d| d.emd.unwrap_or(f64::NAN)).collect()),
             "dcd": stat(scored.iter().map(|d| d.dcd).collect()),
             "cd": stat(scored.iter().map(|d| d.cd).collect()),
-            "cameras": if method == "occ-gt" { serde_json::Value::Null } else { serde_json::json!(upper) },
+            "cameras": if matches!(method, "occ-gt" | "oracle") { serde_json::Value::Null } else { serde_json::json!(upper) },
         })
     );
     Ok(())

@@ -1,5 +1,6 @@
 //! A contact sheet of one stored frame: the cameras' RGB views, their depth maps colour-mapped,
-//! and orthographic renderings of the oracle occupancy (top, front, side).
+//! and orthographic renderings of the oracle occupancy (top, front, side) — beside them those of
+//! `occ_gt.npy` when the RGB-D pipeline has run.
 
 use std::path::Path;
 
@@ -76,6 +77,17 @@ pub fn contact_sheet(dir: &Path, episode: usize, frame: usize) -> Result<RgbImag
         .enumerate()
     {
         blit(col, 2, img);
+    }
+    // The RGB-D pipeline's occupancy beside the oracle's, once `clayform occgt` has run.
+    let gt = fdir.join("occ_gt.npy");
+    if cols >= 6 && gt.is_file() {
+        let occ = read_array_shaped::<u8>(&gt, &[Some(100), Some(100), Some(40)])?;
+        for (col, img) in occupancy_views(&occ.data, [100, 100, 40], tw, th)
+            .iter()
+            .enumerate()
+        {
+            blit(3 + col, 2, img);
+        }
     }
     Ok(RgbImage {
         width: sw as u32,
