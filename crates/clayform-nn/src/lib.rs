@@ -1,0 +1,15 @@
+//! Network building blocks on burn 0.22 (the device — `flex` on the CPU by default — is chosen at
+//! run time): the point-set losses of the paper as differentiable tensor operations, and sparse
+//! 3D convolution over occupied voxels from a rulebook.
+//!
+//! Entry points: [`losses::point_losses`] (EMD, CD, DCD sharing one distance matrix),
+//! [`losses::emd_loss`], [`losses::chamfer_loss`], [`losses::dcd_loss`],
+//! [`losses::PointLosses::total`] with `clayform_geom::metrics::LossWeights`;
+//! [`sparse::Rulebook`] (submanifold, strided) and [`sparse::sparse_conv`].
+#![warn(missing_docs)]
+
+pub mod error;
+pub mod losses;
+pub mod sparse;
+
+pub use error::{NnError, Result};

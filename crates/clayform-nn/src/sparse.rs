@@ -1,0 +1,176 @@
+//! Sparse 3D convolution over the occupied voxels (the paper's 3D sparse CNN, PV-RCNN's
+//! VoxelBackBone8x), built from a rulebook: a hash of the active coordinates gives, for each of
+//! the k³ kernel offsets, the pairs (input site, output site) it connects; the convolution is then
+//! per offset a gather of the input rows, a matmul with that offset's weights and a scatter-add
+//! into the output rows — plain burn tensor ops, so autodiff is exact.
+//!
+//! The convention is the dense `conv3d`'s (cross-correlation): output site `o` takes input
+//! `s·o − p + κ` for kernel offset `κ ∈ [0, k)³`, stride `s`, padding `p`. A submanifold
+//! convolution keeps the input's sites as output sites; a strided one outputs every site whose
+//! window holds an active input.
+
+use std::collections::HashMap;
+
+use burn::tensor::{Device, IndexingUpdateOp, Int, Tensor, TensorData};
+
+/// Integer voxel coordinates `[x, y, z]`.
+pub type Coord = [i32; 3];
+
+/// Which input rows feed which output rows, per kernel offset.
+#[derive(Clone, Debug)]
+pub struct Rulebook {
+    /// Output sites, in order of their rows.
+    pub out_coords: Vec<Coord>,
+    /// Kernel edge `k`.
+    pub kernel: usize,
+    /// Per kernel offset (index `(κx·k + κy)·k + κz`): (input rows, output rows).
+    pub pairs: Vec<(Vec<i64>, Vec<i64>)>,
+}
+
+fn index(coords: &[Coord]) -> HashMap<Coord, usize> {
+    coords.iter().enumerate().map(|(i, &c)| (c, i)).collect()
+}
+
+impl Rulebook {
+    /// A submanifold convolution (stride 1, padding k/2): outputs exactly at the inputs' sites.
+    pub fn submanifold(coords: &[Coord], kernel: usize) -> Rulebook {
+        let at = index(coords);
+        let half = (kernel / 2) as i32;
+        let k = kernel as i32;
+        let mut pairs = vec![(Vec::new(), Vec::new()); kernel.pow(3)];
+        for (o, c) in coords.iter().enumerate() {
+            for kx in 0..k {
+                for ky in 0..k {
+                    for kz in 0..k {
+                        let q = [c[0] - half + kx, c[1] - half + ky, c[2] - half + kz];
+                        if let Some(&i) = at.get(&q) {
+                            let slot = ((kx * k + ky) * k + kz) as usize;
+                            pairs[slot].0.push(i as i64);
+                            pairs[slot].1.push(o as i64);
+                        }
+                    }
+                }
+            }
+        }
+        Rulebook {
+            out_coords: coords.to_vec(),
+            kernel,
+            pairs,
+        }
+    }
+
+    /// A strided convolution on a grid of `dims` sites: output `o` wherever some input
+    /// `s·o − p + κ` is active, within the dense output grid of
+    /// `⌊(n + 2p − k)/s⌋ + 1` sites per axis ([`Rulebook::strided_dims`]); output sites sorted.
+    pub fn strided(
+        coords: &[Coord],
+        dims: [usize; 3],
+        kernel: usize,
+        stride: usize,
+        padding: usize,
+    ) -> Rulebook {
+        let (k, s, p) = (kernel as i32, stride as i32, padding as i32);
+        let out_dims = Self::strided_dims(dims, kernel, stride, padding);
+        // Every output whose window can hold input c: s·o = c + p − κ, for κ with that divisible.
+        let mut outs: Vec<Coord> = Vec::new();
+        for c in coords {
+            for kx in 0..k {
+                for ky in 0..k {
+                    for kz in 0..k {
+                        let n = [c[0] + p - kx, c[1] + p - ky, c[2] + p - kz];
+                        if n.iter().all(|v| v.rem_euclid(s) == 0) {
+                            let o = n.map(|v| v.div_euclid(s));
+                            if (0..3).all(|a| o[a] >= 0 && (o[a] as usize) < out_dims[a]) {
+                                outs.push(o);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        outs.sort_unstable();
+        outs.dedup();
+        let at = index(coords);
+        let mut pairs = vec![(Vec::new(), Vec::new()); kernel.pow(3)];
+        for (o, oc) in outs.iter().enumerate() {
+            for kx in 0..k {
+                for ky in 0..k {
+                    for kz in 0..k {
+                        let q = [s * oc[0] - p + kx, s * oc[1] - p + ky, s * oc[2] - p + kz];
+                        if let Some(&i) = at.get(&q) {
+                            let slot = ((kx * k + ky) * k + kz) as usize;
+                            pairs[slot].0.push(i as i64);
+                            pairs[slot].1.push(o as i64);
+                        }
+                    }
+                }
+            }
+        }
+        Rulebook {
+            out_coords: outs,
+            kernel,
+            pairs,
+        }
+    }
+}
+
+impl Rulebook {
+    /// Sites per axis of a strided convolution's output grid (the dense convolution's).
+    pub fn strided_dims(
+        dims: [usize; 3],
+        kernel: usize,
+        stride: usize,
+        padding: usize,
+    ) -> [usize; 3] {
+        dims.map(|n| (n + 2 * padding).saturating_sub(kernel) / stride + 1)
+    }
+}
+
+fn ints(v: &[i64], device: &Device) -> Tensor<1, Int> {
+    Tensor::from_data(TensorData::new(v.to_vec(), [v.len()]), device)
+}
+
+/// The convolution of input rows `x` `[N_in, C_in]` by `weight` `[k³, C_in, C_out]` (offset
+/// order as the rulebook's) and an optional `bias` `[C_out]`: `[N_out, C_out]`.
+pub fn sparse_conv(
+    x: &Tensor<2>,
+    rules: &Rulebook,
+    weight: &Tensor<3>,
+    bias: Option<&Tensor<1>>,
+) -> Tensor<2> {
+    let device = x.device();
+    let [k3, _, c_out] = weight.dims();
+    assert_eq!(
+        k3,
+        rules.pairs.len(),
+        "weight has {k3} offsets, the rulebook {}",
+        rules.pairs.len()
+    );
+    let n_out = rules.out_coords.len();
+    let mut out = Tensor::<2>::zeros([n_out, c_out], &device);
+    for (slot, (ins, outs)) in rules.pairs.iter().enumerate() {
+        if ins.is_empty() {
+            continue;
+        }
+        let [_, c_in, _] = weight.dims();
+        let w = weight.clone().narrow(0, slot, 1).reshape([c_in, c_out]);
+        let gathered = x.clone().select(0, ints(ins, &device));
+        out = out.select_assign(
+            0,
+            ints(outs, &device),
+            gathered.matmul(w),
+            IndexingUpdateOp::Add,
+        );
+    }
+    match bias {
+        Some(b) => out + b.clone().unsqueeze_dim::<2>(0).expand([n_out, c_out]),
+        None => out,
+    }
+}
+
+/// Dense `conv3d` weights `[C_out, C_in, k, k, k]` in the rulebook's layout `[k³, C_in, C_out]`.
+pub fn from_dense_weight(w: &Tensor<5>) -> Tensor<3> {
+    let [c_out, c_in, k, _, _] = w.dims();
+    // [C_out, C_in, k³] with axes 0 and 2 exchanged.
+    w.clone().reshape([c_out, c_in, k * k * k]).swap_dims(0, 2)
+}
