@@ -5,10 +5,12 @@
 //! Entry points: [`losses::point_losses`] (EMD, CD, DCD sharing one distance matrix),
 //! [`losses::emd_loss`], [`losses::chamfer_loss`], [`losses::dcd_loss`],
 //! [`losses::PointLosses::total`] with `clayform_geom::metrics::LossWeights`;
-//! [`sparse::Rulebook`] (submanifold, strided) and [`sparse::sparse_conv`].
+//! [`sparse::Rulebook`] (submanifold, strided) and [`sparse::sparse_conv`]; the state
+//! [`gnn::Graph`] and the propagation network [`gnn::PropNet`].
 #![warn(missing_docs)]
 
 pub mod error;
+pub mod gnn;
 pub mod losses;
 pub mod sparse;
 

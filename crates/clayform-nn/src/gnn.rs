@@ -1,0 +1,206 @@
+//! The state graph and the propagation network (RoboCraft's dynamics model, after Li et al.'s
+//! DPI-Net): node and relation encoders, `steps` rounds of relation and node propagation with
+//! the effects summed at the receivers, and a per-node predictor.
+
+use burn::module::Module;
+use burn::nn::{Linear, LinearConfig};
+use burn::tensor::activation::relu;
+use burn::tensor::{Device, IndexingUpdateOp, Int, Tensor, TensorData};
+use clayform_geom::{Point, PointIndex};
+
+/// Relation types of the state graph (RoboCraft's).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Relation {
+    /// Object node to object node.
+    ObjectObject = 0,
+    /// Finger node to object node.
+    FingerObject = 1,
+}
+
+/// Directed edges `sender → receiver` with their relation type.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Graph {
+    /// Sending node per edge.
+    pub senders: Vec<usize>,
+    /// Receiving node per edge.
+    pub receivers: Vec<usize>,
+    /// Relation per edge.
+    pub relations: Vec<Relation>,
+}
+
+impl Graph {
+    /// Radius edges among `object` nodes (both directions, no self loops) and from every
+    /// `finger` node to the object nodes within `radius`. Nodes are numbered objects first, then
+    /// fingers. Rebuilt every step: the k-d tree makes it cheap.
+    pub fn radius(object: &[Point], finger: &[Point], radius: f64) -> Graph {
+        let index = PointIndex::new(object);
+        let mut g = Graph::default();
+        for (i, p) in object.iter().enumerate() {
+            for n in index.within(p, radius) {
+                if n.index != i {
+                    g.senders.push(n.index);
+                    g.receivers.push(i);
+                    g.relations.push(Relation::ObjectObject);
+                }
+            }
+        }
+        let n = object.len();
+        for (f, p) in finger.iter().enumerate() {
+            for nb in index.within(p, radius) {
+                g.senders.push(n + f);
+                g.receivers.push(nb.index);
+                g.relations.push(Relation::FingerObject);
+            }
+        }
+        g
+    }
+
+    /// Number of edges.
+    pub fn len(&self) -> usize {
+        self.senders.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.senders.is_empty()
+    }
+}
+
+/// A multi-layer perceptron with ReLU between layers (none after the last).
+#[derive(Module, Debug)]
+pub struct Mlp {
+    layers: Vec<Linear>,
+}
+
+impl Mlp {
+    /// `sizes[0] → sizes[1] → … → sizes[last]`.
+    pub fn new(sizes: &[usize], device: &Device) -> Mlp {
+        Mlp {
+            layers: sizes
+                .windows(2)
+                .map(|w| LinearConfig::new(w[0], w[1]).init(device))
+                .collect(),
+        }
+    }
+
+    /// Applies it to rows `[N, in]`.
+    pub fn forward(&self, mut x: Tensor<2>) -> Tensor<2> {
+        let last = self.layers.len().saturating_sub(1);
+        for (i, l) in self.layers.iter().enumerate() {
+            x = l.forward(x);
+            if i < last {
+                x = relu(x);
+            }
+        }
+        x
+    }
+}
+
+/// Sizes of a [`PropNet`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PropNetConfig {
+    /// Node input features.
+    pub node_in: usize,
+    /// Edge input features.
+    pub edge_in: usize,
+    /// Hidden width (RoboCraft: 150).
+    pub width: usize,
+    /// Propagation rounds (RoboCraft: 2).
+    pub steps: usize,
+    /// Outputs per node (a displacement: 3).
+    pub out: usize,
+}
+
+/// The propagation network.
+#[derive(Module, Debug)]
+pub struct PropNet {
+    node_encoder: Mlp,
+    edge_encoder: Mlp,
+    relation_propagator: Mlp,
+    node_propagator: Mlp,
+    predictor: Mlp,
+    steps: usize,
+}
+
+fn ints(v: &[usize], device: &Device) -> Tensor<1, Int> {
+    let v: Vec<i64> = v.iter().map(|&i| i as i64).collect();
+    let n = v.len();
+    Tensor::from_data(TensorData::new(v, [n]), device)
+}
+
+impl PropNet {
+    /// A freshly initialised network.
+    pub fn new(c: PropNetConfig, device: &Device) -> PropNet {
+        let w = c.width;
+        PropNet {
+            node_encoder: Mlp::new(&[c.node_in, w, w], device),
+            edge_encoder: Mlp::new(&[c.edge_in, w, w], device),
+            relation_propagator: Mlp::new(&[3 * w, w, w], device),
+            node_propagator: Mlp::new(&[3 * w, w, w], device),
+            predictor: Mlp::new(&[w, w, c.out], device),
+            steps: c.steps,
+        }
+    }
+
+    /// Per-node outputs `[V, out]` from node features `[V, node_in]` and edge features
+    /// `[E, edge_in]` over `graph`.
+    pub fn forward(&self, nodes: Tensor<2>, edges: Tensor<2>, graph: &Graph) -> Tensor<2> {
+        let device = nodes.device();
+        let [v, _] = nodes.dims();
+        let node_code = self.node_encoder.forward(nodes);
+        let mut h = node_code.clone();
+        if graph.is_empty() {
+            return self.predictor.forward(h);
+        }
+        let edge_code = self.edge_encoder.forward(edges);
+        let (s, r) = (
+            ints(&graph.senders, &device),
+            ints(&graph.receivers, &device),
+        );
+        let width = node_code.dims()[1];
+        for _ in 0..self.steps {
+            let hs = h.clone().select(0, s.clone());
+            let hr = h.clone().select(0, r.clone());
+            let effect = self
+                .relation_propagator
+                .forward(Tensor::cat(vec![edge_code.clone(), hs, hr], 1));
+            let summed = Tensor::<2>::zeros([v, width], &device).select_assign(
+                0,
+                r.clone(),
+                effect,
+                IndexingUpdateOp::Add,
+            );
+            // Residual: each round refines the nodes' state.
+            h = h.clone()
+                + self
+                    .node_propagator
+                    .forward(Tensor::cat(vec![node_code.clone(), summed, h], 1));
+        }
+        self.predictor.forward(h)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn radius_graph_edges() {
+        let object = [
+            Point::new(0.0, 0.0, 0.0),
+            Point::new(0.01, 0.0, 0.0),
+            Point::new(0.05, 0.0, 0.0),
+        ];
+        let finger = [Point::new(0.0, 0.008, 0.0)];
+        let g = Graph::radius(&object, &finger, 0.012);
+        // 0 ↔ 1, finger → 0 and → 1 (1 is at √(0.01² + 0.008²) = 0.0128 > 0.012: no).
+        assert_eq!(g.len(), 3);
+        assert!(
+            g.relations[..2]
+                .iter()
+                .all(|&r| r == Relation::ObjectObject)
+        );
+        assert_eq!((g.senders[2], g.receivers[2]), (3, 0));
+        assert_eq!(g.relations[2], Relation::FingerObject);
+    }
+}
