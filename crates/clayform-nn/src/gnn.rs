@@ -112,11 +112,20 @@ pub struct PropNetConfig {
 }
 
 /// The propagation network.
+///
+/// The relation propagator's first layer acts on `[edge code, h_sender, h_receiver]`; it is
+/// split into its three blocks so that the node blocks are applied once per node and gathered
+/// per edge (`W·[e, h_s, h_r] = W_e·e + (W_s·h)[s] + (W_r·h)[r]`), and the edge block once per
+/// rollout step: the same function, a fraction of the work on graphs with many more edges than
+/// nodes.
 #[derive(Module, Debug)]
 pub struct PropNet {
     node_encoder: Mlp,
     edge_encoder: Mlp,
-    relation_propagator: Mlp,
+    relation_edge: Linear,
+    relation_sender: Linear,
+    relation_receiver: Linear,
+    relation_rest: Mlp,
     node_propagator: Mlp,
     predictor: Mlp,
     steps: usize,
@@ -135,7 +144,10 @@ impl PropNet {
         PropNet {
             node_encoder: Mlp::new(&[c.node_in, w, w], device),
             edge_encoder: Mlp::new(&[c.edge_in, w, w], device),
-            relation_propagator: Mlp::new(&[3 * w, w, w], device),
+            relation_edge: LinearConfig::new(w, w).init(device),
+            relation_sender: LinearConfig::new(w, w).with_bias(false).init(device),
+            relation_receiver: LinearConfig::new(w, w).with_bias(false).init(device),
+            relation_rest: Mlp::new(&[w, w], device),
             node_propagator: Mlp::new(&[3 * w, w, w], device),
             predictor: Mlp::new(&[w, w, c.out], device),
             steps: c.steps,
@@ -152,18 +164,21 @@ impl PropNet {
         if graph.is_empty() {
             return self.predictor.forward(h);
         }
-        let edge_code = self.edge_encoder.forward(edges);
+        let edge_term = self.relation_edge.forward(self.edge_encoder.forward(edges));
         let (s, r) = (
             ints(&graph.senders, &device),
             ints(&graph.receivers, &device),
         );
         let width = node_code.dims()[1];
         for _ in 0..self.steps {
-            let hs = h.clone().select(0, s.clone());
-            let hr = h.clone().select(0, r.clone());
+            let hs = self.relation_sender.forward(h.clone()).select(0, s.clone());
+            let hr = self
+                .relation_receiver
+                .forward(h.clone())
+                .select(0, r.clone());
             let effect = self
-                .relation_propagator
-                .forward(Tensor::cat(vec![edge_code.clone(), hs, hr], 1));
+                .relation_rest
+                .forward(relu(edge_term.clone() + hs + hr));
             let summed = Tensor::<2>::zeros([v, width], &device).select_assign(
                 0,
                 r.clone(),
