@@ -104,6 +104,22 @@ fn bench(c: &mut Criterion) {
             model.forward(nodes, edges, &graph)
         })
     });
+    for cap in [16usize, 10] {
+        g.bench_function(format!("propnet_step_300_nodes_w150_cap{cap}"), |bch| {
+            bch.iter(|| {
+                let graph = Graph::radius_capped(&object, &finger, 0.014, cap);
+                let nodes = Tensor::<2>::zeros([322, 14], &plain);
+                let edges = Tensor::<2>::zeros([graph.len(), 6], &plain);
+                model.forward(nodes, edges, &graph)
+            })
+        });
+    }
+    eprintln!(
+        "edges: all {}, cap 16 {}, cap 10 {}",
+        Graph::radius(&object, &finger, 0.014).len(),
+        Graph::radius_capped(&object, &finger, 0.014, 16).len(),
+        Graph::radius_capped(&object, &finger, 0.014, 10).len()
+    );
     g.finish();
 }
 

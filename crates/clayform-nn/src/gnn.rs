@@ -33,15 +33,26 @@ impl Graph {
     /// `finger` node to the object nodes within `radius`. Nodes are numbered objects first, then
     /// fingers. Rebuilt every step: the k-d tree makes it cheap.
     pub fn radius(object: &[Point], finger: &[Point], radius: f64) -> Graph {
+        Self::radius_capped(object, finger, radius, usize::MAX)
+    }
+
+    /// As [`Graph::radius`], each object node receiving from at most its `cap` nearest object
+    /// neighbours (fingers always reach every object node in range): bounds the edge count,
+    /// and with it the cost of a propagation step, whatever the density.
+    pub fn radius_capped(object: &[Point], finger: &[Point], radius: f64, cap: usize) -> Graph {
         let index = PointIndex::new(object);
         let mut g = Graph::default();
         for (i, p) in object.iter().enumerate() {
-            for n in index.within(p, radius) {
-                if n.index != i {
-                    g.senders.push(n.index);
-                    g.receivers.push(i);
-                    g.relations.push(Relation::ObjectObject);
-                }
+            // `within` sorts by distance (ties by index): the cap keeps the nearest.
+            for n in index
+                .within(p, radius)
+                .into_iter()
+                .filter(|n| n.index != i)
+                .take(cap)
+            {
+                g.senders.push(n.index);
+                g.receivers.push(i);
+                g.relations.push(Relation::ObjectObject);
             }
         }
         let n = object.len();
@@ -217,5 +228,18 @@ mod tests {
         );
         assert_eq!((g.senders[2], g.receivers[2]), (3, 0));
         assert_eq!(g.relations[2], Relation::FingerObject);
+        // Capped at one neighbour: the nearer of two keeps its edge.
+        let object = [
+            Point::new(0.0, 0.0, 0.0),
+            Point::new(0.004, 0.0, 0.0),
+            Point::new(-0.006, 0.0, 0.0),
+        ];
+        let g = Graph::radius_capped(&object, &[], 0.012, 1);
+        let into0: Vec<usize> = (0..g.len())
+            .filter(|&e| g.receivers[e] == 0)
+            .map(|e| g.senders[e])
+            .collect();
+        assert_eq!(into0, vec![1]);
+        assert_eq!(g.len(), 3);
     }
 }
