@@ -434,6 +434,19 @@ impl FrameWriter<'_> {
         log: Option<&FingerFrame>,
     ) -> Result<()> {
         let scene = &self.spec.scene;
+        // A diverged simulation must not leave images of garbage that look like data.
+        if particles
+            .iter()
+            .any(|p| !p.coords.iter().all(|c| c.is_finite()))
+        {
+            return Err(DataError::invalid(
+                self.dir,
+                format!(
+                    "episode {}, frame {frame}: the simulation diverged (non-finite particles)",
+                    self.episode
+                ),
+            ));
+        }
         let record = match log {
             Some(l) => l.clone(),
             None => FingerFrame {
