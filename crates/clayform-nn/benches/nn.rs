@@ -104,6 +104,24 @@ fn bench(c: &mut Criterion) {
             model.forward(nodes, edges, &graph)
         })
     });
+    // The backbone on a frame's occupancy: a 70 × 70 × 25 mm slab (35 × 35 × 13 voxels) on the
+    // plane layer (100 × 100), 26 000 voxels; forward only (rollouts use it at the first step).
+    let mut occ: Vec<clayform_nn::sparse::Coord> = (0..100)
+        .flat_map(|i| (0..100).map(move |j| [i, j, 4]))
+        .collect();
+    occ.extend((32..67).flat_map(|i| (32..67).flat_map(move |j| (5..18).map(move |k| [i, j, k]))));
+    let nv = occ.len();
+    let feats = Tensor::<2>::zeros([nv, 7], &plain);
+    let backbone = clayform_nn::backbone::SparseBackbone::new(7, &plain);
+    let nodes: Vec<[f64; 3]> = (0..300)
+        .map(|i| [40.0 + (i % 20) as f64, 40.0 + (i / 20) as f64, 10.0])
+        .collect();
+    g.bench_function(format!("backbone_vsa_{nv}_voxels_fwd"), |bch| {
+        bch.iter(|| {
+            let levels = backbone.forward(&occ, [100, 100, 40], feats.clone());
+            clayform_nn::backbone::voxel_set_abstraction(&levels, &nodes)
+        })
+    });
     for cap in [16usize, 10] {
         g.bench_function(format!("propnet_step_300_nodes_w150_cap{cap}"), |bch| {
             bch.iter(|| {

@@ -6,9 +6,11 @@
 //! [`losses::emd_loss`], [`losses::chamfer_loss`], [`losses::dcd_loss`],
 //! [`losses::PointLosses::total`] with `clayform_geom::metrics::LossWeights`;
 //! [`sparse::Rulebook`] (submanifold, strided) and [`sparse::sparse_conv`]; the state
-//! [`gnn::Graph`] and the propagation network [`gnn::PropNet`].
+//! [`gnn::Graph`] and the propagation network [`gnn::PropNet`]; the four-level sparse CNN
+//! [`backbone::SparseBackbone`] and [`backbone::voxel_set_abstraction`].
 #![warn(missing_docs)]
 
+pub mod backbone;
 pub mod error;
 pub mod gnn;
 pub mod losses;
