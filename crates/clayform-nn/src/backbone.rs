@@ -172,8 +172,8 @@ fn bev(level: &Level, nodes: &[[f64; 3]], scale: f64) -> Tensor<2> {
         level.features.clone(),
         burn::tensor::IndexingUpdateOp::Add,
     );
-    let mut idx = vec![Vec::with_capacity(nodes.len()); 4];
-    let mut w = vec![Vec::with_capacity(nodes.len()); 4];
+    let mut idx: [Vec<i64>; 4] = std::array::from_fn(|_| Vec::with_capacity(nodes.len()));
+    let mut w: [Vec<f32>; 4] = std::array::from_fn(|_| Vec::with_capacity(nodes.len()));
     for v in nodes {
         // Voxel centres of the level sit at (i + ½)·scale in level-1 units.
         let (gx, gy) = (v[0] / scale - 0.5, v[1] / scale - 0.5);
