@@ -52,6 +52,19 @@ impl GridSpec {
         })
     }
 
+    /// The whole voxels of edge `voxel` that fit in the box `lo..hi` from `lo` on (at least one
+    /// per axis; a box an exact multiple of `voxel` long is filled despite rounding).
+    pub fn covering(lo: [Real; 3], hi: [Real; 3], voxel: Real) -> Result<Self> {
+        let dims =
+            std::array::from_fn(|a| (((hi[a] - lo[a]) / voxel + 1e-9).floor() as usize).max(1));
+        GridSpec::new(Point::from(lo), voxel, dims)
+    }
+
+    /// Every voxel centre, in storage order (x-major, z fastest): a cell-centred lattice.
+    pub fn centres(&self) -> impl Iterator<Item = Point> + '_ {
+        (0..self.len()).map(|l| self.centre(self.unlinear(l)))
+    }
+
     /// Number of voxels.
     pub fn len(&self) -> usize {
         self.dims[0] * self.dims[1] * self.dims[2]
@@ -172,6 +185,23 @@ impl<T> VoxelGrid<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn covering_lattice() {
+        let g = GridSpec::covering([0.0, 0.0, 0.0], [0.01, 0.0045, 0.001], 0.002).unwrap();
+        assert_eq!(g.dims, [5, 2, 1]);
+        // 0.021 / 0.0015 is 13.999… in floating point: still 14 voxels.
+        assert_eq!(
+            GridSpec::covering([0.0; 3], [0.021; 3], 0.0015)
+                .unwrap()
+                .dims,
+            [14; 3]
+        );
+        let c: Vec<Point> = g.centres().collect();
+        assert_eq!(c.len(), 10);
+        assert!((c[0] - Point::new(0.001, 0.001, 0.001)).norm() < 1e-15);
+        assert!((c[1] - Point::new(0.001, 0.003, 0.001)).norm() < 1e-15);
+    }
 
     #[test]
     fn occupancy_grid_puts_the_plane_at_index_5() {

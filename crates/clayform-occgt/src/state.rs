@@ -49,22 +49,12 @@ pub fn robocraft_points(
 ) -> Result<Vec<Point>> {
     let implicit = plasticine_implicit(views, cfg)?;
     let (lo, hi) = implicit.bounds();
-    let n: [usize; 3] = std::array::from_fn(|a| ((hi[a] - lo[a]) / lattice).floor() as usize);
-    let mut pts = Vec::new();
-    for i in 0..n[0] {
-        for j in 0..n[1] {
-            for k in 0..n[2] {
-                let p = Point::new(
-                    lo[0] + (i as f64 + 0.5) * lattice,
-                    lo[1] + (j as f64 + 0.5) * lattice,
-                    lo[2] + (k as f64 + 0.5) * lattice,
-                );
-                if p.z >= 0.0 && implicit.contains(&p) && !fingers.iter().any(|f| f.contains(&p)) {
-                    pts.push(p);
-                }
-            }
-        }
-    }
+    let grid = clayform_geom::GridSpec::covering(lo, hi, lattice)
+        .map_err(|e| OccGtError::Input(e.to_string()))?;
+    let pts: Vec<Point> = grid
+        .centres()
+        .filter(|p| p.z >= 0.0 && implicit.contains(p) && !fingers.iter().any(|f| f.contains(p)))
+        .collect();
     Ok(remove_outliers(&pts, 20, 2.0))
 }
 

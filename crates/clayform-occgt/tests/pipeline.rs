@@ -14,23 +14,8 @@ use clayform_render::{RenderSetup, Renderer, RgbdView, SceneState, Surface, occu
 const TABLETOP: &str = include_str!("../../../configs/tabletop.toml");
 
 fn lattice(lo: [f64; 3], hi: [f64; 3], s: f64, keep: impl Fn(&Point) -> bool) -> Vec<Point> {
-    let n: [usize; 3] = std::array::from_fn(|a| ((hi[a] - lo[a]) / s).round() as usize);
-    let mut v = Vec::new();
-    for i in 0..n[0] {
-        for j in 0..n[1] {
-            for k in 0..n[2] {
-                let p = Point::new(
-                    lo[0] + (i as f64 + 0.5) * s,
-                    lo[1] + (j as f64 + 0.5) * s,
-                    lo[2] + (k as f64 + 0.5) * s,
-                );
-                if keep(&p) {
-                    v.push(p);
-                }
-            }
-        }
-    }
-    v
+    let grid = GridSpec::covering(lo, hi, s).unwrap();
+    grid.centres().filter(|p| keep(p)).collect()
 }
 
 struct Rendered {

@@ -23,23 +23,8 @@ fn renderer(res: [u32; 2]) -> Renderer {
 
 /// Lattice points of spacing `s` with centres inside `keep`.
 fn lattice(lo: [f64; 3], hi: [f64; 3], s: f64, keep: impl Fn(&Point) -> bool) -> Vec<Point> {
-    let n: [usize; 3] = std::array::from_fn(|a| ((hi[a] - lo[a]) / s).round() as usize);
-    let mut v = Vec::new();
-    for i in 0..n[0] {
-        for j in 0..n[1] {
-            for k in 0..n[2] {
-                let p = Point::new(
-                    lo[0] + (i as f64 + 0.5) * s,
-                    lo[1] + (j as f64 + 0.5) * s,
-                    lo[2] + (k as f64 + 0.5) * s,
-                );
-                if keep(&p) {
-                    v.push(p);
-                }
-            }
-        }
-    }
-    v
+    let grid = GridSpec::covering(lo, hi, s).unwrap();
+    grid.centres().filter(|p| keep(p)).collect()
 }
 
 /// World points behind every pixel showing `label`, with their pixel.
