@@ -296,10 +296,6 @@ mod tests {
         let surf = Surface::from_particles(&pts, s * s * s, 0.001);
         // Along the vertical line through the centre the field crosses ½ at the top face.
         let f = |z: f64| surf.field_at(&Point::new(0.0, 0.0, z));
-        eprintln!(
-            "{:?}",
-            [0.005, 0.01, 0.015, 0.02, 0.021, 0.022, 0.024].map(f)
-        );
         assert!(f(0.010) > 0.99 && f(0.024) < 0.01);
         assert!(
             f(0.0205) > 0.5 && f(0.0215) < 0.5,
