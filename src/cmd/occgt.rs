@@ -20,7 +20,7 @@ use crate::{progress, scenes};
 /// Output file names for a camera subset (`None`: all cameras).
 fn output_names(cameras: Option<&[usize]>) -> (String, String) {
     match cameras {
-        None => ("occ_gt.npy".into(), "occ_gt_rgb.npy".into()),
+        None => (OCC_GT.into(), OCC_GT_RGB.into()),
         Some(c) => {
             let tag = c
                 .iter()
@@ -81,15 +81,10 @@ fn jobs(
             if frame.is_some_and(|x| x != f.frame) {
                 continue;
             }
-            let fingers = [f.left, f.right]
-                .into_iter()
-                .flatten()
-                .map(|c| Capsule::vertical(c, record.finger_radius, record.finger_length))
-                .collect();
             out.push(Job {
                 episode: ep.name.clone(),
                 frame: f.frame,
-                fingers,
+                fingers: record.fingers(f),
             });
         }
     }
@@ -298,7 +293,7 @@ fn state_of(
             let path = fdir.join(if method == "oracle" {
                 OCC_ORACLE
             } else {
-                "occ_gt.npy"
+                OCC_GT
             });
             if !path.is_file() {
                 anyhow::bail!(

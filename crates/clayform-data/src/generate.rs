@@ -96,10 +96,15 @@ impl DatasetSpec {
         1 + self.generate.grips * (g.closing_frames + g.opening_frames)
     }
 
+    /// Whether depth noise is applied: asked for, and enabled by the scene.
+    pub fn noise_enabled(&self) -> bool {
+        self.noise && self.render.render.noise.enabled
+    }
+
     /// The renderer of this dataset.
     pub fn renderer(&self) -> Result<Renderer> {
         let mut cfg = self.render.render.clone();
-        cfg.noise.enabled = self.noise && cfg.noise.enabled;
+        cfg.noise.enabled = self.noise_enabled();
         Ok(Renderer::new(
             cfg,
             self.render.cameras_at(Some(self.resolution))?,
@@ -118,7 +123,7 @@ impl DatasetSpec {
             frames_per_episode: self.frames_per_episode(),
             cameras: self.render.cameras.len(),
             resolution: self.resolution,
-            noise: self.noise && self.render.render.noise.enabled,
+            noise: self.noise_enabled(),
             generator: format!("clayform {}", env!("CARGO_PKG_VERSION")),
         }
     }
@@ -400,18 +405,21 @@ fn generate_episode(
     Ok(seconds)
 }
 
-/// The fingers of a logged frame as capsules.
-pub fn fingers_of(
-    scene_radius: f64,
-    length: f64,
-    left: Option<[f64; 3]>,
-    right: Option<[f64; 3]>,
-) -> Vec<Finger> {
-    [left, right]
+/// The fingers of a logged frame as capsules of `radius` and tip-to-tip `length` (none when the
+/// gripper is away).
+pub fn fingers_of(frame: &FingerFrame, radius: f64, length: f64) -> Vec<Finger> {
+    [frame.left, frame.right]
         .into_iter()
         .flatten()
-        .map(|c| Finger::vertical(c, scene_radius, length))
+        .map(|c| Finger::vertical(c, radius, length))
         .collect()
+}
+
+impl EpisodeRecord {
+    /// The fingers of one of this episode's frames.
+    pub fn fingers(&self, frame: &FingerFrame) -> Vec<Finger> {
+        fingers_of(frame, self.finger_radius, self.finger_length)
+    }
 }
 
 struct FrameWriter<'a> {
@@ -459,12 +467,7 @@ impl FrameWriter<'_> {
                 width: 0.0,
             },
         };
-        let fingers = fingers_of(
-            scene.fingers.radius,
-            scene.fingers.length,
-            record.left,
-            record.right,
-        );
+        let fingers = fingers_of(&record, scene.fingers.radius, scene.fingers.length);
         let t = std::time::Instant::now();
         let cfg = self.renderer.config();
         let surface = Surface::from_particles(particles, self.particle_volume, cfg.surface_cell);

@@ -30,6 +30,10 @@ pub const EPISODE_JSON: &str = "episode.json";
 pub const PARTICLES: &str = "particles.npy";
 /// Oracle occupancy of a frame.
 pub const OCC_ORACLE: &str = "occ_oracle.npy";
+/// Occupancy of a frame from the RGB-D pipeline (`clayform occgt`, all cameras).
+pub const OCC_GT: &str = "occ_gt.npy";
+/// Its voxel colours.
+pub const OCC_GT_RGB: &str = "occ_gt_rgb.npy";
 /// Suffix of an episode being written.
 pub const PARTIAL: &str = ".partial";
 

@@ -71,22 +71,18 @@ pub fn contact_sheet(dir: &Path, episode: usize, frame: usize) -> Result<RgbImag
             &colorize_depth(&depth.data, depth.width, depth.height),
         );
     }
-    let occ = read_array_shaped::<u8>(&fdir.join(OCC_ORACLE), &[Some(100), Some(100), Some(40)])?;
-    for (col, img) in occupancy_views(&occ.data, [100, 100, 40], tw, th)
-        .iter()
-        .enumerate()
-    {
-        blit(col, 2, img);
-    }
-    // The RGB-D pipeline's occupancy beside the oracle's, once `clayform occgt` has run.
-    let gt = fdir.join("occ_gt.npy");
-    if cols >= 6 && gt.is_file() {
-        let occ = read_array_shaped::<u8>(&gt, &[Some(100), Some(100), Some(40)])?;
+    // The oracle's occupancy, and the RGB-D pipeline's beside it once `clayform occgt` has run.
+    for (name, first_col) in [(OCC_ORACLE, 0), (OCC_GT, 3)] {
+        let path = fdir.join(name);
+        if first_col > 0 && !(cols >= 6 && path.is_file()) {
+            continue;
+        }
+        let occ = read_array_shaped::<u8>(&path, &[Some(100), Some(100), Some(40)])?;
         for (col, img) in occupancy_views(&occ.data, [100, 100, 40], tw, th)
             .iter()
             .enumerate()
         {
-            blit(3 + col, 2, img);
+            blit(first_col + col, 2, img);
         }
     }
     Ok(RgbImage {

@@ -34,29 +34,7 @@ fn index(coords: &[Coord]) -> HashMap<Coord, usize> {
 impl Rulebook {
     /// A submanifold convolution (stride 1, padding k/2): outputs exactly at the inputs' sites.
     pub fn submanifold(coords: &[Coord], kernel: usize) -> Rulebook {
-        let at = index(coords);
-        let half = (kernel / 2) as i32;
-        let k = kernel as i32;
-        let mut pairs = vec![(Vec::new(), Vec::new()); kernel.pow(3)];
-        for (o, c) in coords.iter().enumerate() {
-            for kx in 0..k {
-                for ky in 0..k {
-                    for kz in 0..k {
-                        let q = [c[0] - half + kx, c[1] - half + ky, c[2] - half + kz];
-                        if let Some(&i) = at.get(&q) {
-                            let slot = ((kx * k + ky) * k + kz) as usize;
-                            pairs[slot].0.push(i as i64);
-                            pairs[slot].1.push(o as i64);
-                        }
-                    }
-                }
-            }
-        }
-        Rulebook {
-            out_coords: coords.to_vec(),
-            kernel,
-            pairs,
-        }
+        Self::connect(coords, coords.to_vec(), kernel, 1, kernel / 2)
     }
 
     /// A strided convolution on a grid of `dims` sites: output `o` wherever some input
@@ -90,6 +68,18 @@ impl Rulebook {
         }
         outs.sort_unstable();
         outs.dedup();
+        Self::connect(coords, outs, kernel, stride, padding)
+    }
+
+    /// The rulebook joining each output site `o` to the active inputs `s·o − p + κ`.
+    fn connect(
+        coords: &[Coord],
+        outs: Vec<Coord>,
+        kernel: usize,
+        stride: usize,
+        padding: usize,
+    ) -> Rulebook {
+        let (k, s, p) = (kernel as i32, stride as i32, padding as i32);
         let at = index(coords);
         let mut pairs = vec![(Vec::new(), Vec::new()); kernel.pow(3)];
         for (o, oc) in outs.iter().enumerate() {
@@ -112,9 +102,7 @@ impl Rulebook {
             pairs,
         }
     }
-}
 
-impl Rulebook {
     /// Sites per axis of a strided convolution's output grid (the dense convolution's).
     pub fn strided_dims(
         dims: [usize; 3],

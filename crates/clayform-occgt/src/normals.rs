@@ -5,9 +5,15 @@ use clayform_geom::{Point, PointIndex, Vector};
 use rayon::prelude::*;
 
 /// Unit normals and the surface area each point represents (π r_k² / k with r_k the distance to
-/// its k-th neighbour), for Poisson's density-independent weighting.
-pub fn oriented_normals(points: &[Point], eyes: &[Point], k: usize) -> (Vec<Vector>, Vec<f64>) {
-    let index = PointIndex::new(points);
+/// its k-th neighbour), for Poisson's density-independent weighting. `index` is built over
+/// `points`.
+pub fn oriented_normals(
+    points: &[Point],
+    index: &PointIndex,
+    eyes: &[Point],
+    k: usize,
+) -> (Vec<Vector>, Vec<f64>) {
+    debug_assert_eq!(index.len(), points.len());
     points
         .par_iter()
         .zip(eyes.par_iter())

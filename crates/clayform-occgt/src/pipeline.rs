@@ -68,20 +68,32 @@ fn as_ply(c: &Cloud) -> PointCloud {
 }
 
 /// A reconstructed part: its samples (for colours) and its indicator.
-struct Part {
-    cloud: Cloud,
+struct Part<'a> {
+    cloud: &'a Cloud,
     index: PointIndex,
     implicit: Implicit,
 }
 
-fn reconstruct(
+/// A cloud's Poisson reconstruction (stage 6), with the normals it used and the k-d tree over
+/// its points (built once, for the normals and later the colour lookups).
+pub(crate) struct Reconstruction {
+    pub(crate) implicit: Implicit,
+    pub(crate) normals: Vec<Vector>,
+    pub(crate) index: PointIndex,
+}
+
+/// Normals oriented toward each point's camera (`eyes[camera]`) and the Poisson solve on a
+/// lattice through the voxel centres of `spec`; `None` for too few points.
+pub(crate) fn reconstruct(
     cloud: &Cloud,
     eyes: &[Point],
     cfg: &OccGtConfig,
     spec: &GridSpec,
-) -> Option<(Implicit, Vec<Vector>)> {
+) -> Option<Reconstruction> {
     let own_eyes: Vec<Point> = cloud.camera.iter().map(|&c| eyes[c as usize]).collect();
-    let (normals, areas) = oriented_normals(&cloud.points, &own_eyes, cfg.normal_neighbours);
+    let index = PointIndex::new(&cloud.points);
+    let (normals, areas) =
+        oriented_normals(&cloud.points, &index, &own_eyes, cfg.normal_neighbours);
     let c0 = spec.centre([0, 0, 0]);
     let params = PoissonParams {
         cell: cfg.poisson_cell,
@@ -90,7 +102,11 @@ fn reconstruct(
         iterations: cfg.poisson_iterations,
         tolerance: cfg.poisson_tolerance,
     };
-    Implicit::reconstruct(&cloud.points, &normals, &areas, &params).map(|i| (i, normals))
+    Implicit::reconstruct(&cloud.points, &normals, &areas, &params).map(|implicit| Reconstruction {
+        implicit,
+        normals,
+        index,
+    })
 }
 
 /// The occupancy ground truth of one frame from its views (the cameras' images and
@@ -134,13 +150,18 @@ pub fn occupancy_gt(
     // The four reconstructions are independent.
     let mut jobs: Vec<&Cloud> = vec![&whole, &plasticine];
     jobs.extend(finger_clouds.iter());
-    let solved: Vec<Option<(Implicit, Vec<Vector>)>> = jobs
+    let solved: Vec<Option<Reconstruction>> = jobs
         .par_iter()
         .map(|c| reconstruct(c, &eyes, cfg, spec))
         .collect();
-    let mut parts: Vec<Option<Part>> = Vec::new();
-    for (cloud, s) in jobs.iter().zip(solved) {
-        parts.push(s.map(|(implicit, normals)| {
+    let mut parts: Vec<Option<Part<'_>>> = Vec::new();
+    for (&cloud, s) in jobs.iter().zip(solved) {
+        parts.push(s.map(|r| {
+            let Reconstruction {
+                implicit,
+                normals,
+                index,
+            } = r;
             if let Some(st) = stages.as_deref_mut() {
                 let name = match parts.len() {
                     0 => "scene".to_string(),
@@ -160,8 +181,8 @@ pub fn occupancy_gt(
                 ));
             }
             Part {
-                cloud: (*cloud).clone(),
-                index: PointIndex::new(&cloud.points),
+                cloud,
+                index,
                 implicit,
             }
         }));
@@ -170,12 +191,17 @@ pub fn occupancy_gt(
 }
 
 /// Labels and colours every voxel of `spec` (parts: whole scene, plasticine, fingers…).
-fn voxelise(spec: &GridSpec, parts: &[Option<Part>], owner: &[usize], cfg: &OccGtConfig) -> OccGt {
+fn voxelise(
+    spec: &GridSpec,
+    parts: &[Option<Part<'_>>],
+    owner: &[usize],
+    cfg: &OccGtConfig,
+) -> OccGt {
     let [nx, ny, nz] = spec.dims;
     let plane_k = spec
         .index_of(&Point::new(spec.origin.x, spec.origin.y, -0.5 * spec.voxel))
         .map(|i| i[2]);
-    let inside = |part: &Option<Part>, c: &Point| {
+    let inside = |part: &Option<Part<'_>>, c: &Point| {
         part.as_ref().is_some_and(|p| {
             let (lo, hi) = p.implicit.bounds();
             (0..3).all(|a| c[a] >= lo[a] && c[a] <= hi[a]) && p.implicit.contains(c)
@@ -229,7 +255,7 @@ fn voxelise(spec: &GridSpec, parts: &[Option<Part>], owner: &[usize], cfg: &OccG
 
 /// Mean colour of the samples nearest the six points where the rays from `c` along ±x, ±y,
 /// ±z leave the part's surface.
-fn colour(part: &Part, c: &Point) -> [u8; 3] {
+fn colour(part: &Part<'_>, c: &Point) -> [u8; 3] {
     let step = 0.5 * part.implicit.cell();
     let (lo, hi) = part.implicit.bounds();
     let mut sum = [0u32; 3];

@@ -110,12 +110,7 @@ impl Implicit {
         let i = g.map(|v| v.floor() as usize);
         let f: [f64; 3] = std::array::from_fn(|a| g[a] - i[a] as f64);
         let at = |di, dj, dk| self.chi[i[0] + di + nx * (i[1] + dj + ny * (i[2] + dk))];
-        let l = |a: f64, b: f64, t: f64| a + (b - a) * t;
-        let x00 = l(at(0, 0, 0), at(1, 0, 0), f[0]);
-        let x10 = l(at(0, 1, 0), at(1, 1, 0), f[0]);
-        let x01 = l(at(0, 0, 1), at(1, 0, 1), f[0]);
-        let x11 = l(at(0, 1, 1), at(1, 1, 1), f[0]);
-        l(l(x00, x10, f[1]), l(x01, x11, f[1]), f[2])
+        trilinear(f, at)
     }
 
     /// Whether a world point is inside the reconstructed surface.
@@ -164,6 +159,16 @@ impl Implicit {
             .collect();
         (v, t)
     }
+}
+
+/// Trilinear blend of the eight corners `at(di, dj, dk)` of a cell at fractions `f`.
+fn trilinear(f: [f64; 3], at: impl Fn(usize, usize, usize) -> f64) -> f64 {
+    let l = |a: f64, b: f64, t: f64| a + (b - a) * t;
+    let x00 = l(at(0, 0, 0), at(1, 0, 0), f[0]);
+    let x10 = l(at(0, 1, 0), at(1, 1, 0), f[0]);
+    let x01 = l(at(0, 0, 1), at(1, 0, 1), f[0]);
+    let x11 = l(at(0, 1, 1), at(1, 1, 1), f[0]);
+    l(l(x00, x10, f[1]), l(x01, x11, f[1]), f[2])
 }
 
 struct Grid {
@@ -340,12 +345,7 @@ impl Grid {
                     let at = |di: usize, dj: usize, dk: usize| {
                         xc[b[0] + di + cx * (b[1] + dj + cy * (b[2] + dk))]
                     };
-                    let l = |a: f64, c: f64, t: f64| a + (c - a) * t;
-                    let x00 = l(at(0, 0, 0), at(1, 0, 0), f[0]);
-                    let x10 = l(at(0, 1, 0), at(1, 1, 0), f[0]);
-                    let x01 = l(at(0, 0, 1), at(1, 0, 1), f[0]);
-                    let x11 = l(at(0, 1, 1), at(1, 1, 1), f[0]);
-                    out[self.idx(i, j, k)] = l(l(x00, x10, f[1]), l(x01, x11, f[1]), f[2]);
+                    out[self.idx(i, j, k)] = trilinear(f, at);
                 }
             }
         }

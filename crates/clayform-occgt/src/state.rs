@@ -6,8 +6,8 @@ use clayform_geom::{Capsule, Point, PointIndex, farthest_point_sampling};
 
 use crate::config::OccGtConfig;
 use crate::error::{OccGtError, Result};
-use crate::normals::oriented_normals;
-use crate::poisson::{Implicit, PoissonParams};
+use crate::pipeline::reconstruct;
+use crate::poisson::Implicit;
 use crate::segment::{View, back_project, colour_filter, platform_and_roi};
 
 /// Points in the state.
@@ -63,21 +63,14 @@ fn plasticine_implicit(views: &[View<'_>], cfg: &OccGtConfig) -> Result<Implicit
     let cloud = back_project(views)?;
     let roi = platform_and_roi(&cloud, cfg);
     let (plasticine, _) = colour_filter(&roi, cfg);
-    let own: Vec<Point> = plasticine
-        .camera
-        .iter()
-        .map(|&c| eyes[c as usize])
-        .collect();
-    let (normals, areas) = oriented_normals(&plasticine.points, &own, cfg.normal_neighbours);
-    let params = PoissonParams {
-        cell: cfg.poisson_cell,
-        anchor: [0.001; 3],
-        margin: 4,
-        iterations: cfg.poisson_iterations,
-        tolerance: cfg.poisson_tolerance,
-    };
-    Implicit::reconstruct(&plasticine.points, &normals, &areas, &params)
-        .ok_or_else(|| OccGtError::Input("no plasticine in view".into()))
+    reconstruct(
+        &plasticine,
+        &eyes,
+        cfg,
+        &clayform_geom::GridSpec::occupancy(),
+    )
+    .map(|r| r.implicit)
+    .ok_or_else(|| OccGtError::Input("no plasticine in view".into()))
 }
 
 /// Statistical outlier removal (Open3D's `remove_statistical_outlier`): drop points whose mean
