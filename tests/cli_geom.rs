@@ -1,29 +1,18 @@
 //! The geometry commands as a user runs them (issue #2): `clayform metrics` and `clayform fps`.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use clayform_geom::Point;
 use clayform_geom::io::npy::{read_array, write_array, write_points_f32};
 use clayform_geom::io::ply::{PlyFormat, write_ply};
 use serde_json::Value;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_clayform"))
-}
+mod common;
+use common::{one_line_error, run, s};
 
 fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("clayform-cli-geom-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().unwrap()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
+    common::tmp("cli-geom", name)
 }
 
 fn case_points(v: &Value) -> Vec<Point> {
@@ -126,9 +115,7 @@ fn metrics_reads_ply_and_defaults_to_the_evaluation_parameters() {
 }
 
 fn assert_one_line_error(out: &Output, needles: &[&str]) {
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+    let err = one_line_error(out);
     assert!(err.starts_with("clayform: "), "{err}");
     for n in needles {
         assert!(err.contains(n), "'{n}' missing from: {err}");

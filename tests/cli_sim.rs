@@ -1,15 +1,16 @@
 //! `clayform sim` and `clayform bench sim` as a user runs them (issue #3).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::PathBuf;
+use std::process::Output;
 
 use clayform_geom::io::npy::read_array;
 use serde_json::Value;
 
+mod common;
+use common::{bin, one_line_error, s};
+
 fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("clayform-cli-sim-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+    common::tmp("cli-sim", name)
 }
 
 /// The robocraft scene on a 24³ grid: quick, same physics.
@@ -29,7 +30,7 @@ fn small_scene() -> PathBuf {
 }
 
 fn run(args: &[&str], threads: Option<&str>) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_clayform"));
+    let mut cmd = bin();
     cmd.args(args);
     if let Some(t) = threads {
         cmd.env("RAYON_NUM_THREADS", t);
@@ -37,24 +38,8 @@ fn run(args: &[&str], threads: Option<&str>) -> Output {
     cmd.output().unwrap()
 }
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
 fn ok(out: &Output) {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-/// The run failed with exactly one line on stderr; returns it.
-fn one_line_error(out: &Output) -> String {
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
-    err
+    common::success(out);
 }
 
 #[test]

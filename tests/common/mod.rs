@@ -30,13 +30,18 @@ pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-/// The run succeeded; its last stdout line parsed as JSON.
-pub fn ok(out: &Output) -> Value {
+/// The run succeeded (else its stderr is the failure message).
+pub fn success(out: &Output) {
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+/// The run succeeded; its last stdout line parsed as JSON.
+pub fn ok(out: &Output) -> Value {
+    success(out);
     let text = String::from_utf8_lossy(&out.stdout);
     serde_json::from_str(text.lines().last().unwrap()).unwrap()
 }
