@@ -35,6 +35,9 @@ pub enum Command {
     /// Scores against the simulator's truth.
     #[command(subcommand)]
     Eval(EvalCommand),
+    /// Train the learned models.
+    #[command(subcommand)]
+    Train(TrainCommand),
     /// Benchmarks of the pipeline's stages.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -202,6 +205,9 @@ pub struct OccgtArgs {
     /// Only this frame (of every selected episode).
     #[arg(long)]
     pub frame: Option<usize>,
+    /// Only the frames that are multiples of N (the dynamics model's steps: 10).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub every: Option<u64>,
     /// Write every stage's cloud and mesh as PLY into the frame's occgt_debug/ directory.
     #[arg(long)]
     pub debug: bool,
@@ -217,6 +223,75 @@ pub enum EvalCommand {
     Occgt(EvalOccgtArgs),
     /// A state representation (paper Table I) against FPS of the particles: EMD, DCD, CD.
     State(EvalStateArgs),
+    /// The dynamics models of a directory on the held-out episodes (paper Tables II–III):
+    /// one-step and full-grip rollout EMD, DCD, CD against FPS of the particles.
+    Dynamics(EvalDynamicsArgs),
+}
+
+/// `clayform train ...`.
+#[derive(Debug, Subcommand)]
+pub enum TrainCommand {
+    /// The learned dynamics (paper Sec. III-C): one variant, by multi-step rollouts.
+    Dynamics(TrainDynamicsArgs),
+}
+
+/// Variant names of the dynamics models.
+pub const VARIANTS: [&str; 5] = ["ours", "no-cnn", "no-dcd", "robocraft", "robocook"];
+
+/// `clayform train dynamics --data DIR --variant V --out FILE`.
+#[derive(Debug, clap::Args)]
+pub struct TrainDynamicsArgs {
+    /// Dataset directory (generated, with `clayform occgt` run on it).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// ours (occupancy states, 3D CNN + GNN), no-cnn, no-dcd, robocraft (crop states, GNN),
+    /// robocook (surface states, GNN).
+    #[arg(long, value_parser = VARIANTS)]
+    pub variant: String,
+    /// cpu: sized for two cores; gpu: the paper's widths and epochs.
+    #[arg(long, default_value = "cpu", value_parser = ["cpu", "gpu"])]
+    pub preset: String,
+    /// Model file to write (e.g. models/dyn-ours.mpk); checkpoints go to FILE.ckpt.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Continue from FILE.ckpt.
+    #[arg(long)]
+    pub resume: bool,
+    /// Epochs (default: the preset's).
+    #[arg(long)]
+    pub epochs: Option<usize>,
+    /// Share of the episodes held out for evaluation (the last ones).
+    #[arg(long, default_value_t = 0.25)]
+    pub holdout: f64,
+    /// Training DCD temperature α (1/m²); default: the paper's 20 scaled to the object size.
+    #[arg(long)]
+    pub alpha: Option<f64>,
+    /// Training DCD density exponent λ.
+    #[arg(long, default_value_t = 0.1)]
+    pub lambda: f64,
+    /// Shuffling and initialisation seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+/// `clayform eval dynamics --data DIR --models DIR`.
+#[derive(Debug, clap::Args)]
+pub struct EvalDynamicsArgs {
+    /// Dataset directory.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Directory of dyn-VARIANT.mpk files.
+    #[arg(long)]
+    pub models: PathBuf,
+    /// One JSON line instead of the Markdown table.
+    #[arg(long)]
+    pub json: bool,
+    /// Evaluation DCD temperature α (1/m²); default: the paper's 500 scaled to the object size.
+    #[arg(long)]
+    pub alpha: Option<f64>,
+    /// Evaluation DCD density exponent λ.
+    #[arg(long, default_value_t = 0.5)]
+    pub lambda: f64,
 }
 
 /// `clayform eval state DIR --method M`.

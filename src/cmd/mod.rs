@@ -2,6 +2,7 @@
 
 mod bench;
 mod data;
+mod dynamics;
 mod fps;
 mod metrics;
 mod occgt;
@@ -21,6 +22,8 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Occgt(a) => occgt::run(a),
         Command::Eval(crate::args::EvalCommand::Occgt(a)) => occgt::eval(a),
         Command::Eval(crate::args::EvalCommand::State(a)) => occgt::state(a),
+        Command::Eval(crate::args::EvalCommand::Dynamics(a)) => dynamics::eval(a),
+        Command::Train(crate::args::TrainCommand::Dynamics(a)) => dynamics::train(a),
         Command::Bench(crate::args::BenchCommand::Sim(a)) => bench::sim(a),
     }
 }

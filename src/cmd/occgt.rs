@@ -36,7 +36,10 @@ fn output_names(cameras: Option<&[usize]>) -> (String, String) {
 }
 
 /// The camera selection, checked against the dataset; `None` when it is all of them in order.
-fn selection(cameras: &Option<Vec<usize>>, n: usize) -> anyhow::Result<Option<Vec<usize>>> {
+pub(crate) fn selection(
+    cameras: &Option<Vec<usize>>,
+    n: usize,
+) -> anyhow::Result<Option<Vec<usize>>> {
     let Some(c) = cameras else { return Ok(None) };
     if c.is_empty() {
         anyhow::bail!("--cameras: no camera given");
@@ -57,13 +60,13 @@ fn selection(cameras: &Option<Vec<usize>>, n: usize) -> anyhow::Result<Option<Ve
 }
 
 /// A frame to process.
-struct Job {
-    episode: String,
-    frame: usize,
-    fingers: Vec<Capsule>,
+pub(crate) struct Job {
+    pub episode: String,
+    pub frame: usize,
+    pub fingers: Vec<Capsule>,
 }
 
-fn jobs(
+pub(crate) fn jobs(
     dir: &Path,
     manifest: &Manifest,
     episode: Option<usize>,
@@ -105,7 +108,7 @@ fn jobs(
     Ok(out)
 }
 
-fn load_manifest(dir: &Path) -> anyhow::Result<Manifest> {
+pub(crate) fn load_manifest(dir: &Path) -> anyhow::Result<Manifest> {
     let path = dir.join(MANIFEST_JSON);
     if !path.is_file() {
         anyhow::bail!(
@@ -117,7 +120,7 @@ fn load_manifest(dir: &Path) -> anyhow::Result<Manifest> {
 }
 
 /// The dataset's scene text (or `--scene`'s).
-fn scene_text(dir: &Path, scene: &Option<String>) -> anyhow::Result<(String, PathBuf)> {
+pub(crate) fn scene_text(dir: &Path, scene: &Option<String>) -> anyhow::Result<(String, PathBuf)> {
     Ok(match scene {
         Some(s) => scenes::load_text(s).context("--scene")?,
         None => {
@@ -134,7 +137,10 @@ fn scene_text(dir: &Path, scene: &Option<String>) -> anyhow::Result<(String, Pat
 }
 
 /// Reads the views of `cameras` in a frame directory.
-fn read_views(fdir: &Path, cameras: &[usize]) -> anyhow::Result<Vec<(RgbImage, DepthImage)>> {
+pub(crate) fn read_views(
+    fdir: &Path,
+    cameras: &[usize],
+) -> anyhow::Result<Vec<(RgbImage, DepthImage)>> {
     cameras
         .iter()
         .map(|&c| {
@@ -157,6 +163,14 @@ pub fn run(args: OccgtArgs) -> anyhow::Result<()> {
     let used: Vec<usize> = subset.clone().unwrap_or_else(|| (0..all.len()).collect());
     let (name, rgb_name_out) = output_names(subset.as_deref());
     let jobs = jobs(dir, &manifest, args.episode, args.frame)?;
+    let every = args.every.unwrap_or(1) as usize;
+    let jobs: Vec<Job> = jobs.into_iter().filter(|j| j.frame % every == 0).collect();
+    if jobs.is_empty() {
+        anyhow::bail!(
+            "{}: no selected frame is a multiple of {every}",
+            dir.display()
+        );
+    }
     let todo: Vec<&Job> = jobs
         .iter()
         .filter(|j| {
@@ -200,7 +214,11 @@ pub fn run(args: OccgtArgs) -> anyhow::Result<()> {
     let n = done.load(Ordering::Relaxed);
     // A picture to look at: oracle and RGB-D occupancy side by side, mid-grip where possible.
     let preview = dir.join("occgt_preview.png");
-    let shown = jobs.iter().find(|j| j.frame == 31).unwrap_or(&jobs[0]);
+    let shown = jobs
+        .iter()
+        .find(|j| j.frame == 31)
+        .or_else(|| jobs.iter().find(|j| j.frame == 30))
+        .unwrap_or(&jobs[0]);
     let episode = parse_episode_name(&shown.episode).unwrap_or(0);
     if subset.is_none() {
         write_rgb(
@@ -278,7 +296,7 @@ pub fn eval(args: EvalOccgtArgs) -> anyhow::Result<()> {
 }
 
 /// One frame's state from a method, against the truth.
-fn state_of(
+pub(crate) fn state_of(
     method: &str,
     dir: &Path,
     job: &Job,
@@ -327,8 +345,15 @@ fn state_of(
     })
 }
 
+/// The paper's DCD α (`paper`, for its 0.25 m object) at the scene's object size: α
+/// multiplies a squared length.
+pub(crate) fn scaled_alpha(scene: &clayform_sim::Scene, paper: f64) -> f64 {
+    let w = scene.object.shape.area().sqrt();
+    paper * (0.25 / w).powi(2)
+}
+
 /// Lattice of RoboCraft's points inside the mesh (m).
-const DENSE_LATTICE: f64 = 0.0015;
+pub(crate) const DENSE_LATTICE: f64 = 0.0015;
 
 /// Scores a state representation over every frame.
 pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
@@ -338,11 +363,7 @@ pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
     let (text, scene_path) = scene_text(dir, &args.scene)?;
     let cfg = OccGtConfig::from_toml(&text, &scene_path)?;
     let scene = clayform_sim::Scene::from_toml(&text, &scene_path)?;
-    let alpha = args.alpha.unwrap_or_else(|| {
-        // The paper's α = 500 is for a 0.25 m object; α multiplies a squared length.
-        let w = (scene.object.shape.area()).sqrt();
-        500.0 * (0.25 / w).powi(2)
-    });
+    let alpha = args.alpha.unwrap_or_else(|| scaled_alpha(&scene, 500.0));
     let params = DcdParams {
         alpha,
         lambda: args.lambda,

@@ -9,7 +9,7 @@ use clayform_geom::{Capsule, GeomError, Point, farthest_point_sampling};
 /// (start index 0) of that frame's plasticine voxel centres, reordered to match the previous
 /// frame's by the exact EMD assignment.
 pub fn object_states(voxels: &[Vec<Point>], k: usize) -> Result<Vec<Vec<Point>>, GeomError> {
-    let mut out: Vec<Vec<Point>> = Vec::with_capacity(voxels.len());
+    let mut sampled = Vec::with_capacity(voxels.len());
     for (t, v) in voxels.iter().enumerate() {
         if v.len() < k {
             return Err(GeomError::Invalid(format!(
@@ -18,32 +18,43 @@ pub fn object_states(voxels: &[Vec<Point>], k: usize) -> Result<Vec<Vec<Point>>,
             )));
         }
         let idx = farthest_point_sampling(v, k, 0)?;
-        let sampled: Vec<Point> = idx.into_iter().map(|i| v[i]).collect();
+        sampled.push(idx.into_iter().map(|i| v[i]).collect());
+    }
+    correspond(sampled)
+}
+
+/// Reorders each set of equal-size `sets` (frame by frame) to match the previous one's by the
+/// exact EMD assignment, so that index i follows one material point.
+pub fn correspond(sets: Vec<Vec<Point>>) -> Result<Vec<Vec<Point>>, GeomError> {
+    let mut out: Vec<Vec<Point>> = Vec::with_capacity(sets.len());
+    for s in sets {
         let ordered = match out.last() {
             // assignment[i]: the new point matched to the previous frame's point i.
-            Some(prev) => emd(prev, &sampled)?
-                .assignment
-                .iter()
-                .map(|&j| sampled[j])
-                .collect(),
-            None => sampled,
+            Some(prev) => emd(prev, &s)?.assignment.iter().map(|&j| s[j]).collect(),
+            None => s,
         };
         out.push(ordered);
     }
     Ok(out)
 }
 
-/// `per_finger` nodes evenly along each finger's axis segment, tip first (RoboCraft: 11).
-pub fn finger_nodes(fingers: &[Capsule], per_finger: usize) -> Vec<Point> {
+/// `per_finger` nodes evenly along the lowest `reach` metres of each finger's axis segment
+/// (all of it if shorter), tip first. RoboCraft spreads 11 along the whole finger; the part
+/// that can touch a tabletop object is its lowest few centimetres, so there they are dense
+/// enough (5 mm apart for 11 over 50 mm) for every contact to have a node within the radius.
+pub fn finger_nodes(fingers: &[Capsule], per_finger: usize, reach: f64) -> Vec<Point> {
     let mut out = Vec::with_capacity(fingers.len() * per_finger);
     for f in fingers {
+        let axis = f.b - f.a;
+        let len = axis.norm();
+        let span = if len > 0.0 { reach.min(len) / len } else { 0.0 };
         for i in 0..per_finger {
             let t = if per_finger > 1 {
                 i as f64 / (per_finger - 1) as f64
             } else {
                 0.5
             };
-            out.push(f.a + (f.b - f.a) * t);
+            out.push(f.a + axis * (t * span));
         }
     }
     out
@@ -99,9 +110,12 @@ mod tests {
     #[test]
     fn finger_nodes_span_the_axis() {
         let f = Capsule::vertical([0.01, 0.0, 0.08], 0.0075, 0.15);
-        let n = finger_nodes(&[f], 11);
+        let n = finger_nodes(&[f], 11, 1.0);
         assert_eq!(n.len(), 11);
         assert!((n[0].z - f.a.z).abs() < 1e-12 && (n[10].z - f.b.z).abs() < 1e-12);
         assert!((n[5].z - 0.08).abs() < 1e-12);
+        // The lowest 50 mm: 5 mm apart from the tip's centre up.
+        let n = finger_nodes(&[f], 11, 0.05);
+        assert!((n[10].z - f.a.z - 0.05).abs() < 1e-12 && (n[1].z - n[0].z - 0.005).abs() < 1e-12);
     }
 }

@@ -40,6 +40,18 @@ impl Graph {
     /// neighbours (fingers always reach every object node in range): bounds the edge count,
     /// and with it the cost of a propagation step, whatever the density.
     pub fn radius_capped(object: &[Point], finger: &[Point], radius: f64, cap: usize) -> Graph {
+        Self::radius_split(object, finger, radius, radius, cap)
+    }
+
+    /// As [`Graph::radius_capped`] with finger→object edges out to `finger_radius`: a finger
+    /// that moves far in one step must reach the nodes it will meet during it.
+    pub fn radius_split(
+        object: &[Point],
+        finger: &[Point],
+        radius: f64,
+        finger_radius: f64,
+        cap: usize,
+    ) -> Graph {
         let index = PointIndex::new(object);
         let mut g = Graph::default();
         for (i, p) in object.iter().enumerate() {
@@ -57,7 +69,7 @@ impl Graph {
         }
         let n = object.len();
         for (f, p) in finger.iter().enumerate() {
-            for nb in index.within(p, radius) {
+            for nb in index.within(p, finger_radius) {
                 g.senders.push(n + f);
                 g.receivers.push(nb.index);
                 g.relations.push(Relation::FingerObject);
@@ -92,6 +104,20 @@ impl Mlp {
                 .map(|w| LinearConfig::new(w[0], w[1]).init(device))
                 .collect(),
         }
+    }
+
+    /// The same with the last layer's weights and bias zero: its output starts at exactly 0.
+    pub fn zero_last(mut self) -> Mlp {
+        if let Some(l) = self.layers.pop() {
+            let [d_in, d_out] = l.weight.dims();
+            let device = l.weight.device();
+            self.layers.push(
+                LinearConfig::new(d_in, d_out)
+                    .with_initializer(burn::nn::Initializer::Zeros)
+                    .init(&device),
+            );
+        }
+        self
     }
 
     /// Applies it to rows `[N, in]`.
@@ -163,6 +189,15 @@ impl PropNet {
             predictor: Mlp::new(&[w, w, c.out], device),
             steps: c.steps,
         }
+    }
+
+    /// The same with a zero predictor output layer: a displacement predictor then starts as
+    /// "nothing moves", the strong baseline when states are noisy, and learns motion only where
+    /// the data support it (random initial outputs would be millimetres of random motion a
+    /// step, which a rollout accumulates).
+    pub fn zero_output(mut self) -> PropNet {
+        self.predictor = self.predictor.zero_last();
+        self
     }
 
     /// Per-node outputs `[V, out]` from node features `[V, node_in]` and edge features

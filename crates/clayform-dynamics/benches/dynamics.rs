@@ -1,0 +1,132 @@
+//! The dynamics model on the flex backend: one rollout step for k = 300 object nodes and 22
+//! finger nodes at the `cpu` preset's width (graph build + GNN, inference), the CNN's voxel
+//! features of a tabletop-sized occupancy (computed once per rollout), and one training step
+//! of `ours` (CNN + a 4-step unroll + losses + backward + Adam).
+
+use burn::optim::AdamConfig;
+use burn::tensor::Device;
+use clayform_dynamics::model::points_tensor;
+use clayform_dynamics::train::{TrainOptions, train_step};
+use clayform_dynamics::{Dynamics, DynamicsConfig, GripSequence, Variant, Voxels};
+use clayform_geom::metrics::DcdParams;
+use clayform_geom::{GridSpec, Point};
+use criterion::{Criterion, criterion_group, criterion_main};
+use rand::{Rng, SeedableRng};
+
+/// 300 nodes in a 70 × 70 × 20 mm slab, like FPS of the tabletop plasticine.
+fn slab(seed: u64) -> Vec<Point> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    (0..300)
+        .map(|_| {
+            Point::new(
+                rng.gen_range(-0.035..0.035),
+                rng.gen_range(-0.035..0.035),
+                rng.gen_range(0.0..0.02),
+            )
+        })
+        .collect()
+}
+
+fn fingers(gap: f64) -> Vec<Point> {
+    let mut out = Vec::new();
+    for side in [-1.0, 1.0] {
+        for i in 0..11 {
+            out.push(Point::new(side * gap, 0.0, 0.01 + 0.015 * i as f64));
+        }
+    }
+    out
+}
+
+/// The tabletop occupancy: the plane layer and a 70 × 70 × 20 mm plasticine slab.
+fn voxels() -> Voxels {
+    let spec = GridSpec::occupancy();
+    let mut classes = vec![0u8; 100 * 100 * 40];
+    for i in 0..100 {
+        for j in 0..100 {
+            classes[spec.linear([i, j, 4])] = 3;
+            if (32..68).contains(&i) && (32..68).contains(&j) {
+                for k in 5..15 {
+                    classes[spec.linear([i, j, k])] = 1;
+                }
+            }
+        }
+    }
+    Voxels::from_grid(&spec, &classes, None)
+}
+
+fn bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("dynamics");
+    g.sample_size(20);
+    let spec = GridSpec::occupancy();
+    let device = Device::flex();
+    let objects = slab(1);
+    let now = points_tensor(&objects, &device);
+    let (f0, f1) = (
+        points_tensor(&fingers(0.04), &device),
+        points_tensor(&fingers(0.034), &device),
+    );
+    for variant in [Variant::NoCnn, Variant::Ours] {
+        let model = Dynamics::new(DynamicsConfig::new(variant, 64), &device);
+        let v = voxels();
+        let feats = model.voxel_features(&v, &objects, &spec, &device).unwrap();
+        let past = model.at_rest(&now);
+        g.bench_function(format!("rollout step k=300 width 64 ({variant})"), |b| {
+            b.iter(|| {
+                let next = model.step(&past, (&f0, &f1), feats.as_ref()).unwrap();
+                next.into_data()
+            })
+        });
+    }
+    let model = Dynamics::new(DynamicsConfig::new(Variant::Ours, 64), &device);
+    let v = voxels();
+    g.bench_function(format!("CNN + VSA features ({} voxels)", v.len()), |b| {
+        b.iter(|| {
+            model
+                .voxel_features(&v, &objects, &spec, &device)
+                .unwrap()
+                .unwrap()
+                .into_data()
+        })
+    });
+
+    let ad = Device::flex().autodiff();
+    let seq = GripSequence {
+        episode: 0,
+        grip: 0,
+        frames: vec![0, 5, 10, 15, 20],
+        states: (0..5).map(|s| slab(10 + s)).collect(),
+        fingers: (0..5).map(|s| fingers(0.04 - 0.006 * s as f64)).collect(),
+        voxels: vec![voxels(); 5],
+        truth: Vec::new(),
+    };
+    let opts = TrainOptions {
+        learning_rate: 1e-3,
+        horizon: 4,
+        dcd: DcdParams {
+            alpha: 255.0,
+            lambda: 0.1,
+        },
+        seed: 0,
+    };
+    let mut model = Some(Dynamics::new(DynamicsConfig::new(Variant::Ours, 64), &ad));
+    let mut optim = AdamConfig::new().init();
+    g.bench_function("training step (ours, 4-step unroll)", |b| {
+        b.iter(|| {
+            let (m, l) = train_step(
+                model.take().unwrap(),
+                &mut optim,
+                (&seq, 0),
+                &opts,
+                &spec,
+                &ad,
+            )
+            .unwrap();
+            model = Some(m);
+            l
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

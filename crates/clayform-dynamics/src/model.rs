@@ -1,0 +1,473 @@
+//! The dynamics model (paper Sec. III-C, Fig. 3): the voxel state graph rebuilt every step,
+//! the propagation network over it, and — for `ours` — the sparse 3D CNN whose voxel set
+//! abstraction features join the object nodes' inputs.
+//!
+//! One step advances the state by `stride` recorded frames. A node's input is its position,
+//! its last `history` displacements, the fingers' displacement over the step (zero for object
+//! nodes) and its type; an edge's is the offset sender − receiver, its length and the relation.
+//! The predictor's per-node displacement is clamped smoothly to `max_motion` per step. Positions
+//! stay tensors throughout, so a rollout is differentiable in the finger trajectory (the
+//! planner's L-BFGS needs exactly that); only the graph's topology is decided on the host.
+
+use burn::module::Module;
+use burn::tensor::activation::tanh;
+use burn::tensor::{Device, Int, Tensor, TensorData};
+use clayform_geom::metrics::LossWeights;
+use clayform_geom::{GridSpec, Point};
+use clayform_nn::backbone::{SparseBackbone, WIDTHS, voxel_set_abstraction};
+use clayform_nn::gnn::{Graph, PropNet, PropNetConfig, Relation};
+use clayform_nn::losses::to_points;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{DynamicsError, Result};
+
+/// Which model, trained on which state representation (Tables II and III).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Variant {
+    /// Occupancy-based states, 3D CNN + GNN, EMD + DCD + CD.
+    Ours,
+    /// As `ours` without the CNN (Table III).
+    NoCnn,
+    /// As `ours` without the DCD term (Table III).
+    NoDcd,
+    /// RoboCraft: crop-based states, GNN only, EMD + CD.
+    Robocraft,
+    /// RoboCook: surface-based states, GNN only, EMD + CD.
+    Robocook,
+}
+
+/// Where a variant's states come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StateMethod {
+    /// FPS of the plasticine voxels of the RGB-D occupancy (`occ_gt.npy`).
+    Occupancy,
+    /// RoboCraft's crop-based reconstruction from the four upper views.
+    Crop,
+    /// RoboCook's surface-based sampling from the four upper views.
+    Surface,
+}
+
+impl StateMethod {
+    /// The name `clayform eval state --method` knows it by.
+    pub fn name(self) -> &'static str {
+        match self {
+            StateMethod::Occupancy => "occ-gt",
+            StateMethod::Crop => "crop",
+            StateMethod::Surface => "surface",
+        }
+    }
+}
+
+impl Variant {
+    /// Every variant, in the order of the results table.
+    pub const ALL: [Variant; 5] = [
+        Variant::Ours,
+        Variant::NoCnn,
+        Variant::NoDcd,
+        Variant::Robocraft,
+        Variant::Robocook,
+    ];
+
+    /// Its command-line and file name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::Ours => "ours",
+            Variant::NoCnn => "no-cnn",
+            Variant::NoDcd => "no-dcd",
+            Variant::Robocraft => "robocraft",
+            Variant::Robocook => "robocook",
+        }
+    }
+
+    /// The variant called `name`.
+    pub fn parse(name: &str) -> Result<Variant> {
+        Variant::ALL
+            .into_iter()
+            .find(|v| v.name() == name)
+            .ok_or_else(|| {
+                DynamicsError::Input(format!(
+                    "unknown variant `{name}` (known: {})",
+                    Variant::ALL.map(|v| v.name()).join(", ")
+                ))
+            })
+    }
+
+    /// Whether the 3D CNN's features join the nodes.
+    pub fn uses_cnn(self) -> bool {
+        matches!(self, Variant::Ours | Variant::NoDcd)
+    }
+
+    /// Its state representation.
+    pub fn state_method(self) -> StateMethod {
+        match self {
+            Variant::Ours | Variant::NoCnn | Variant::NoDcd => StateMethod::Occupancy,
+            Variant::Robocraft => StateMethod::Crop,
+            Variant::Robocook => StateMethod::Surface,
+        }
+    }
+
+    /// Training loss weights: the paper's 0.5·EMD + 0.4·DCD + 0.1·CD, or the baselines'
+    /// 0.9·EMD + 0.1·CD (DCD's share goes to EMD in `no-dcd`).
+    pub fn loss_weights(self) -> LossWeights {
+        match self {
+            Variant::Ours | Variant::NoCnn => LossWeights {
+                emd: 0.5,
+                dcd: 0.4,
+                cd: 0.1,
+            },
+            _ => LossWeights {
+                emd: 0.9,
+                dcd: 0.0,
+                cd: 0.1,
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for Variant {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The model's hyper-parameters; stored in every model file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DynamicsConfig {
+    /// The variant.
+    pub variant: Variant,
+    /// Object nodes (k).
+    pub points: usize,
+    /// Nodes along each finger's axis (RoboCraft: 11).
+    pub finger_nodes: usize,
+    /// Length of the lowest part of each finger that carries them (m).
+    pub finger_reach: f64,
+    /// Hidden width of the propagation network (RoboCraft: 150).
+    pub width: usize,
+    /// Propagation rounds (RoboCraft: 2).
+    pub propagation_steps: usize,
+    /// Object–object edge radius (m).
+    pub radius: f64,
+    /// Finger→object edge radius (m), from the finger's axis.
+    pub finger_radius: f64,
+    /// Most object neighbours an object node receives from.
+    pub neighbours: usize,
+    /// Recorded frames per model step.
+    pub stride: usize,
+    /// Past displacements in a node's input (t−3..t: 3).
+    pub history: usize,
+    /// Largest displacement of a node in one step (m).
+    pub max_motion: f64,
+}
+
+impl DynamicsConfig {
+    /// The defaults for `variant` at hidden `width`.
+    pub fn new(variant: Variant, width: usize) -> DynamicsConfig {
+        DynamicsConfig {
+            variant,
+            points: 300,
+            finger_nodes: 11,
+            // The tabletop object is under 30 mm tall; the tip sits at 10-50 % of it.
+            finger_reach: 0.05,
+            width,
+            propagation_steps: 2,
+            // About twice the 7 mm spacing of 300 nodes in the tabletop slab.
+            radius: 0.015,
+            // The capsule's 7.5 mm, the 12 mm a finger closes in a step, and a margin: every
+            // node the finger meets during the step hears from it at its start.
+            finger_radius: 0.03,
+            neighbours: 12,
+            // A grip in four steps (three closing, one opening): a finger closes about 12 mm a
+            // step, well above the few millimetres by which consecutive voxel states differ
+            // from sampling alone.
+            stride: 10,
+            history: 3,
+            max_motion: 0.02,
+        }
+    }
+
+    fn node_in(&self) -> usize {
+        let cnn = if self.variant.uses_cnn() {
+            WIDTHS[1] + WIDTHS[2] + 2 * WIDTHS[3]
+        } else {
+            0
+        };
+        NODE_FEATURES_BASE + 3 * self.history + cnn
+    }
+}
+
+/// Position, finger action and type one-hot (2): the node features besides the history.
+const NODE_FEATURES_BASE: usize = 3 + 3 + 2;
+/// Offset (3), length, relation one-hot (2).
+const EDGE_FEATURES: usize = 6;
+/// Positions are fed in units of 5 cm (the object spans about ±1).
+const POSITION_UNIT: f64 = 0.05;
+/// Displacements in units of 2 mm (a step moves nodes a few units at most).
+const MOTION_UNIT: f64 = 0.002;
+
+/// The non-empty voxels of one occupancy frame, the CNN's input: features x, y, z (grid
+/// fractions), r, g, b (0–1) and class (0–1).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Voxels {
+    /// Grid indices.
+    pub coords: Vec<[i32; 3]>,
+    /// Seven features per voxel, row-major.
+    pub features: Vec<f32>,
+    /// The grid.
+    pub dims: [usize; 3],
+}
+
+/// Input features per voxel.
+pub const VOXEL_FEATURES: usize = 7;
+
+impl Voxels {
+    /// From a class grid and its colours (`[.., 3]` per voxel, or none: grey).
+    pub fn from_grid(spec: &GridSpec, classes: &[u8], rgb: Option<&[u8]>) -> Voxels {
+        let dims = spec.dims;
+        let mut v = Voxels {
+            dims,
+            ..Voxels::default()
+        };
+        for (l, &c) in classes.iter().enumerate() {
+            if c == 0 {
+                continue;
+            }
+            let [i, j, k] = spec.unlinear(l);
+            v.coords.push([i as i32, j as i32, k as i32]);
+            let colour = rgb.map_or([128, 128, 128], |c| [c[3 * l], c[3 * l + 1], c[3 * l + 2]]);
+            v.features.extend([
+                i as f32 / dims[0] as f32,
+                j as f32 / dims[1] as f32,
+                k as f32 / dims[2] as f32,
+                colour[0] as f32 / 255.0,
+                colour[1] as f32 / 255.0,
+                colour[2] as f32 / 255.0,
+                c as f32 / 3.0,
+            ]);
+        }
+        v
+    }
+
+    /// Number of voxels.
+    pub fn len(&self) -> usize {
+        self.coords.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.coords.is_empty()
+    }
+}
+
+/// The networks of a dynamics model.
+#[derive(Module, Debug)]
+pub struct DynamicsNet {
+    backbone: Option<SparseBackbone>,
+    propnet: PropNet,
+}
+
+/// A dynamics model: its configuration and its networks.
+#[derive(Debug)]
+pub struct Dynamics {
+    /// Hyper-parameters.
+    pub config: DynamicsConfig,
+    /// Networks.
+    pub net: DynamicsNet,
+}
+
+impl Clone for Dynamics {
+    fn clone(&self) -> Self {
+        Dynamics {
+            config: self.config.clone(),
+            net: self.net.clone(),
+        }
+    }
+}
+
+/// `[N, 3]` tensor of points.
+pub fn points_tensor(points: &[Point], device: &Device) -> Tensor<2> {
+    let v: Vec<f32> = points
+        .iter()
+        .flat_map(|p| [p.x as f32, p.y as f32, p.z as f32])
+        .collect();
+    Tensor::from_data(TensorData::new(v, [points.len(), 3]), device)
+}
+
+fn ints(v: &[usize], device: &Device) -> Tensor<1, Int> {
+    let v: Vec<i64> = v.iter().map(|&i| i as i64).collect();
+    let n = v.len();
+    Tensor::from_data(TensorData::new(v, [n]), device)
+}
+
+impl Dynamics {
+    /// A freshly initialised model.
+    pub fn new(config: DynamicsConfig, device: &Device) -> Dynamics {
+        let net = DynamicsNet {
+            backbone: config
+                .variant
+                .uses_cnn()
+                .then(|| SparseBackbone::new(VOXEL_FEATURES, device)),
+            propnet: PropNet::new(
+                PropNetConfig {
+                    node_in: config.node_in(),
+                    edge_in: EDGE_FEATURES,
+                    width: config.width,
+                    steps: config.propagation_steps,
+                    out: 3,
+                },
+                device,
+            )
+            .zero_output(),
+        };
+        Dynamics { config, net }
+    }
+
+    /// The voxel set abstraction features `[K, C]` of object nodes at `objects` (world, host
+    /// values) from the CNN over `voxels`; `None` for GNN-only variants. Computed once, at a
+    /// rollout's first step; each node keeps its features through the rollout (the nodes are
+    /// the same material points throughout).
+    pub fn voxel_features(
+        &self,
+        voxels: &Voxels,
+        objects: &[Point],
+        spec: &GridSpec,
+        device: &Device,
+    ) -> Result<Option<Tensor<2>>> {
+        let Some(backbone) = &self.net.backbone else {
+            return Ok(None);
+        };
+        if voxels.is_empty() {
+            return Err(DynamicsError::Input(
+                "no occupied voxels for the CNN".into(),
+            ));
+        }
+        let x = Tensor::<2>::from_data(
+            TensorData::new(voxels.features.clone(), [voxels.len(), VOXEL_FEATURES]),
+            device,
+        );
+        let levels = backbone.forward(&voxels.coords, voxels.dims, x);
+        // Level-1 voxel units, continuous (VSA floors them per level).
+        let nodes: Vec<[f64; 3]> = objects
+            .iter()
+            .map(|p| {
+                let d = p - spec.origin;
+                [d.x / spec.voxel, d.y / spec.voxel, d.z / spec.voxel]
+            })
+            .collect();
+        Ok(Some(voxel_set_abstraction(&levels, &nodes)))
+    }
+
+    /// One step: `past` holds the object nodes at t − history … t (oldest first, `[K, 3]`
+    /// each), `fingers` the finger nodes at t and t + 1 (`[F, 3]`), `features` the nodes' CNN
+    /// features. Returns the object nodes at t + 1.
+    pub fn step(
+        &self,
+        past: &[Tensor<2>],
+        fingers: (&Tensor<2>, &Tensor<2>),
+        features: Option<&Tensor<2>>,
+    ) -> Result<Tensor<2>> {
+        let c = &self.config;
+        if past.len() != c.history + 1 {
+            return Err(DynamicsError::Input(format!(
+                "a step needs {} past states, got {}",
+                c.history + 1,
+                past.len()
+            )));
+        }
+        let now = past.last().expect("non-empty").clone();
+        let device = now.device();
+        let [k, _] = now.dims();
+        let [f, _] = fingers.0.dims();
+        let host_objects = to_points(&now)?;
+        let host_fingers = to_points(fingers.0)?;
+        let graph = Graph::radius_split(
+            &host_objects,
+            &host_fingers,
+            c.radius,
+            c.finger_radius,
+            c.neighbours,
+        );
+
+        // Node features.
+        let unit_p = (1.0 / POSITION_UNIT) as f32;
+        let unit_m = (1.0 / MOTION_UNIT) as f32;
+        let mut object_cols = vec![now.clone().mul_scalar(unit_p)];
+        for w in past.windows(2).rev() {
+            object_cols.push((w[1].clone() - w[0].clone()).mul_scalar(unit_m));
+        }
+        object_cols.push(Tensor::zeros([k, 3], &device));
+        object_cols.push(Tensor::ones([k, 1], &device));
+        object_cols.push(Tensor::zeros([k, 1], &device));
+        let mut finger_cols = vec![fingers.0.clone().mul_scalar(unit_p)];
+        finger_cols.push(Tensor::zeros([f, 3 * c.history], &device));
+        finger_cols.push((fingers.1.clone() - fingers.0.clone()).mul_scalar(unit_m));
+        finger_cols.push(Tensor::zeros([f, 1], &device));
+        finger_cols.push(Tensor::ones([f, 1], &device));
+        if c.variant.uses_cnn() {
+            let feat = features.ok_or_else(|| {
+                DynamicsError::Input(format!("variant {} needs voxel features", c.variant))
+            })?;
+            let width = feat.dims()[1];
+            object_cols.push(feat.clone());
+            finger_cols.push(Tensor::zeros([f, width], &device));
+        }
+        let nodes = Tensor::cat(
+            vec![Tensor::cat(object_cols, 1), Tensor::cat(finger_cols, 1)],
+            0,
+        );
+
+        // Edge features from the positions, so that gradients reach the fingers.
+        let all = Tensor::cat(vec![now.clone(), fingers.0.clone()], 0);
+        let edges = if graph.is_empty() {
+            Tensor::zeros([0, EDGE_FEATURES], &device)
+        } else {
+            let e = graph.len();
+            let offset = (all.clone().select(0, ints(&graph.senders, &device))
+                - all.select(0, ints(&graph.receivers, &device)))
+            .mul_scalar((1.0 / c.radius) as f32);
+            let length = offset
+                .clone()
+                .powf_scalar(2.0)
+                .sum_dim(1)
+                .add_scalar(1e-12)
+                .sqrt();
+            let rel: Vec<f32> = graph
+                .relations
+                .iter()
+                .flat_map(|r| match r {
+                    Relation::ObjectObject => [1.0, 0.0],
+                    Relation::FingerObject => [0.0, 1.0],
+                })
+                .collect();
+            let rel = Tensor::<2>::from_data(TensorData::new(rel, [e, 2]), &device);
+            Tensor::cat(vec![offset, length, rel], 1)
+        };
+        let out = self.net.propnet.forward(nodes, edges, &graph);
+        let motion = tanh(out.slice([0..k, 0..3])).mul_scalar(c.max_motion as f32);
+        Ok(now + motion)
+    }
+
+    /// Rolls out over the finger trajectory `fingers` (t = 0 … T, `[F, 3]` each) from `past`
+    /// (`history + 1` states ending at t = 0): the predicted object nodes at t = 1 … T.
+    pub fn rollout(
+        &self,
+        mut past: Vec<Tensor<2>>,
+        fingers: &[Tensor<2>],
+        features: Option<&Tensor<2>>,
+    ) -> Result<Vec<Tensor<2>>> {
+        let mut out = Vec::with_capacity(fingers.len().saturating_sub(1));
+        for w in fingers.windows(2) {
+            let next = self.step(&past, (&w[0], &w[1]), features)?;
+            past.remove(0);
+            past.push(next.clone());
+            out.push(next);
+        }
+        Ok(out)
+    }
+
+    /// The `history + 1` past states of a rollout starting from rest at `start`.
+    pub fn at_rest(&self, start: &Tensor<2>) -> Vec<Tensor<2>> {
+        vec![start.clone(); self.config.history + 1]
+    }
+}

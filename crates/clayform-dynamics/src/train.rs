@@ -1,0 +1,277 @@
+//! Multi-step rollout training and the evaluation of Tables II–III.
+
+use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::tensor::{Device, Tensor};
+use clayform_geom::metrics::{DcdParams, distances};
+use clayform_geom::{GridSpec, Point};
+use clayform_nn::losses::{point_losses, to_points};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use serde::Serialize;
+
+use crate::error::{DynamicsError, Result};
+use crate::model::{Dynamics, points_tensor};
+use crate::sequence::GripSequence;
+
+/// How to train.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrainOptions {
+    /// Adam's learning rate.
+    pub learning_rate: f64,
+    /// Steps unrolled per sample.
+    pub horizon: usize,
+    /// Training DCD parameters.
+    pub dcd: DcdParams,
+    /// Shuffling seed.
+    pub seed: u64,
+}
+
+fn tensors(sets: &[&[Point]], device: &Device) -> Vec<Tensor<2>> {
+    sets.iter().map(|s| points_tensor(s, device)).collect()
+}
+
+/// The variant's loss of unrolling `horizon` steps of `seq` from step `start`, averaged over
+/// the steps, against the sequence's own states (each variant learns its own representation's
+/// dynamics, as in the paper).
+pub fn rollout_loss(
+    model: &Dynamics,
+    seq: &GripSequence,
+    start: usize,
+    horizon: usize,
+    dcd: DcdParams,
+    spec: &GridSpec,
+    device: &Device,
+) -> Result<Tensor<1>> {
+    if start + horizon > seq.steps() {
+        return Err(DynamicsError::Input(format!(
+            "steps {start}+{horizon} past the grip's {}",
+            seq.steps()
+        )));
+    }
+    let features = match seq.voxels.get(start) {
+        Some(v) => model.voxel_features(v, &seq.states[start], spec, device)?,
+        None => None,
+    };
+    let past = tensors(&seq.past(start, model.config.history), device);
+    let fingers: Vec<&[Point]> = seq.fingers[start..=start + horizon]
+        .iter()
+        .map(|f| &f[..])
+        .collect();
+    let preds = model.rollout(past, &tensors(&fingers, device), features.as_ref())?;
+    let w = model.config.variant.loss_weights();
+    let mut total: Option<Tensor<1>> = None;
+    for (h, p) in preds.iter().enumerate() {
+        let target = points_tensor(&seq.states[start + h + 1], device);
+        let l = point_losses(p, &target, dcd)?.total(w);
+        total = Some(match total {
+            Some(t) => t + l,
+            None => l,
+        });
+    }
+    Ok(total.expect("horizon ≥ 1").div_scalar(preds.len() as f32))
+}
+
+/// The training samples of an epoch: one random window of `horizon` steps per grip, in a
+/// shuffled order.
+pub fn epoch_samples(
+    seqs: &[GripSequence],
+    horizon: usize,
+    seed: u64,
+    epoch: usize,
+) -> Vec<(usize, usize)> {
+    use rand::Rng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
+        seed ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+    );
+    let mut s: Vec<(usize, usize)> = seqs
+        .iter()
+        .enumerate()
+        .filter(|(_, q)| q.steps() >= horizon)
+        .map(|(i, q)| (i, rng.gen_range(0..=q.steps() - horizon)))
+        .collect();
+    s.shuffle(&mut rng);
+    s
+}
+
+/// One optimisation step on one sample; returns the model and the sample's loss.
+pub fn train_step(
+    mut model: Dynamics,
+    optim: &mut ModuleOptimizer,
+    sample: (&GripSequence, usize),
+    opts: &TrainOptions,
+    spec: &GridSpec,
+    device: &Device,
+) -> Result<(Dynamics, f64)> {
+    let loss = rollout_loss(
+        &model,
+        sample.0,
+        sample.1,
+        opts.horizon,
+        opts.dcd,
+        spec,
+        device,
+    )?;
+    let value = scalar(&loss)?;
+    if !value.is_finite() {
+        return Err(DynamicsError::Input(format!(
+            "episode {} grip {}: the loss is {value}",
+            sample.0.episode, sample.0.grip
+        )));
+    }
+    let grads = GradientsParams::from_grads(loss.backward(), &model.net);
+    model.net = optim.step(opts.learning_rate, model.net, grads);
+    Ok((model, value))
+}
+
+/// Host value of a one-element tensor.
+pub fn scalar(t: &Tensor<1>) -> Result<f64> {
+    let v: Vec<f32> = t
+        .to_data()
+        .convert::<f32>()
+        .try_into_vec()
+        .map_err(|e| DynamicsError::Input(format!("{e:?}")))?;
+    Ok(v[0] as f64)
+}
+
+/// Mean and standard deviation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Stat {
+    /// Mean.
+    pub mean: f64,
+    /// Population standard deviation.
+    pub std: f64,
+}
+
+impl Stat {
+    /// Of `v`.
+    pub fn of(v: &[f64]) -> Stat {
+        let n = v.len().max(1) as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        Stat {
+            mean,
+            std: var.sqrt(),
+        }
+    }
+}
+
+/// EMD, DCD and CD over a set of predictions.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Scores {
+    /// EMD (m).
+    pub emd: Stat,
+    /// DCD.
+    pub dcd: Stat,
+    /// CD (m).
+    pub cd: Stat,
+}
+
+impl Scores {
+    fn of(d: &[clayform_geom::metrics::SetDistances]) -> Scores {
+        let pick = |f: fn(&clayform_geom::metrics::SetDistances) -> f64| {
+            Stat::of(&d.iter().map(f).collect::<Vec<_>>())
+        };
+        Scores {
+            emd: pick(|x| x.emd.unwrap_or(f64::NAN)),
+            dcd: pick(|x| x.dcd),
+            cd: pick(|x| x.cd),
+        }
+    }
+}
+
+/// A variant's scores against the truth.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Evaluation {
+    /// One step from every step's observed state.
+    pub one_step: Scores,
+    /// The whole grip rolled out from the state before it, scored at its end.
+    pub rollout: Scores,
+    /// One-step predictions scored.
+    pub one_step_count: usize,
+    /// Rollouts scored.
+    pub rollouts: usize,
+}
+
+/// Scores `model` on `seqs` (which must carry the truth): every one-step prediction, and
+/// every grip rolled out whole from its first state.
+pub fn evaluate(
+    model: &Dynamics,
+    seqs: &[GripSequence],
+    dcd: DcdParams,
+    spec: &GridSpec,
+    device: &Device,
+    mut progress: impl FnMut(),
+) -> Result<Evaluation> {
+    let mut one = Vec::new();
+    let mut whole = Vec::new();
+    for seq in seqs {
+        if seq.truth.len() != seq.frames.len() {
+            return Err(DynamicsError::Input(format!(
+                "episode {} grip {}: no truth to score against",
+                seq.episode, seq.grip
+            )));
+        }
+        let fingers: Vec<&[Point]> = seq.fingers.iter().map(|f| &f[..]).collect();
+        let fingers = tensors(&fingers, device);
+        for j in 0..seq.steps() {
+            let features = match seq.voxels.get(j) {
+                Some(v) => model.voxel_features(v, &seq.states[j], spec, device)?,
+                None => None,
+            };
+            let past = tensors(&seq.past(j, model.config.history), device);
+            let p = model.step(&past, (&fingers[j], &fingers[j + 1]), features.as_ref())?;
+            one.push(distances(&to_points(&p)?, &seq.truth[j + 1], dcd)?);
+            if j == 0 {
+                let preds = model.rollout(
+                    tensors(&seq.past(0, model.config.history), device),
+                    &fingers,
+                    features.as_ref(),
+                )?;
+                let last = preds.last().expect("a grip has steps");
+                whole.push(distances(
+                    &to_points(last)?,
+                    seq.truth.last().expect("checked"),
+                    dcd,
+                )?);
+            }
+        }
+        progress();
+    }
+    Ok(Evaluation {
+        one_step: Scores::of(&one),
+        rollout: Scores::of(&whole),
+        one_step_count: one.len(),
+        rollouts: whole.len(),
+    })
+}
+
+/// The scores of predicting no motion at all — each step's state taken as the next one, a
+/// grip's first state as its last — from the same states and against the same truth as
+/// [`evaluate`]: the floor that the state representation alone sets, and what a model must
+/// beat to have learnt any dynamics.
+pub fn evaluate_static(seqs: &[GripSequence], dcd: DcdParams) -> Result<Evaluation> {
+    let mut one = Vec::new();
+    let mut whole = Vec::new();
+    for seq in seqs {
+        if seq.truth.len() != seq.frames.len() {
+            return Err(DynamicsError::Input(format!(
+                "episode {} grip {}: no truth to score against",
+                seq.episode, seq.grip
+            )));
+        }
+        for j in 0..seq.steps() {
+            one.push(distances(&seq.states[j], &seq.truth[j + 1], dcd)?);
+        }
+        whole.push(distances(
+            &seq.states[0],
+            seq.truth.last().expect("checked"),
+            dcd,
+        )?);
+    }
+    Ok(Evaluation {
+        one_step: Scores::of(&one),
+        rollout: Scores::of(&whole),
+        one_step_count: one.len(),
+        rollouts: whole.len(),
+    })
+}

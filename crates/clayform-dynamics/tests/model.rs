@@ -1,0 +1,298 @@
+//! The dynamics model's contracts: bounded steps, gradients that reach the fingers (the
+//! planner optimises through them), learning a push, and model files that refuse what is not
+//! theirs.
+
+use burn::optim::AdamConfig;
+use burn::tensor::{Device, Tensor};
+use clayform_dynamics::file::{self, TrainingRecord};
+use clayform_dynamics::model::points_tensor;
+use clayform_dynamics::train::{TrainOptions, rollout_loss, scalar, train_step};
+use clayform_dynamics::{Dynamics, DynamicsConfig, GripSequence, Variant, Voxels};
+use clayform_geom::metrics::DcdParams;
+use clayform_geom::{GridSpec, Point};
+use clayform_nn::losses::to_points;
+use rand::{Rng, SeedableRng};
+
+fn slab(n: usize, seed: u64) -> Vec<Point> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            Point::new(
+                rng.gen_range(-0.02..0.02),
+                rng.gen_range(-0.02..0.02),
+                rng.gen_range(0.0..0.01),
+            )
+        })
+        .collect()
+}
+
+/// Two fingers on the x axis closing by `close` per step (vertical rows of nodes).
+fn fingers(step: usize, close: f64) -> Vec<Point> {
+    let x = 0.03 - close * step as f64;
+    let mut out = Vec::new();
+    for side in [-1.0, 1.0] {
+        for i in 0..5 {
+            out.push(Point::new(side * x, 0.0, 0.002 * i as f64));
+        }
+    }
+    out
+}
+
+/// Ground truth of the toy push: nodes within reach of a finger move with it, inward.
+fn push(points: &[Point], f: &[Point], next: &[Point]) -> Vec<Point> {
+    points
+        .iter()
+        .map(|p| {
+            let mut q = *p;
+            for (a, b) in f.iter().zip(next) {
+                if (p - a).norm() < 0.012 {
+                    q += (b - a) * 0.5;
+                }
+            }
+            q
+        })
+        .collect()
+}
+
+fn sequence(steps: usize) -> GripSequence {
+    let mut states = vec![slab(60, 1)];
+    let mut fs = vec![fingers(0, 0.004)];
+    for j in 1..=steps {
+        let f = fingers(j, 0.004);
+        let next = push(states.last().unwrap(), fs.last().unwrap(), &f);
+        states.push(next);
+        fs.push(f);
+    }
+    GripSequence {
+        episode: 0,
+        grip: 0,
+        frames: (0..=steps).map(|j| 5 * j).collect(),
+        states,
+        fingers: fs,
+        voxels: Vec::new(),
+        truth: Vec::new(),
+    }
+}
+
+fn config(variant: Variant) -> DynamicsConfig {
+    DynamicsConfig::new(variant, 32)
+}
+
+#[test]
+fn a_step_is_bounded_and_reaches_the_fingers() {
+    let device = Device::flex().autodiff();
+    let seq = sequence(3);
+    // A fresh model predicts no motion (its output layer starts at zero); a few training
+    // steps give it a motion that depends on the fingers.
+    let mut model = Dynamics::new(config(Variant::NoCnn), &device);
+    let opts = TrainOptions {
+        learning_rate: 3e-3,
+        horizon: 1,
+        dcd: DcdParams {
+            alpha: 255.0,
+            lambda: 0.1,
+        },
+        seed: 0,
+    };
+    let now = points_tensor(&seq.states[0], &device);
+    let (g0, g1) = (
+        points_tensor(&seq.fingers[0], &device),
+        points_tensor(&seq.fingers[1], &device),
+    );
+    let still = model.step(&model.at_rest(&now), (&g0, &g1), None).unwrap();
+    assert_eq!(to_points(&still).unwrap(), to_points(&now).unwrap());
+    let mut optim = AdamConfig::new().init();
+    let spec = GridSpec::occupancy();
+    for it in 0..3 {
+        model = train_step(model, &mut optim, (&seq, it), &opts, &spec, &device)
+            .unwrap()
+            .0;
+    }
+    let now = points_tensor(&seq.states[0], &device);
+    let f0 = points_tensor(&seq.fingers[0], &device).require_grad();
+    let f1 = points_tensor(&seq.fingers[1], &device).require_grad();
+    let next = model.step(&model.at_rest(&now), (&f0, &f1), None).unwrap();
+    let moved = to_points(&(next.clone() - now.clone())).unwrap();
+    let max = model.config.max_motion;
+    assert!(
+        moved
+            .iter()
+            .all(|d| d.x.abs() <= max && d.y.abs() <= max && d.z.abs() <= max)
+    );
+    // The planner's gradient: d(next)/d(finger positions) is not zero.
+    let loss = next.sum();
+    let grads = loss.backward();
+    let g: Vec<f32> = f1.grad(&grads).unwrap().into_data().try_to_vec().unwrap();
+    assert!(
+        g.iter().any(|v| v.abs() > 0.0),
+        "no gradient to the fingers"
+    );
+    // Wrong history length is refused.
+    assert!(
+        model
+            .step(std::slice::from_ref(&now), (&f0, &f1), None)
+            .is_err()
+    );
+}
+
+#[test]
+fn learns_a_push() {
+    let device = Device::flex().autodiff();
+    device.seed(7);
+    let mut model = Dynamics::new(config(Variant::NoCnn), &device);
+    let seq = sequence(4);
+    let spec = GridSpec::occupancy();
+    let opts = TrainOptions {
+        learning_rate: 3e-3,
+        horizon: 2,
+        dcd: DcdParams {
+            alpha: 255.0,
+            lambda: 0.1,
+        },
+        seed: 0,
+    };
+    let loss = |m: &Dynamics| {
+        (0..=2)
+            .map(|j| {
+                scalar(&rollout_loss(m, &seq, j, 2, opts.dcd, &spec, &device).unwrap()).unwrap()
+            })
+            .sum::<f64>()
+    };
+    let first = loss(&model);
+    let mut optim = AdamConfig::new().init();
+    for it in 0..240 {
+        let (m, _) = train_step(model, &mut optim, (&seq, it % 3), &opts, &spec, &device).unwrap();
+        model = m;
+    }
+    let last = loss(&model);
+    assert!(last < first * 0.5, "loss {first} → {last}");
+}
+
+fn voxels() -> Voxels {
+    let spec = GridSpec::occupancy();
+    let mut classes = vec![0u8; 100 * 100 * 40];
+    for i in 40..60 {
+        for j in 40..60 {
+            classes[spec.linear([i, j, 4])] = 3;
+            for k in 5..10 {
+                classes[spec.linear([i, j, k])] = 1;
+            }
+        }
+    }
+    Voxels::from_grid(&spec, &classes, None)
+}
+
+#[test]
+fn voxel_features_feed_the_cnn_variant() {
+    let device = Device::flex();
+    let v = voxels();
+    assert_eq!(v.len(), 400 * 6);
+    // Features of a plasticine voxel: grid fractions, grey, class 1/3.
+    let at = v.coords.iter().position(|c| *c == [40, 40, 5]).unwrap();
+    let f = &v.features[7 * at..7 * at + 7];
+    assert!((f[0] - 0.4).abs() < 1e-6 && (f[2] - 5.0 / 40.0).abs() < 1e-6);
+    assert!((f[6] - 1.0 / 3.0).abs() < 1e-6);
+    let model = Dynamics::new(config(Variant::Ours), &device);
+    let seq = sequence(2);
+    let spec = GridSpec::occupancy();
+    let feats = model
+        .voxel_features(&v, &seq.states[0], &spec, &device)
+        .unwrap()
+        .expect("ours has a CNN");
+    assert_eq!(feats.dims(), [60, 32 + 64 + 128]);
+    let now = points_tensor(&seq.states[0], &device);
+    let f: Vec<Tensor<2>> = seq
+        .fingers
+        .iter()
+        .map(|x| points_tensor(x, &device))
+        .collect();
+    let out = model
+        .rollout(model.at_rest(&now), &f, Some(&feats))
+        .unwrap();
+    assert_eq!(out.len(), 2);
+    // Without its features the CNN variant refuses to step.
+    assert!(
+        model
+            .step(&model.at_rest(&now), (&f[0], &f[1]), None)
+            .is_err()
+    );
+    // GNN-only variants have none.
+    let gnn = Dynamics::new(config(Variant::Robocraft), &device);
+    assert!(
+        gnn.voxel_features(&v, &seq.states[0], &spec, &device)
+            .unwrap()
+            .is_none()
+    );
+}
+
+#[test]
+fn model_files_round_trip_and_refuse_others() {
+    let device = Device::flex();
+    let dir = std::env::temp_dir().join(format!("clayform-dyn-file-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = Dynamics::new(config(Variant::Ours), &device);
+    let record = TrainingRecord {
+        command: "test".into(),
+        train_episodes: vec![0, 1],
+        ..TrainingRecord::default()
+    };
+    let path = dir.join("dyn-ours.mpk");
+    file::save(&path, &model, &record, None).unwrap();
+    let loaded = file::load(&path, Some(Variant::Ours), &device).unwrap();
+    assert_eq!(loaded.model.config, model.config);
+    assert_eq!(loaded.training, record);
+    // Same weights: same prediction.
+    let seq = sequence(1);
+    let v = voxels();
+    let spec = GridSpec::occupancy();
+    let predict = |m: &Dynamics| {
+        let feats = m
+            .voxel_features(&v, &seq.states[0], &spec, &device)
+            .unwrap();
+        let now = points_tensor(&seq.states[0], &device);
+        let f: Vec<Tensor<2>> = seq
+            .fingers
+            .iter()
+            .map(|x| points_tensor(x, &device))
+            .collect();
+        to_points(&m.rollout(m.at_rest(&now), &f, feats.as_ref()).unwrap()[0]).unwrap()
+    };
+    assert_eq!(predict(&model), predict(&loaded.model));
+
+    let err = |p: &std::path::Path, v: Option<Variant>| {
+        file::load(p, v, &device).unwrap_err().to_string()
+    };
+    // Another variant.
+    let e = err(&path, Some(Variant::Robocraft));
+    assert!(e.contains("holds a `ours` model, not `robocraft`"), "{e}");
+    // Truncated.
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.join("cut.mpk");
+    std::fs::write(&cut, &bytes[..bytes.len() - 100]).unwrap();
+    let e = err(&cut, None);
+    assert!(e.contains("cut.mpk") && e.contains("truncated"), "{e}");
+    std::fs::write(&cut, &bytes[..20]).unwrap();
+    assert!(err(&cut, None).contains("truncated"));
+    // A flipped byte in the weights.
+    let mut bad = bytes.clone();
+    let n = bad.len();
+    bad[n - 10] ^= 0x55;
+    std::fs::write(&cut, &bad).unwrap();
+    assert!(err(&cut, None).contains("corrupt"));
+    // Another format version.
+    let text = String::from_utf8_lossy(&bytes).into_owned();
+    assert!(text.contains("\"format\":1"));
+    let newer = bytes
+        .windows(10)
+        .position(|w| w == b"\"format\":1")
+        .unwrap();
+    let mut other = bytes.clone();
+    other[newer + 9] = b'2';
+    std::fs::write(&cut, &other).unwrap();
+    let e = err(&cut, None);
+    assert!(e.contains("format 2; this build reads format 1"), "{e}");
+    // Not a model at all.
+    std::fs::write(&cut, b"PK\x03\x04 something else entirely").unwrap();
+    assert!(err(&cut, None).contains("not a clayform dynamics model file"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -1,0 +1,674 @@
+//! `clayform train dynamics` and `clayform eval dynamics`: the dataset's grips turned into
+//! step sequences of each variant's states, training with checkpoints, and the table of
+//! Tables II–III.
+
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use burn::optim::AdamConfig;
+use burn::tensor::{Bytes, Device};
+use clayform_data::EpisodeRecord;
+use clayform_data::layout::*;
+use clayform_data::manifest::{read_json, sha256_hex};
+use clayform_dynamics::file::{self, TrainingRecord};
+use clayform_dynamics::sequence::{before_first, step_frames};
+use clayform_dynamics::states::{correspond, finger_nodes};
+use clayform_dynamics::train::{
+    Evaluation, TrainOptions, epoch_samples, evaluate, evaluate_static, train_step,
+};
+use clayform_dynamics::{Dynamics, DynamicsConfig, GripSequence, StateMethod, Variant, Voxels};
+use clayform_geom::io::npy::{read_array_shaped, read_points, write_points_f32};
+use clayform_geom::metrics::DcdParams;
+use clayform_geom::{Camera, GridSpec, Point, farthest_point_sampling};
+use clayform_occgt::OccGtConfig;
+use rayon::prelude::*;
+
+use super::occgt::{Job, load_manifest, scaled_alpha, scene_text, state_of};
+use crate::args::{EvalDynamicsArgs, TrainDynamicsArgs};
+use crate::preview::{Panel, write_panels};
+use crate::progress;
+
+/// A preset's sizes.
+struct Preset {
+    width: usize,
+    epochs: usize,
+    learning_rate: f64,
+    horizon: usize,
+}
+
+fn preset(name: &str) -> Preset {
+    match name {
+        // The paper's: RoboCraft's width, 24 epochs (Sec. V-B).
+        "gpu" => Preset {
+            width: 150,
+            epochs: 24,
+            learning_rate: 1e-3,
+            horizon: 4,
+        },
+        // Two cores: a narrower network (the rollout step then fits the 5 ms budget). Both
+        // unroll whole grips (four steps), the rollouts that planning makes.
+        _ => Preset {
+            width: 64,
+            epochs: 24,
+            learning_rate: 1e-3,
+            horizon: 4,
+        },
+    }
+}
+
+/// A dataset opened for the dynamics: what every frame's states need.
+struct Dataset {
+    dir: PathBuf,
+    episodes: Vec<usize>,
+    records: HashMap<usize, EpisodeRecord>,
+    cameras: Vec<Camera>,
+    upper: Vec<usize>,
+    cfg: OccGtConfig,
+    scene: clayform_sim::Scene,
+    /// sha256 of dataset.json: which dataset a model was trained on.
+    sha256: String,
+}
+
+fn open(dir: &Path) -> anyhow::Result<Dataset> {
+    let manifest = load_manifest(dir)?;
+    let (text, scene_path) = scene_text(dir, &None)?;
+    let cfg = OccGtConfig::from_toml(&text, &scene_path)?;
+    let scene = clayform_sim::Scene::from_toml(&text, &scene_path)?;
+    let cameras: Vec<Camera> = manifest.cameras.iter().map(|c| c.camera()).collect();
+    let upper = (0..cameras.len())
+        .filter(|&c| cameras[c].centre().z > 0.0)
+        .collect();
+    let mut episodes = Vec::new();
+    let mut records = HashMap::new();
+    for ep in &manifest.episodes {
+        let e = parse_episode_name(&ep.name)
+            .with_context(|| format!("{}: episode `{}`", dir.display(), ep.name))?;
+        let record: EpisodeRecord = read_json(&dir.join(&ep.name).join(EPISODE_JSON))?;
+        episodes.push(e);
+        records.insert(e, record);
+    }
+    episodes.sort_unstable();
+    let ds_json = dir.join(DATASET_JSON);
+    let sha256 =
+        sha256_hex(&std::fs::read(&ds_json).with_context(|| format!("{}", ds_json.display()))?);
+    Ok(Dataset {
+        dir: dir.to_path_buf(),
+        episodes,
+        records,
+        cameras,
+        upper,
+        cfg,
+        scene,
+        sha256,
+    })
+}
+
+impl Dataset {
+    fn frame_dir(&self, e: usize, f: usize) -> PathBuf {
+        self.dir.join(episode_name(e)).join(frame_dir(f))
+    }
+
+    fn job(&self, e: usize, f: usize) -> anyhow::Result<Job> {
+        let record = &self.records[&e];
+        let ff = record
+            .frames
+            .iter()
+            .find(|x| x.frame == f)
+            .with_context(|| format!("{}: no frame {f}", episode_name(e)))?;
+        Ok(Job {
+            episode: episode_name(e),
+            frame: f,
+            fingers: record.fingers(ff),
+        })
+    }
+
+    /// One frame's `k`-point state by `method`; the point-cloud methods' (seconds a frame)
+    /// are cached next to the frame's images as `state_METHOD.npy`.
+    fn state(
+        &self,
+        e: usize,
+        f: usize,
+        method: StateMethod,
+        k: usize,
+    ) -> anyhow::Result<Vec<Point>> {
+        let job = self.job(e, f)?;
+        let name = method.name();
+        if method == StateMethod::Occupancy {
+            return state_of(name, &self.dir, &job, &self.cameras, &self.upper, &self.cfg);
+        }
+        let cache = self.frame_dir(e, f).join(format!("state_{name}.npy"));
+        if cache.is_file()
+            && let Ok(p) = read_points(&cache)
+            && p.len() == k
+        {
+            return Ok(p);
+        }
+        let raw = state_of(name, &self.dir, &job, &self.cameras, &self.upper, &self.cfg)?;
+        let points = if method == StateMethod::Crop {
+            clayform_occgt::state::crop_state(&raw, k)
+                .with_context(|| format!("{} frame {f}", job.episode))?
+        } else {
+            raw
+        };
+        let tmp = cache.with_extension("partial");
+        write_points_f32(&tmp, &points)?;
+        std::fs::rename(&tmp, &cache).with_context(|| format!("{}", cache.display()))?;
+        Ok(points)
+    }
+
+    fn voxels(&self, e: usize, f: usize) -> anyhow::Result<Voxels> {
+        let d = self.frame_dir(e, f);
+        let shape = [Some(100), Some(100), Some(40)];
+        let path = d.join(OCC_GT);
+        if !path.is_file() {
+            anyhow::bail!(
+                "{}: missing (run `clayform occgt {} --every 10` first)",
+                path.display(),
+                self.dir.display()
+            );
+        }
+        let classes = read_array_shaped::<u8>(&path, &shape)?;
+        let rgb = read_array_shaped::<u8>(
+            &d.join(OCC_GT_RGB),
+            &[Some(100), Some(100), Some(40), Some(3)],
+        )?;
+        Ok(Voxels::from_grid(
+            &GridSpec::occupancy(),
+            &classes.data,
+            Some(&rgb.data),
+        ))
+    }
+
+    fn truth(&self, e: usize, f: usize, k: usize) -> anyhow::Result<Vec<Point>> {
+        let particles = read_points(&self.frame_dir(e, f).join(PARTICLES))?;
+        let idx = farthest_point_sampling(&particles, k, 0)?;
+        Ok(idx.into_iter().map(|i| particles[i]).collect())
+    }
+
+    fn finger_nodes(
+        &self,
+        e: usize,
+        f: usize,
+        per: usize,
+        reach: f64,
+    ) -> anyhow::Result<Vec<Point>> {
+        Ok(finger_nodes(&self.job(e, f)?.fingers, per, reach))
+    }
+}
+
+/// The step sequences of every grip of `episodes`, with `method`'s states, the CNN's voxels
+/// if `voxels`, and the truth if `truth`.
+fn sequences(
+    ds: &Dataset,
+    episodes: &[usize],
+    method: StateMethod,
+    voxels: bool,
+    truth: bool,
+    config: &DynamicsConfig,
+) -> anyhow::Result<Vec<GripSequence>> {
+    let mut plan = Vec::new();
+    for &e in episodes {
+        for (g, grip) in ds.records[&e].grips.iter().enumerate() {
+            let frames = step_frames(grip.frames[0], grip.frames[1], config.stride)
+                .with_context(|| format!("{} grip {g}", episode_name(e)))?;
+            plan.push((e, g, frames));
+        }
+    }
+    let frames: BTreeSet<(usize, usize)> = plan
+        .iter()
+        .flat_map(|(e, _, fs)| fs.iter().map(move |&f| (*e, f)))
+        .collect();
+    let frames: Vec<(usize, usize)> = frames.into_iter().collect();
+    let pb = progress::bar(frames.len() as u64, &format!("{} states", method.name()));
+    type PerFrame = (Vec<Point>, Option<Voxels>, Option<Vec<Point>>);
+    let loaded: HashMap<(usize, usize), PerFrame> = frames
+        .par_iter()
+        .map(|&(e, f)| -> anyhow::Result<_> {
+            let s = ds.state(e, f, method, config.points)?;
+            let v = voxels.then(|| ds.voxels(e, f)).transpose()?;
+            let t = truth.then(|| ds.truth(e, f, config.points)).transpose()?;
+            pb.inc(1);
+            Ok(((e, f), (s, v, t)))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    pb.finish_and_clear();
+    plan.into_iter()
+        .map(|(e, g, frames)| {
+            let get = |f: usize| &loaded[&(e, f)];
+            let states = correspond(frames.iter().map(|&f| get(f).0.clone()).collect())?;
+            let mut fingers = Vec::with_capacity(frames.len());
+            for (j, &f) in frames.iter().enumerate() {
+                fingers.push(if j == 0 {
+                    before_first(
+                        &ds.finger_nodes(e, f + 1, config.finger_nodes, config.finger_reach)?,
+                        &ds.finger_nodes(e, f + 2, config.finger_nodes, config.finger_reach)?,
+                    )
+                } else {
+                    ds.finger_nodes(e, f, config.finger_nodes, config.finger_reach)?
+                });
+            }
+            let seq = GripSequence {
+                episode: e,
+                grip: g,
+                states,
+                fingers,
+                voxels: frames.iter().filter_map(|&f| get(f).1.clone()).collect(),
+                truth: frames.iter().filter_map(|&f| get(f).2.clone()).collect(),
+                frames,
+            };
+            seq.check()?;
+            Ok(seq)
+        })
+        .collect()
+}
+
+/// Training episodes and held-out ones: the last `holdout` share.
+fn split(episodes: &[usize], holdout: f64) -> anyhow::Result<(Vec<usize>, Vec<usize>)> {
+    if !(0.0..1.0).contains(&holdout) {
+        anyhow::bail!("--holdout {holdout}: must be in [0, 1)");
+    }
+    let held = ((episodes.len() as f64) * holdout).ceil() as usize;
+    let train = episodes.len().saturating_sub(held);
+    if train == 0 {
+        anyhow::bail!(
+            "{} episodes leave none to train on with --holdout {holdout}",
+            episodes.len()
+        );
+    }
+    Ok((episodes[..train].to_vec(), episodes[train..].to_vec()))
+}
+
+fn checkpoint_path(out: &Path) -> PathBuf {
+    let mut s = out.as_os_str().to_owned();
+    s.push(".ckpt");
+    PathBuf::from(s)
+}
+
+fn loss_png_path(out: &Path) -> PathBuf {
+    out.with_extension("loss.png")
+}
+
+/// `clayform train dynamics`.
+pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
+    let variant = Variant::parse(&args.variant)?;
+    let ds = open(&args.data)?;
+    let (train_eps, held) = split(&ds.episodes, args.holdout)?;
+    let p = preset(&args.preset);
+    let epochs = args.epochs.unwrap_or(p.epochs);
+    let dcd = DcdParams {
+        alpha: args.alpha.unwrap_or_else(|| scaled_alpha(&ds.scene, 20.0)),
+        lambda: args.lambda,
+    };
+    let device = Device::flex().autodiff();
+    let ckpt = checkpoint_path(&args.out);
+    let (mut model, mut optim, mut record) = if args.resume {
+        if !ckpt.is_file() {
+            anyhow::bail!("{}: no checkpoint to resume from", ckpt.display());
+        }
+        let l = file::load(&ckpt, Some(variant), &device)?;
+        if l.training.dataset_manifest_sha256 != ds.sha256 || l.training.train_episodes != train_eps
+        {
+            anyhow::bail!(
+                "{}: trained on another dataset or split than {} --holdout {}",
+                ckpt.display(),
+                ds.dir.display(),
+                args.holdout
+            );
+        }
+        let optim = AdamConfig::new().init();
+        let optim = match l.optimizer {
+            Some(b) => optim
+                .from_bytes(b)
+                .map_err(|e| anyhow::anyhow!("{}: optimizer state: {e:?}", ckpt.display()))?,
+            None => optim,
+        };
+        (l.model, optim, l.training)
+    } else {
+        device.seed(args.seed);
+        let record = TrainingRecord {
+            command: std::env::args().collect::<Vec<_>>().join(" "),
+            dataset: ds.dir.display().to_string(),
+            dataset_manifest_sha256: ds.sha256.clone(),
+            train_episodes: train_eps.clone(),
+            preset: args.preset.clone(),
+            epochs,
+            epochs_done: 0,
+            learning_rate: p.learning_rate,
+            horizon: p.horizon,
+            dcd_alpha: dcd.alpha,
+            dcd_lambda: dcd.lambda,
+            seed: args.seed,
+            loss_history: Vec::new(),
+            seconds: 0.0,
+        };
+        (
+            Dynamics::new(DynamicsConfig::new(variant, p.width), &device),
+            AdamConfig::new().init(),
+            record,
+        )
+    };
+    record.epochs = epochs;
+    let opts = TrainOptions {
+        learning_rate: record.learning_rate,
+        horizon: record.horizon,
+        dcd: DcdParams {
+            alpha: record.dcd_alpha,
+            lambda: record.dcd_lambda,
+        },
+        seed: record.seed,
+    };
+    let seqs = sequences(
+        &ds,
+        &train_eps,
+        variant.state_method(),
+        variant.uses_cnn(),
+        false,
+        &model.config,
+    )?;
+    eprintln!(
+        "train dynamics: {variant} on {} ({} training episodes, {} held out), {} states, width {}, {} epochs, α {:.0} λ {}",
+        ds.dir.display(),
+        train_eps.len(),
+        held.len(),
+        variant.state_method().name(),
+        model.config.width,
+        epochs,
+        opts.dcd.alpha,
+        opts.dcd.lambda
+    );
+    let spec = GridSpec::occupancy();
+    let t0 = Instant::now();
+    let base = record.seconds;
+    let png = loss_png_path(&args.out);
+    for epoch in record.epochs_done..epochs {
+        let samples = epoch_samples(&seqs, opts.horizon, opts.seed, epoch);
+        let pb = progress::bar(
+            samples.len() as u64,
+            &format!("epoch {}/{epochs}", epoch + 1),
+        );
+        let mut sum = 0.0;
+        for (n, &(i, j)) in samples.iter().enumerate() {
+            let (m, l) = train_step(model, &mut optim, (&seqs[i], j), &opts, &spec, &device)?;
+            model = m;
+            sum += l;
+            pb.set_message(format!("loss {:.5}", sum / (n + 1) as f64));
+            pb.inc(1);
+        }
+        pb.finish_and_clear();
+        let mean = sum / samples.len().max(1) as f64;
+        record.loss_history.push(mean);
+        record.epochs_done = epoch + 1;
+        record.seconds = base + t0.elapsed().as_secs_f64();
+        let state: Bytes = optim
+            .into_bytes()
+            .map_err(|e| anyhow::anyhow!("optimizer state: {e:?}"))?;
+        file::save(&ckpt, &model, &record, Some(&state))?;
+        write_loss_png(&png, &record.loss_history)?;
+        eprintln!(
+            "epoch {}/{epochs}: loss {mean:.5} ({:.0} s so far)",
+            epoch + 1,
+            record.seconds
+        );
+    }
+    // The checkpoint stays: `--resume --epochs N` trains a finished model further.
+    file::save(&args.out, &model, &record, None)?;
+    write_loss_png(&png, &record.loss_history)?;
+    eprintln!(
+        "trained {variant}: {} epochs in {:.0} s, final loss {:.5}; wrote {} and {}",
+        record.epochs_done,
+        record.seconds,
+        record.loss_history.last().copied().unwrap_or(f64::NAN),
+        args.out.display(),
+        png.display()
+    );
+    println!(
+        "{}",
+        serde_json::json!({"variant": variant.name(), "out": args.out, "epochs": record.epochs_done,
+            "seconds": record.seconds, "loss": record.loss_history, "train_episodes": train_eps,
+            "held_out": held, "loss_png": png})
+    );
+    Ok(())
+}
+
+/// A line plot of the loss per epoch.
+fn write_loss_png(path: &Path, losses: &[f64]) -> anyhow::Result<()> {
+    let (w, h, m) = (480u32, 300u32, 30u32);
+    let mut img = clayform_geom::io::png::RgbImage {
+        width: w,
+        height: h,
+        data: vec![255; (w * h * 3) as usize],
+    };
+    let mut put = |x: i64, y: i64, c: [u8; 3]| {
+        if x >= 0 && y >= 0 && (x as u32) < w && (y as u32) < h {
+            let o = ((y as u32 * w + x as u32) * 3) as usize;
+            img.data[o..o + 3].copy_from_slice(&c);
+        }
+    };
+    for t in m..w - m {
+        put(t as i64, (h - m) as i64, [0, 0, 0]);
+    }
+    for t in m..h - m {
+        put(m as i64, t as i64, [0, 0, 0]);
+    }
+    let finite: Vec<f64> = losses.iter().copied().filter(|v| v.is_finite()).collect();
+    if !finite.is_empty() {
+        let hi = finite.iter().cloned().fold(f64::MIN, f64::max);
+        let lo = finite
+            .iter()
+            .cloned()
+            .fold(f64::MAX, f64::min)
+            .min(hi * 0.5);
+        let n = losses.len().max(2) - 1;
+        let at = |i: usize, v: f64| {
+            let x = m as f64 + (w - 2 * m) as f64 * i as f64 / n as f64;
+            let y = (h - m) as f64 - (h - 2 * m) as f64 * (v - lo) / (hi - lo).max(1e-12);
+            (x, y)
+        };
+        for i in 0..losses.len() {
+            let (x0, y0) = at(i, losses[i]);
+            let (x1, y1) = if i + 1 < losses.len() {
+                at(i + 1, losses[i + 1])
+            } else {
+                (x0, y0)
+            };
+            let steps = ((x1 - x0).abs().max((y1 - y0).abs()) as usize).max(1);
+            for s in 0..=steps {
+                let t = s as f64 / steps as f64;
+                let (x, y) = (x0 + (x1 - x0) * t, y0 + (y1 - y0) * t);
+                for d in -1..=1 {
+                    put(x as i64, y as i64 + d, [30, 80, 200]);
+                }
+            }
+            for dx in -2..=2 {
+                for dy in -2..=2 {
+                    put(x0 as i64 + dx, y0 as i64 + dy, [200, 40, 40]);
+                }
+            }
+        }
+    }
+    Ok(clayform_geom::io::png::write_rgb(path, &img)?)
+}
+
+/// `clayform eval dynamics`.
+pub fn eval(args: EvalDynamicsArgs) -> anyhow::Result<()> {
+    let ds = open(&args.data)?;
+    let device = Device::flex();
+    let mut models = Vec::new();
+    for v in Variant::ALL {
+        let p = args.models.join(format!("dyn-{v}.mpk"));
+        if p.is_file() {
+            models.push((v, file::load(&p, Some(v), &device)?));
+        }
+    }
+    if models.is_empty() {
+        anyhow::bail!(
+            "{}: no model files (dyn-VARIANT.mpk, VARIANT one of {})",
+            args.models.display(),
+            Variant::ALL.map(|v| v.name()).join(", ")
+        );
+    }
+    // Score on what no model saw: the episodes outside every training set of this dataset.
+    let trained: BTreeSet<usize> = models
+        .iter()
+        .filter(|(_, l)| l.training.dataset_manifest_sha256 == ds.sha256)
+        .flat_map(|(_, l)| l.training.train_episodes.iter().copied())
+        .collect();
+    let held: Vec<usize> = ds
+        .episodes
+        .iter()
+        .copied()
+        .filter(|e| !trained.contains(e))
+        .collect();
+    if held.is_empty() {
+        anyhow::bail!(
+            "{}: every episode was trained on; nothing held out to score",
+            ds.dir.display()
+        );
+    }
+    let dcd = DcdParams {
+        alpha: args.alpha.unwrap_or_else(|| scaled_alpha(&ds.scene, 500.0)),
+        lambda: args.lambda,
+    };
+    let spec = GridSpec::occupancy();
+    let t0 = Instant::now();
+    let mut rows: BTreeMap<&str, Evaluation> = BTreeMap::new();
+    let mut order = Vec::new();
+    // No motion, from each state representation in use: what the models must beat.
+    let mut references: Vec<(&str, Evaluation)> = Vec::new();
+    let mut picture: Vec<(Variant, Vec<Point>, Vec<Point>)> = Vec::new();
+    for (v, l) in &models {
+        let m = &l.model;
+        let seqs = sequences(&ds, &held, v.state_method(), v.uses_cnn(), true, &m.config)?;
+        let pb = progress::bar(seqs.len() as u64, &format!("eval {v}"));
+        let e = evaluate(m, &seqs, dcd, &spec, &device, || pb.inc(1))?;
+        pb.finish_and_clear();
+        picture.push((*v, seqs[0].truth.last().cloned().unwrap_or_default(), {
+            let s = &seqs[0];
+            let f = |x: &[Point]| clayform_dynamics::model::points_tensor(x, &device);
+            let preds = m.rollout(
+                s.past(0, m.config.history).iter().map(|x| f(x)).collect(),
+                &s.fingers.iter().map(|x| f(x)).collect::<Vec<_>>(),
+                match s.voxels.first() {
+                    Some(vx) => m.voxel_features(vx, &s.states[0], &spec, &device)?,
+                    None => None,
+                }
+                .as_ref(),
+            )?;
+            clayform_nn::losses::to_points(preds.last().expect("steps"))?
+        }));
+        rows.insert(v.name(), e);
+        order.push(*v);
+        let method = v.state_method().name();
+        if !references.iter().any(|(m, _)| *m == method) {
+            references.push((method, evaluate_static(&seqs, dcd)?));
+        }
+    }
+    let png = ds.dir.join("eval_dynamics.png");
+    write_picture(&png, &picture)?;
+    let count = rows.values().next().map_or(0, |e| e.one_step_count);
+    let rollouts = rows.values().next().map_or(0, |e| e.rollouts);
+    if args.json {
+        let stat =
+            |s: clayform_dynamics::train::Stat| serde_json::json!({"mean": s.mean, "std": s.std});
+        let scored = |e: &Evaluation| {
+            serde_json::json!({
+                "emd": stat(e.one_step.emd), "dcd": stat(e.one_step.dcd), "cd": stat(e.one_step.cd),
+                "rollout": {"emd": stat(e.rollout.emd), "dcd": stat(e.rollout.dcd), "cd": stat(e.rollout.cd)},
+            })
+        };
+        let variants: serde_json::Map<String, serde_json::Value> = order
+            .iter()
+            .map(|v| {
+                let e = &rows[v.name()];
+                (v.name().to_string(), scored(e))
+            })
+            .collect();
+        let reference: serde_json::Map<String, serde_json::Value> = references
+            .iter()
+            .map(|(m, e)| (format!("static-{m}"), scored(e)))
+            .collect();
+        println!(
+            "{}",
+            serde_json::json!({"alpha": dcd.alpha, "lambda": dcd.lambda, "episodes": held,
+                "one_step": count, "rollouts": rollouts, "variants": variants,
+                "reference": reference})
+        );
+    } else {
+        println!(
+            "| variant | states | model | EMD ×1e-3 | DCD (α {:.0}, λ {}) | CD ×1e-3 | rollout EMD ×1e-3 | rollout DCD | rollout CD ×1e-3 |",
+            dcd.alpha, dcd.lambda
+        );
+        println!("|---|---|---|---|---|---|---|---|---|");
+        let pm = |s: clayform_dynamics::train::Stat, k: f64| {
+            format!("{:.2} ± {:.2}", s.mean * k, s.std * k)
+        };
+        let pd = |s: clayform_dynamics::train::Stat| format!("{:.4} ± {:.4}", s.mean, s.std);
+        let line = |name: &str, states: &str, model: &str, e: &Evaluation| {
+            println!(
+                "| {name} | {states} | {model} | {} | {} | {} | {} | {} | {} |",
+                pm(e.one_step.emd, 1e3),
+                pd(e.one_step.dcd),
+                pm(e.one_step.cd, 1e3),
+                pm(e.rollout.emd, 1e3),
+                pd(e.rollout.dcd),
+                pm(e.rollout.cd, 1e3),
+            )
+        };
+        for v in &order {
+            let model = if v.uses_cnn() { "3D CNN + GNN" } else { "GNN" };
+            line(v.name(), v.state_method().name(), model, &rows[v.name()]);
+        }
+        for (m, e) in &references {
+            line(&format!("static-{m}"), m, "no motion", e);
+        }
+    }
+    eprintln!(
+        "eval dynamics: {} models on held-out episodes {:?} ({count} one-step predictions, {rollouts} grip rollouts each) in {:.0} s; truth: FPS of the particles; picture {}",
+        models.len(),
+        held,
+        t0.elapsed().as_secs_f64(),
+        png.display()
+    );
+    Ok(())
+}
+
+/// Per variant: the truth at the end of the first held-out grip and its rollout, from above
+/// and from the side.
+fn write_picture(path: &Path, rows: &[(Variant, Vec<Point>, Vec<Point>)]) -> anyhow::Result<()> {
+    let panels: Vec<Vec<Panel<'_>>> = rows
+        .iter()
+        .map(|(_, truth, pred)| {
+            vec![
+                Panel {
+                    points: truth,
+                    axes: (0, 1),
+                    color: [90, 90, 90],
+                },
+                Panel {
+                    points: pred,
+                    axes: (0, 1),
+                    color: [40, 90, 220],
+                },
+                Panel {
+                    points: truth,
+                    axes: (0, 2),
+                    color: [90, 90, 90],
+                },
+                Panel {
+                    points: pred,
+                    axes: (0, 2),
+                    color: [40, 90, 220],
+                },
+            ]
+        })
+        .collect();
+    write_panels(
+        path,
+        &panels,
+        [-0.06, -0.06, -0.01],
+        [0.06, 0.06, 0.05],
+        240,
+    )
+}

@@ -1,0 +1,213 @@
+//! `clayform train dynamics` and `eval dynamics` as a user runs them (issue #6), on a freshly
+//! generated three-episode dataset (one grip each, 160×120): training with checkpoints and
+//! `--resume`, the evaluation table and its JSON, and model files that are not what their
+//! name says.
+
+use std::path::PathBuf;
+
+mod common;
+use common::{ok, one_line_error, run, s, success};
+
+fn tmp(name: &str) -> PathBuf {
+    common::tmp("cli-dynamics", name)
+}
+
+#[test]
+fn train_resume_and_eval() {
+    let d = tmp("ds");
+    let _ = std::fs::remove_dir_all(&d);
+    let scene = tmp("one-grip.toml");
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/tabletop.toml"
+    ))
+    .unwrap()
+    .replace("grips = 3", "grips = 1");
+    std::fs::write(&scene, text).unwrap();
+    ok(&run(&[
+        "generate",
+        "--scene",
+        s(&scene),
+        "--episodes",
+        "3",
+        "--resolution",
+        "160x120",
+        "--seed",
+        "4",
+        "--out",
+        s(&d),
+    ]));
+    let m = tmp("models");
+    let out = m.join("dyn-ours.mpk");
+    // `ours` needs the occupancy of every step.
+    let err = one_line_error(&run(&[
+        "train",
+        "dynamics",
+        "--data",
+        s(&d),
+        "--variant",
+        "ours",
+        "--out",
+        s(&out),
+    ]));
+    assert!(
+        err.contains("occ_gt.npy") && err.contains("clayform occgt"),
+        "{err}"
+    );
+    let occ = ok(&run(&["occgt", s(&d), "--every", "10"]));
+    assert_eq!(occ["frames"], 3 * 5);
+
+    let trained = ok(&run(&[
+        "train",
+        "dynamics",
+        "--data",
+        s(&d),
+        "--variant",
+        "ours",
+        "--out",
+        s(&out),
+        "--epochs",
+        "1",
+        "--holdout",
+        "0.3",
+    ]));
+    assert_eq!(trained["train_episodes"], serde_json::json!([0, 1]));
+    assert_eq!(trained["held_out"], serde_json::json!([2]));
+    assert_eq!(trained["loss"].as_array().unwrap().len(), 1);
+    assert!(out.is_file() && m.join("dyn-ours.loss.png").is_file());
+    assert!(m.join("dyn-ours.mpk.ckpt").is_file());
+    // One more epoch from the checkpoint: only epoch 2 runs.
+    let more = run(&[
+        "train",
+        "dynamics",
+        "--data",
+        s(&d),
+        "--variant",
+        "ours",
+        "--out",
+        s(&out),
+        "--epochs",
+        "2",
+        "--holdout",
+        "0.3",
+        "--resume",
+    ]);
+    let log = String::from_utf8_lossy(&more.stderr).into_owned();
+    let more = ok(&more);
+    assert_eq!(more["loss"].as_array().unwrap().len(), 2);
+    assert!(
+        log.contains("epoch 2/2") && !log.contains("epoch 1/2"),
+        "{log}"
+    );
+    ok(&run(&[
+        "train",
+        "dynamics",
+        "--data",
+        s(&d),
+        "--variant",
+        "no-cnn",
+        "--out",
+        s(&m.join("dyn-no-cnn.mpk")),
+        "--epochs",
+        "1",
+        "--holdout",
+        "0.3",
+    ]));
+
+    // The table over the held-out episode, as Markdown and as JSON.
+    let table = run(&["eval", "dynamics", "--data", s(&d), "--models", s(&m)]);
+    success(&table);
+    let text = String::from_utf8_lossy(&table.stdout);
+    assert!(text.contains("| ours | occ-gt | 3D CNN + GNN |"), "{text}");
+    assert!(text.contains("| no-cnn | occ-gt | GNN |"), "{text}");
+    let j = ok(&run(&[
+        "eval",
+        "dynamics",
+        "--data",
+        s(&d),
+        "--models",
+        s(&m),
+        "--json",
+    ]));
+    assert!(
+        j["alpha"].as_f64().unwrap() > 6000.0 && j["lambda"] == 0.5,
+        "{j}"
+    );
+    for v in ["ours", "no-cnn"] {
+        let r = &j["variants"][v];
+        for k in ["emd", "dcd", "cd"] {
+            let (mean, std) = (
+                r[k]["mean"].as_f64().unwrap(),
+                r[k]["std"].as_f64().unwrap(),
+            );
+            let roll = r["rollout"][k]["mean"].as_f64().unwrap();
+            assert!(mean > 0.0 && std >= 0.0 && roll > 0.0, "{j}");
+        }
+        // A few millimetres: the states are right to about a voxel.
+        assert!(r["emd"]["mean"].as_f64().unwrap() < 0.02, "{j}");
+    }
+    assert_eq!(j["episodes"], serde_json::json!([2]));
+    assert!(d.join("eval_dynamics.png").is_file());
+
+    // Files that are not what their names say.
+    let bad = tmp("bad");
+    std::fs::create_dir_all(&bad).unwrap();
+    std::fs::copy(m.join("dyn-no-cnn.mpk"), bad.join("dyn-ours.mpk")).unwrap();
+    let err = one_line_error(&run(&[
+        "eval",
+        "dynamics",
+        "--data",
+        s(&d),
+        "--models",
+        s(&bad),
+    ]));
+    assert!(
+        err.contains("dyn-ours.mpk") && err.contains("`no-cnn` model, not `ours`"),
+        "{err}"
+    );
+    let bytes = std::fs::read(&out).unwrap();
+    std::fs::write(bad.join("dyn-ours.mpk"), &bytes[..bytes.len() / 2]).unwrap();
+    let err = one_line_error(&run(&[
+        "eval",
+        "dynamics",
+        "--data",
+        s(&d),
+        "--models",
+        s(&bad),
+    ]));
+    assert!(err.contains("truncated"), "{err}");
+    std::fs::remove_file(bad.join("dyn-ours.mpk")).unwrap();
+    let err = one_line_error(&run(&[
+        "eval",
+        "dynamics",
+        "--data",
+        s(&d),
+        "--models",
+        s(&bad),
+    ]));
+    assert!(err.contains("no model files"), "{err}");
+    let err = one_line_error(&run(&[
+        "train",
+        "dynamics",
+        "--data",
+        s(&d),
+        "--variant",
+        "robocook",
+        "--out",
+        s(&bad.join("dyn-robocook.mpk")),
+        "--resume",
+    ]));
+    assert!(err.contains("no checkpoint to resume from"), "{err}");
+    let err = one_line_error(&run(&[
+        "train",
+        "dynamics",
+        "--data",
+        s(&bad),
+        "--variant",
+        "ours",
+        "--out",
+        s(&out),
+    ]));
+    assert!(err.contains("not a dataset"), "{err}");
+    let _ = std::fs::remove_dir_all(d);
+}
