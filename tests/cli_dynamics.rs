@@ -3,13 +3,30 @@
 //! `--resume`, the evaluation table and its JSON, and model files that are not what their
 //! name says.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::process::Output;
 
 mod common;
 use common::{ok, one_line_error, run, s, success};
 
 fn tmp(name: &str) -> PathBuf {
     common::tmp("cli-dynamics", name)
+}
+
+/// `clayform train dynamics --data D --variant V --out OUT EXTRA...`.
+fn train(d: &Path, variant: &str, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "train",
+        "dynamics",
+        "--data",
+        s(d),
+        "--variant",
+        variant,
+        "--out",
+        s(out),
+    ];
+    args.extend_from_slice(extra);
+    run(&args)
 }
 
 #[test]
@@ -40,16 +57,7 @@ fn train_resume_and_eval() {
     let m = tmp("models");
     let out = m.join("dyn-ours.mpk");
     // `ours` needs the occupancy of every step.
-    let err = one_line_error(&run(&[
-        "train",
-        "dynamics",
-        "--data",
-        s(&d),
-        "--variant",
-        "ours",
-        "--out",
-        s(&out),
-    ]));
+    let err = one_line_error(&train(&d, "ours", &out, &[]));
     assert!(
         err.contains("occ_gt.npy") && err.contains("clayform occgt"),
         "{err}"
@@ -57,41 +65,24 @@ fn train_resume_and_eval() {
     let occ = ok(&run(&["occgt", s(&d), "--every", "10"]));
     assert_eq!(occ["frames"], 3 * 5);
 
-    let trained = ok(&run(&[
-        "train",
-        "dynamics",
-        "--data",
-        s(&d),
-        "--variant",
+    let trained = ok(&train(
+        &d,
         "ours",
-        "--out",
-        s(&out),
-        "--epochs",
-        "1",
-        "--holdout",
-        "0.3",
-    ]));
+        &out,
+        &["--epochs", "1", "--holdout", "0.3"],
+    ));
     assert_eq!(trained["train_episodes"], serde_json::json!([0, 1]));
     assert_eq!(trained["held_out"], serde_json::json!([2]));
     assert_eq!(trained["loss"].as_array().unwrap().len(), 1);
     assert!(out.is_file() && m.join("dyn-ours.loss.png").is_file());
     assert!(m.join("dyn-ours.mpk.ckpt").is_file());
     // One more epoch from the checkpoint: only epoch 2 runs.
-    let more = run(&[
-        "train",
-        "dynamics",
-        "--data",
-        s(&d),
-        "--variant",
+    let more = train(
+        &d,
         "ours",
-        "--out",
-        s(&out),
-        "--epochs",
-        "2",
-        "--holdout",
-        "0.3",
-        "--resume",
-    ]);
+        &out,
+        &["--epochs", "2", "--holdout", "0.3", "--resume"],
+    );
     let log = String::from_utf8_lossy(&more.stderr).into_owned();
     let more = ok(&more);
     assert_eq!(more["loss"].as_array().unwrap().len(), 2);
@@ -99,20 +90,12 @@ fn train_resume_and_eval() {
         log.contains("epoch 2/2") && !log.contains("epoch 1/2"),
         "{log}"
     );
-    ok(&run(&[
-        "train",
-        "dynamics",
-        "--data",
-        s(&d),
-        "--variant",
+    ok(&train(
+        &d,
         "no-cnn",
-        "--out",
-        s(&m.join("dyn-no-cnn.mpk")),
-        "--epochs",
-        "1",
-        "--holdout",
-        "0.3",
-    ]));
+        &m.join("dyn-no-cnn.mpk"),
+        &["--epochs", "1", "--holdout", "0.3"],
+    ));
 
     // The table over the held-out episode, as Markdown and as JSON.
     let table = run(&["eval", "dynamics", "--data", s(&d), "--models", s(&m)]);
@@ -152,62 +135,28 @@ fn train_resume_and_eval() {
     // Files that are not what their names say.
     let bad = tmp("bad");
     std::fs::create_dir_all(&bad).unwrap();
+    let eval_bad = || run(&["eval", "dynamics", "--data", s(&d), "--models", s(&bad)]);
     std::fs::copy(m.join("dyn-no-cnn.mpk"), bad.join("dyn-ours.mpk")).unwrap();
-    let err = one_line_error(&run(&[
-        "eval",
-        "dynamics",
-        "--data",
-        s(&d),
-        "--models",
-        s(&bad),
-    ]));
+    let err = one_line_error(&eval_bad());
     assert!(
         err.contains("dyn-ours.mpk") && err.contains("`no-cnn` model, not `ours`"),
         "{err}"
     );
     let bytes = std::fs::read(&out).unwrap();
     std::fs::write(bad.join("dyn-ours.mpk"), &bytes[..bytes.len() / 2]).unwrap();
-    let err = one_line_error(&run(&[
-        "eval",
-        "dynamics",
-        "--data",
-        s(&d),
-        "--models",
-        s(&bad),
-    ]));
+    let err = one_line_error(&eval_bad());
     assert!(err.contains("truncated"), "{err}");
     std::fs::remove_file(bad.join("dyn-ours.mpk")).unwrap();
-    let err = one_line_error(&run(&[
-        "eval",
-        "dynamics",
-        "--data",
-        s(&d),
-        "--models",
-        s(&bad),
-    ]));
+    let err = one_line_error(&eval_bad());
     assert!(err.contains("no model files"), "{err}");
-    let err = one_line_error(&run(&[
-        "train",
-        "dynamics",
-        "--data",
-        s(&d),
-        "--variant",
+    let err = one_line_error(&train(
+        &d,
         "robocook",
-        "--out",
-        s(&bad.join("dyn-robocook.mpk")),
-        "--resume",
-    ]));
+        &bad.join("dyn-robocook.mpk"),
+        &["--resume"],
+    ));
     assert!(err.contains("no checkpoint to resume from"), "{err}");
-    let err = one_line_error(&run(&[
-        "train",
-        "dynamics",
-        "--data",
-        s(&bad),
-        "--variant",
-        "ours",
-        "--out",
-        s(&out),
-    ]));
+    let err = one_line_error(&train(&bad, "ours", &out, &[]));
     assert!(err.contains("not a dataset"), "{err}");
     let _ = std::fs::remove_dir_all(d);
 }

@@ -544,20 +544,12 @@ pub fn eval(args: EvalDynamicsArgs) -> anyhow::Result<()> {
         let pb = progress::bar(seqs.len() as u64, &format!("eval {v}"));
         let e = evaluate(m, &seqs, dcd, &spec, &device, || pb.inc(1))?;
         pb.finish_and_clear();
-        picture.push((*v, seqs[0].truth.last().cloned().unwrap_or_default(), {
-            let s = &seqs[0];
-            let f = |x: &[Point]| clayform_dynamics::model::points_tensor(x, &device);
-            let preds = m.rollout(
-                s.past(0, m.config.history).iter().map(|x| f(x)).collect(),
-                &s.fingers.iter().map(|x| f(x)).collect::<Vec<_>>(),
-                match s.voxels.first() {
-                    Some(vx) => m.voxel_features(vx, &s.states[0], &spec, &device)?,
-                    None => None,
-                }
-                .as_ref(),
-            )?;
-            clayform_nn::losses::to_points(preds.last().expect("steps"))?
-        }));
+        let preds = m.rollout_grip(&seqs[0], &spec, &device)?;
+        picture.push((
+            *v,
+            seqs[0].truth.last().cloned().unwrap_or_default(),
+            clayform_nn::losses::to_points(preds.last().expect("a grip has steps"))?,
+        ));
         rows.insert(v.name(), e);
         order.push(*v);
         let method = v.state_method().name();
@@ -637,30 +629,20 @@ pub fn eval(args: EvalDynamicsArgs) -> anyhow::Result<()> {
 /// Per variant: the truth at the end of the first held-out grip and its rollout, from above
 /// and from the side.
 fn write_picture(path: &Path, rows: &[(Variant, Vec<Point>, Vec<Point>)]) -> anyhow::Result<()> {
+    let panel = |points, axes, color| Panel {
+        points,
+        axes,
+        color,
+    };
+    let (grey, blue) = ([90, 90, 90], [40, 90, 220]);
     let panels: Vec<Vec<Panel<'_>>> = rows
         .iter()
         .map(|(_, truth, pred)| {
             vec![
-                Panel {
-                    points: truth,
-                    axes: (0, 1),
-                    color: [90, 90, 90],
-                },
-                Panel {
-                    points: pred,
-                    axes: (0, 1),
-                    color: [40, 90, 220],
-                },
-                Panel {
-                    points: truth,
-                    axes: (0, 2),
-                    color: [90, 90, 90],
-                },
-                Panel {
-                    points: pred,
-                    axes: (0, 2),
-                    color: [40, 90, 220],
-                },
+                panel(truth, (0, 1), grey),
+                panel(pred, (0, 1), blue),
+                panel(truth, (0, 2), grey),
+                panel(pred, (0, 2), blue),
             ]
         })
         .collect();

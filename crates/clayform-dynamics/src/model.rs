@@ -466,6 +466,31 @@ impl Dynamics {
         Ok(out)
     }
 
+    /// The whole of `seq`'s grip rolled out from its first state (CNN features from its first
+    /// occupancy, if the variant has a CNN): the predicted object nodes after every step.
+    pub fn rollout_grip(
+        &self,
+        seq: &crate::GripSequence,
+        spec: &GridSpec,
+        device: &Device,
+    ) -> Result<Vec<Tensor<2>>> {
+        let features = match seq.voxels.first() {
+            Some(v) => self.voxel_features(v, &seq.states[0], spec, device)?,
+            None => None,
+        };
+        let past = seq
+            .past(0, self.config.history)
+            .into_iter()
+            .map(|s| points_tensor(s, device))
+            .collect();
+        let fingers: Vec<Tensor<2>> = seq
+            .fingers
+            .iter()
+            .map(|f| points_tensor(f, device))
+            .collect();
+        self.rollout(past, &fingers, features.as_ref())
+    }
+
     /// The `history + 1` past states of a rollout starting from rest at `start`.
     pub fn at_rest(&self, start: &Tensor<2>) -> Vec<Tensor<2>> {
         vec![start.clone(); self.config.history + 1]

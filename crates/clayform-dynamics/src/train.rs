@@ -192,6 +192,16 @@ pub struct Evaluation {
     pub rollouts: usize,
 }
 
+fn has_truth(seq: &GripSequence) -> Result<()> {
+    if seq.truth.len() != seq.frames.len() {
+        return Err(DynamicsError::Input(format!(
+            "episode {} grip {}: no truth to score against",
+            seq.episode, seq.grip
+        )));
+    }
+    Ok(())
+}
+
 /// Scores `model` on `seqs` (which must carry the truth): every one-step prediction, and
 /// every grip rolled out whole from its first state.
 pub fn evaluate(
@@ -205,12 +215,7 @@ pub fn evaluate(
     let mut one = Vec::new();
     let mut whole = Vec::new();
     for seq in seqs {
-        if seq.truth.len() != seq.frames.len() {
-            return Err(DynamicsError::Input(format!(
-                "episode {} grip {}: no truth to score against",
-                seq.episode, seq.grip
-            )));
-        }
+        has_truth(seq)?;
         let fingers: Vec<&[Point]> = seq.fingers.iter().map(|f| &f[..]).collect();
         let fingers = tensors(&fingers, device);
         for j in 0..seq.steps() {
@@ -221,20 +226,14 @@ pub fn evaluate(
             let past = tensors(&seq.past(j, model.config.history), device);
             let p = model.step(&past, (&fingers[j], &fingers[j + 1]), features.as_ref())?;
             one.push(distances(&to_points(&p)?, &seq.truth[j + 1], dcd)?);
-            if j == 0 {
-                let preds = model.rollout(
-                    tensors(&seq.past(0, model.config.history), device),
-                    &fingers,
-                    features.as_ref(),
-                )?;
-                let last = preds.last().expect("a grip has steps");
-                whole.push(distances(
-                    &to_points(last)?,
-                    seq.truth.last().expect("checked"),
-                    dcd,
-                )?);
-            }
         }
+        let preds = model.rollout_grip(seq, spec, device)?;
+        let last = preds.last().expect("a grip has steps");
+        whole.push(distances(
+            &to_points(last)?,
+            seq.truth.last().expect("checked"),
+            dcd,
+        )?);
         progress();
     }
     Ok(Evaluation {
@@ -253,12 +252,7 @@ pub fn evaluate_static(seqs: &[GripSequence], dcd: DcdParams) -> Result<Evaluati
     let mut one = Vec::new();
     let mut whole = Vec::new();
     for seq in seqs {
-        if seq.truth.len() != seq.frames.len() {
-            return Err(DynamicsError::Input(format!(
-                "episode {} grip {}: no truth to score against",
-                seq.episode, seq.grip
-            )));
-        }
+        has_truth(seq)?;
         for j in 0..seq.steps() {
             one.push(distances(&seq.states[j], &seq.truth[j + 1], dcd)?);
         }

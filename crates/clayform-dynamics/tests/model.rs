@@ -200,16 +200,18 @@ fn voxel_features_feed_the_cnn_variant() {
         .unwrap()
         .expect("ours has a CNN");
     assert_eq!(feats.dims(), [60, 32 + 64 + 128]);
+    let with_voxels = GripSequence {
+        voxels: vec![v.clone(); seq.frames.len()],
+        ..seq.clone()
+    };
+    let out = model.rollout_grip(&with_voxels, &spec, &device).unwrap();
+    assert_eq!(out.len(), 2);
     let now = points_tensor(&seq.states[0], &device);
     let f: Vec<Tensor<2>> = seq
         .fingers
         .iter()
         .map(|x| points_tensor(x, &device))
         .collect();
-    let out = model
-        .rollout(model.at_rest(&now), &f, Some(&feats))
-        .unwrap();
-    assert_eq!(out.len(), 2);
     // Without its features the CNN variant refuses to step.
     assert!(
         model
@@ -245,18 +247,12 @@ fn model_files_round_trip_and_refuse_others() {
     let seq = sequence(1);
     let v = voxels();
     let spec = GridSpec::occupancy();
-    let predict = |m: &Dynamics| {
-        let feats = m
-            .voxel_features(&v, &seq.states[0], &spec, &device)
-            .unwrap();
-        let now = points_tensor(&seq.states[0], &device);
-        let f: Vec<Tensor<2>> = seq
-            .fingers
-            .iter()
-            .map(|x| points_tensor(x, &device))
-            .collect();
-        to_points(&m.rollout(m.at_rest(&now), &f, feats.as_ref()).unwrap()[0]).unwrap()
+    let seq = GripSequence {
+        voxels: vec![v; seq.frames.len()],
+        ..seq
     };
+    let predict =
+        |m: &Dynamics| to_points(&m.rollout_grip(&seq, &spec, &device).unwrap()[0]).unwrap();
     assert_eq!(predict(&model), predict(&loaded.model));
 
     let err = |p: &std::path::Path, v: Option<Variant>| {
