@@ -308,8 +308,7 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
             anyhow::bail!("{}: no checkpoint to resume from", ckpt.display());
         }
         let l = file::load(&ckpt, Some(variant), &device)?;
-        if l.training.dataset_manifest_sha256 != ds.sha256 || l.training.train_episodes != train_eps
-        {
+        if l.training.dataset_sha256 != ds.sha256 || l.training.train_episodes != train_eps {
             anyhow::bail!(
                 "{}: trained on another dataset or split than {} --holdout {}",
                 ckpt.display(),
@@ -328,9 +327,13 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
     } else {
         device.seed(args.seed);
         let record = TrainingRecord {
-            command: std::env::args().collect::<Vec<_>>().join(" "),
+            // The program's own name, not the path it was started from.
+            command: std::iter::once("clayform".to_string())
+                .chain(std::env::args().skip(1))
+                .collect::<Vec<_>>()
+                .join(" "),
             dataset: ds.dir.display().to_string(),
-            dataset_manifest_sha256: ds.sha256.clone(),
+            dataset_sha256: ds.sha256.clone(),
             train_episodes: train_eps.clone(),
             preset: args.preset.clone(),
             epochs,
@@ -512,7 +515,7 @@ pub fn eval(args: EvalDynamicsArgs) -> anyhow::Result<()> {
     // Score on what no model saw: the episodes outside every training set of this dataset.
     let trained: BTreeSet<usize> = models
         .iter()
-        .filter(|(_, l)| l.training.dataset_manifest_sha256 == ds.sha256)
+        .filter(|(_, l)| l.training.dataset_sha256 == ds.sha256)
         .flat_map(|(_, l)| l.training.train_episodes.iter().copied())
         .collect();
     let held: Vec<usize> = ds

@@ -77,6 +77,20 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
+    let c = DynamicsConfig::new(Variant::NoCnn, 64);
+    let finger_points = fingers(0.04);
+    g.bench_function("graph build alone (k-d tree, radius edges)", |b| {
+        b.iter(|| {
+            clayform_nn::gnn::Graph::radius_split(
+                &objects,
+                &finger_points,
+                c.radius,
+                c.finger_radius,
+                c.neighbours,
+            )
+            .len()
+        })
+    });
     let model = Dynamics::new(DynamicsConfig::new(Variant::Ours, 64), &device);
     let v = voxels();
     g.bench_function(format!("CNN + VSA features ({} voxels)", v.len()), |b| {

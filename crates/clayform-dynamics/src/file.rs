@@ -30,8 +30,9 @@ pub struct TrainingRecord {
     pub command: String,
     /// The dataset directory.
     pub dataset: String,
-    /// sha256 of the dataset's manifest.
-    pub dataset_manifest_sha256: String,
+    /// sha256 of the dataset's `dataset.json` (its generation arguments: which dataset).
+    #[serde(alias = "dataset_manifest_sha256")]
+    pub dataset_sha256: String,
     /// Episodes trained on (the rest are held out).
     pub train_episodes: Vec<usize>,
     /// Preset name.
