@@ -1,0 +1,24 @@
+//! Planning (paper Sec. III-D) — in progress: goal shapes and the shape-based action
+//! initialization so far; the L-BFGS MPC through the learned dynamics is still to come.
+//!
+//! - [`goal`]: letters and digits from a 5 × 7 glyph set embedded in the crate, silhouettes,
+//!   extruded to the height that gives the object's volume, sampled to k points.
+//! - [`init`]: the shape-based action initialization of Fig. 6.
+#![warn(missing_docs)]
+
+pub mod goal;
+pub mod init;
+
+/// What can go wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// Bad input: an unknown letter, an empty silhouette, a goal the object cannot fill.
+    #[error("{0}")]
+    Input(String),
+    /// From the geometry core.
+    #[error(transparent)]
+    Geom(#[from] clayform_geom::GeomError),
+}
+
+/// Result of this crate.
+pub type Result<T> = std::result::Result<T, PlanError>;

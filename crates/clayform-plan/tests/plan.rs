@@ -1,0 +1,166 @@
+//! Goals hold the object's volume in the shape asked for; the shape-based initialization
+//! squeezes where the material lies outside the goal.
+
+use clayform_geom::Point;
+use clayform_plan::goal::{Placement, Silhouette, extruded, stamp};
+use clayform_plan::init::{InitParams, shape_based};
+
+const PLACE: Placement = Placement {
+    size: 0.07,
+    centre: [0.0, 0.0],
+    max_height: 0.06,
+};
+
+/// The tabletop slab's volume (70 × 70 × 25 mm).
+const VOLUME: f64 = 0.07 * 0.07 * 0.025;
+
+#[test]
+fn letters_and_words() {
+    for c in ('A'..='Z').chain('0'..='9') {
+        let s = Silhouette::letter(c).unwrap();
+        assert!(s.filled() >= 10, "{c}");
+    }
+    // Lower case reads as capitals; anything else is refused by name.
+    assert_eq!(
+        Silhouette::letter('x').unwrap(),
+        Silhouette::letter('X').unwrap()
+    );
+    let e = Silhouette::letter('?').unwrap_err().to_string();
+    assert!(
+        e.contains("unknown letter `?`") && e.contains("A–Z, 0–9"),
+        "{e}"
+    );
+    // X: the two diagonals, 13 cells, symmetric left-right and top-bottom.
+    let x = Silhouette::letter('X').unwrap();
+    assert_eq!(x.filled(), 13);
+    for r in 0..7 {
+        for c in 0..5 {
+            assert_eq!(x.at(c, r), x.at(4 - c, r));
+            assert_eq!(x.at(c, r), x.at(c, 6 - r));
+        }
+    }
+    let word = Silhouette::text("TK").unwrap();
+    assert_eq!((word.width, word.height), (11, 7));
+    assert_eq!(
+        word.filled(),
+        Silhouette::letter('T').unwrap().filled() + Silhouette::letter('K').unwrap().filled()
+    );
+    assert!(Silhouette::text("  ").is_err());
+}
+
+#[test]
+fn an_extruded_letter_holds_the_volume() {
+    // A 5 × 7 glyph's strokes are a seventh of its size: 140 mm letters hold the slab at a
+    // slab-like height.
+    let t = Silhouette::letter('T').unwrap();
+    let place = Placement {
+        size: 0.14,
+        ..PLACE
+    };
+    let g = extruded(&t, place, VOLUME, 300).unwrap();
+    assert_eq!(g.points.len(), 300);
+    // Height × area = volume: 11 cells of (140/7 mm)².
+    let area = 11.0 * 0.02 * 0.02;
+    assert!((g.height - VOLUME / area).abs() < 1e-12);
+    assert!(g.height > 0.025 && g.height < 0.03);
+    // Every point inside the extruded glyph, none below the plane.
+    let cell = 0.02;
+    for p in &g.points {
+        assert!(p.z > 0.0 && p.z < g.height);
+        let c = ((p.x + 0.05) / cell).floor() as usize;
+        let r = ((0.07 - p.y) / cell).floor() as usize;
+        assert!(t.at(c, r), "{p:?} outside the T");
+    }
+    // The T's bar is at the top: the points' mean y is above the centre.
+    let mean_y = g.points.iter().map(|p| p.y).sum::<f64>() / 300.0;
+    assert!(mean_y > 0.01, "{mean_y}");
+    // A goal the object cannot fill, and one it would drown.
+    let tiny = Placement {
+        size: 0.02,
+        ..PLACE
+    };
+    let e = extruded(&t, tiny, VOLUME, 300).unwrap_err().to_string();
+    assert!(
+        e.contains("cannot fill this goal") && e.contains("make the goal smaller"),
+        "{e}"
+    );
+    let huge = Placement { size: 1.0, ..PLACE };
+    assert!(
+        extruded(&t, huge, VOLUME, 300)
+            .unwrap_err()
+            .to_string()
+            .contains("far smaller")
+    );
+}
+
+#[test]
+fn a_stamp_has_its_height_ratio() {
+    let g = stamp(PLACE, 0.5, VOLUME, 300).unwrap();
+    // h1 / h2 = 0.5 and the volume: h2 = V / (0.5·A + A/4).
+    let a = 0.07 * 0.07;
+    let h2 = VOLUME / (0.5 * a + a / 4.0);
+    assert!((g.height - 1.5 * h2).abs() < 1e-12);
+    // Points above the lower layer lie over the centred half-size square only.
+    let h1 = 0.5 * h2;
+    let upper: Vec<&Point> = g.points.iter().filter(|p| p.z > h1).collect();
+    assert!(!upper.is_empty());
+    assert!(
+        upper
+            .iter()
+            .all(|p| p.x.abs() < 0.0175 && p.y.abs() < 0.0175)
+    );
+    assert!(stamp(PLACE, 0.0, VOLUME, 300).is_err());
+}
+
+fn block(x: f64, y: f64, centre: [f64; 2]) -> Vec<Point> {
+    let mut out = Vec::new();
+    let n = 12;
+    for i in 0..n {
+        for j in 0..n {
+            for k in 0..4 {
+                out.push(Point::new(
+                    centre[0] + x * ((i as f64 + 0.5) / n as f64 - 0.5),
+                    centre[1] + y * ((j as f64 + 0.5) / n as f64 - 0.5),
+                    0.02 * (k as f64 + 0.5) / 4.0,
+                ));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn initialization_squeezes_what_lies_outside_the_goal() {
+    let p = InitParams {
+        m: 3,
+        near: 0.003,
+        min_width: 0.017,
+    };
+    // A 60 × 60 mm block, off the goal's centre by (5, −3) mm; the goal is 40 mm wide in x:
+    // squeeze along x (rz = 0), at the block's own centre.
+    let state = block(0.06, 0.06, [0.005, -0.003]);
+    let goal = block(0.04, 0.06, [0.0, 0.0]);
+    let g = shape_based(&state, &goal, p)
+        .unwrap()
+        .expect("material outside the goal");
+    let rz = g.rz.min(std::f64::consts::PI - g.rz);
+    assert!(rz < 1e-6, "rz {}", g.rz);
+    assert!(
+        (g.centre.x - 0.005).abs() < 1e-3 && (g.centre.y + 0.003).abs() < 1e-3,
+        "{g:?}"
+    );
+    // The fingers close to the goal's slab centres: ±15 mm.
+    assert!((g.l - 0.03).abs() < 2e-3, "{g:?}");
+    // Narrower in y: squeeze along y.
+    let goal = block(0.06, 0.04, [0.0, 0.0]);
+    let g = shape_based(&state, &goal, p).unwrap().unwrap();
+    assert!(
+        (g.rz - std::f64::consts::FRAC_PI_2).abs() < 1e-6,
+        "rz {}",
+        g.rz
+    );
+    // Already the goal: no grip.
+    assert!(shape_based(&state, &state, p).unwrap().is_none());
+    let bad = InitParams { m: 8, ..p };
+    assert!(shape_based(&state, &goal, bad).is_err());
+}
