@@ -38,6 +38,8 @@ pub enum Command {
     /// Train the learned models.
     #[command(subcommand)]
     Train(TrainCommand),
+    /// A goal shape as 300 points (.npy) with the object's volume, and a PNG preview.
+    Goal(GoalArgs),
     /// Benchmarks of the pipeline's stages.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -325,4 +327,60 @@ pub struct EvalOccgtArgs {
     /// Score the output of `occgt --cameras` with these cameras.
     #[arg(long, value_delimiter = ',', value_name = "I,J,...")]
     pub cameras: Option<Vec<usize>>,
+}
+
+/// `clayform goal (--letter C | --text T | --png FILE | --stamp H1/H2) --out goal.npy`.
+#[derive(Debug, clap::Args)]
+#[command(group(clap::ArgGroup::new("shape").required(true).args(["letter", "text", "png", "stamp"])))]
+pub struct GoalArgs {
+    /// A letter or digit (A–Z, 0–9).
+    #[arg(long)]
+    pub letter: Option<char>,
+    /// A short word (its letters side by side).
+    #[arg(long)]
+    pub text: Option<String>,
+    /// A silhouette: white shape on black, PNG.
+    #[arg(long)]
+    pub png: Option<PathBuf>,
+    /// A two-layer stamp with this ratio of the lower layer's height to the upper one's.
+    #[arg(long, value_name = "H1/H2", value_parser = parse_ratio)]
+    pub stamp: Option<f64>,
+    /// Output: float32 [N, 3] world metres; the preview goes beside it as .png.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Scene whose object's volume the goal holds.
+    #[arg(long, default_value = "tabletop")]
+    pub scene: String,
+    /// The goal's longer side (m); default: the size at which it is as tall as the object
+    /// (stamps: the object's footprint side).
+    #[arg(long)]
+    pub size: Option<f64>,
+    /// Extrusion height (m) instead of a size: the size follows from the volume.
+    #[arg(long, conflicts_with = "size")]
+    pub height: Option<f64>,
+    /// Centre on the plane (m).
+    #[arg(long, value_delimiter = ',', num_args = 2, value_name = "X,Y", default_values_t = [0.0, 0.0])]
+    pub centre: Vec<f64>,
+    /// Points.
+    #[arg(long, default_value_t = 300)]
+    pub points: usize,
+}
+
+fn parse_ratio(s: &str) -> Result<f64, String> {
+    let bad = || format!("`{s}`: expected H1/H2, e.g. 1/2 or 0.5");
+    let v = match s.split_once('/') {
+        Some((a, b)) => {
+            let (a, b): (f64, f64) = (
+                a.trim().parse().map_err(|_| bad())?,
+                b.trim().parse().map_err(|_| bad())?,
+            );
+            a / b
+        }
+        None => s.trim().parse().map_err(|_| bad())?,
+    };
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(bad())
+    }
 }

@@ -4,6 +4,7 @@ mod bench;
 mod data;
 mod dynamics;
 mod fps;
+mod goal;
 mod metrics;
 mod occgt;
 mod sim;
@@ -24,6 +25,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Eval(crate::args::EvalCommand::State(a)) => occgt::state(a),
         Command::Eval(crate::args::EvalCommand::Dynamics(a)) => dynamics::eval(a),
         Command::Train(crate::args::TrainCommand::Dynamics(a)) => dynamics::train(a),
+        Command::Goal(a) => goal::run(a),
         Command::Bench(crate::args::BenchCommand::Sim(a)) => bench::sim(a),
     }
 }

@@ -175,7 +175,7 @@ pub fn extruded(sil: &Silhouette, place: Placement, volume: f64, k: usize) -> Re
 fn check_height(height: f64, max: f64, volume: f64) -> Result<()> {
     if height > max {
         return Err(PlanError::Input(format!(
-            "the object ({:.1} cm³) cannot fill this goal: it would be {:.1} mm tall (at most {:.1} mm): make the goal smaller",
+            "the goal is too small for the object ({:.1} cm³): it would be {:.1} mm tall (at most {:.1} mm); make it larger",
             volume * 1e6,
             height * 1e3,
             max * 1e3
@@ -183,7 +183,8 @@ fn check_height(height: f64, max: f64, volume: f64) -> Result<()> {
     }
     if height < LATTICE * 2.0 {
         return Err(PlanError::Input(format!(
-            "this goal is far smaller than the object: {:.2} mm tall; make it larger",
+            "the goal is far larger than the object ({:.1} cm³): it would be {:.2} mm thin; make it smaller",
+            volume * 1e6,
             height * 1e3
         )));
     }

@@ -81,7 +81,7 @@ fn an_extruded_letter_holds_the_volume() {
     };
     let e = extruded(&t, tiny, VOLUME, 300).unwrap_err().to_string();
     assert!(
-        e.contains("cannot fill this goal") && e.contains("make the goal smaller"),
+        e.contains("too small for the object") && e.contains("make it larger"),
         "{e}"
     );
     let huge = Placement { size: 1.0, ..PLACE };
@@ -89,7 +89,7 @@ fn an_extruded_letter_holds_the_volume() {
         extruded(&t, huge, VOLUME, 300)
             .unwrap_err()
             .to_string()
-            .contains("far smaller")
+            .contains("far larger than the object")
     );
 }
 
