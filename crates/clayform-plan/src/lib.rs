@@ -4,10 +4,12 @@
 //! - [`goal`]: letters and digits from a 5 × 7 glyph set embedded in the crate, silhouettes,
 //!   extruded to the height that gives the object's volume, sampled to k points.
 //! - [`init`]: the shape-based action initialization of Fig. 6.
+//! - [`trajectory`]: a grip's finger nodes at the model's steps, differentiable in the grip.
 #![warn(missing_docs)]
 
 pub mod goal;
 pub mod init;
+pub mod trajectory;
 
 /// What can go wrong.
 #[derive(Debug, thiserror::Error)]

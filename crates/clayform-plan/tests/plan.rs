@@ -164,3 +164,63 @@ fn initialization_squeezes_what_lies_outside_the_goal() {
     let bad = InitParams { m: 8, ..p };
     assert!(shape_based(&state, &goal, bad).is_err());
 }
+
+#[test]
+fn finger_steps_follow_the_simulator_and_differentiate() {
+    use burn::tensor::{Device, Tensor, TensorData};
+    use clayform_plan::trajectory::{FingerModel, finger_steps};
+    let m = FingerModel {
+        radius: 0.0075,
+        length: 0.15,
+        closing_frames: 30,
+        opening_frames: 10,
+        stride: 10,
+        nodes: 11,
+        reach: 0.05,
+    };
+    let grip = [0.01, -0.005, 0.085, 0.7, 0.03];
+    let device = Device::flex().autodiff();
+    let t = Tensor::<1>::from_data(
+        TensorData::new(grip.map(|v| v as f32).to_vec(), [5]),
+        &device,
+    )
+    .require_grad();
+    let steps = finger_steps(&t, 0.1, &m, &device).unwrap();
+    assert_eq!(steps.len(), 5);
+    // The simulator's finger centres and capsules at the same widths, through the dynamics'
+    // own finger-node placement.
+    let sim = clayform_sim::Grip {
+        x: grip[0],
+        y: grip[1],
+        z: grip[2],
+        rz: grip[3],
+        l: grip[4],
+    };
+    for (k, w) in [0.1, 0.1 - 0.07 / 3.0, 0.1 - 0.14 / 3.0, 0.03, 0.1]
+        .into_iter()
+        .enumerate()
+    {
+        let (l, r) = sim.finger_centres(w);
+        let caps = [
+            clayform_geom::Capsule::vertical(l, m.radius, m.length),
+            clayform_geom::Capsule::vertical(r, m.radius, m.length),
+        ];
+        let want = clayform_dynamics::states::finger_nodes(&caps, m.nodes, m.reach);
+        let got = clayform_nn::losses::to_points(&steps[k]).unwrap();
+        for (a, b) in want.iter().zip(&got) {
+            assert!((a - b).norm() < 1e-6, "step {k}: {a:?} vs {b:?}");
+        }
+    }
+    // d(sum of the closed fingers' x)/dl: the fingers are symmetric, so 0; d/dx: 22 nodes.
+    let grads = steps[3].clone().slice([0..22, 0..1]).sum().backward();
+    let g: Vec<f32> = t.grad(&grads).unwrap().into_data().try_to_vec().unwrap();
+    assert!((g[0] - 22.0).abs() < 1e-4 && g[4].abs() < 1e-4, "{g:?}");
+    // d(left x − right x)/dl = cos rz per node pair, at the closed step (a fresh forward
+    // pass: burn's tape is consumed by a backward).
+    let steps = finger_steps(&t, 0.1, &m, &device).unwrap();
+    let left = steps[3].clone().slice([0..11, 0..1]).sum();
+    let right = steps[3].clone().slice([11..22, 0..1]).sum();
+    let grads = (left - right).backward();
+    let g: Vec<f32> = t.grad(&grads).unwrap().into_data().try_to_vec().unwrap();
+    assert!((g[4] as f64 - 11.0 * grip[3].cos()).abs() < 1e-4, "{g:?}");
+}
