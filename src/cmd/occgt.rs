@@ -36,10 +36,7 @@ fn output_names(cameras: Option<&[usize]>) -> (String, String) {
 }
 
 /// The camera selection, checked against the dataset; `None` when it is all of them in order.
-pub(crate) fn selection(
-    cameras: &Option<Vec<usize>>,
-    n: usize,
-) -> anyhow::Result<Option<Vec<usize>>> {
+fn selection(cameras: &Option<Vec<usize>>, n: usize) -> anyhow::Result<Option<Vec<usize>>> {
     let Some(c) = cameras else { return Ok(None) };
     if c.is_empty() {
         anyhow::bail!("--cameras: no camera given");
@@ -66,7 +63,7 @@ pub(crate) struct Job {
     pub fingers: Vec<Capsule>,
 }
 
-pub(crate) fn jobs(
+fn jobs(
     dir: &Path,
     manifest: &Manifest,
     episode: Option<usize>,
@@ -137,10 +134,7 @@ pub(crate) fn scene_text(dir: &Path, scene: &Option<String>) -> anyhow::Result<(
 }
 
 /// Reads the views of `cameras` in a frame directory.
-pub(crate) fn read_views(
-    fdir: &Path,
-    cameras: &[usize],
-) -> anyhow::Result<Vec<(RgbImage, DepthImage)>> {
+fn read_views(fdir: &Path, cameras: &[usize]) -> anyhow::Result<Vec<(RgbImage, DepthImage)>> {
     cameras
         .iter()
         .map(|&c| {
@@ -353,7 +347,7 @@ pub(crate) fn scaled_alpha(scene: &clayform_sim::Scene, paper: f64) -> f64 {
 }
 
 /// Lattice of RoboCraft's points inside the mesh (m).
-pub(crate) const DENSE_LATTICE: f64 = 0.0015;
+const DENSE_LATTICE: f64 = 0.0015;
 
 /// Scores a state representation over every frame.
 pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
