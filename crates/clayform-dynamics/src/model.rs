@@ -11,11 +11,11 @@
 
 use burn::module::Module;
 use burn::tensor::activation::tanh;
-use burn::tensor::{Device, Int, Tensor, TensorData};
+use burn::tensor::{Device, Tensor, TensorData};
 use clayform_geom::metrics::LossWeights;
 use clayform_geom::{GridSpec, Point};
 use clayform_nn::backbone::{SparseBackbone, WIDTHS, voxel_set_abstraction};
-use clayform_nn::gnn::{Graph, PropNet, PropNetConfig, Relation};
+use clayform_nn::gnn::{Graph, PropNet, PropNetConfig, Relation, indices};
 use clayform_nn::losses::to_points;
 use serde::{Deserialize, Serialize};
 
@@ -294,12 +294,6 @@ pub fn points_tensor(points: &[Point], device: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(v, [points.len(), 3]), device)
 }
 
-fn ints(v: &[usize], device: &Device) -> Tensor<1, Int> {
-    let v: Vec<i64> = v.iter().map(|&i| i as i64).collect();
-    let n = v.len();
-    Tensor::from_data(TensorData::new(v, [n]), device)
-}
-
 impl Dynamics {
     /// A freshly initialised model.
     pub fn new(config: DynamicsConfig, device: &Device) -> Dynamics {
@@ -423,8 +417,8 @@ impl Dynamics {
             Tensor::zeros([0, EDGE_FEATURES], &device)
         } else {
             let e = graph.len();
-            let offset = (all.clone().select(0, ints(&graph.senders, &device))
-                - all.select(0, ints(&graph.receivers, &device)))
+            let offset = (all.clone().select(0, indices(&graph.senders, &device))
+                - all.select(0, indices(&graph.receivers, &device)))
             .mul_scalar((1.0 / c.radius) as f32);
             let length = offset
                 .clone()

@@ -168,7 +168,8 @@ pub struct PropNet {
     steps: usize,
 }
 
-fn ints(v: &[usize], device: &Device) -> Tensor<1, Int> {
+/// Row indices as an integer tensor (for `select` / `select_assign`).
+pub fn indices(v: &[usize], device: &Device) -> Tensor<1, Int> {
     let v: Vec<i64> = v.iter().map(|&i| i as i64).collect();
     let n = v.len();
     Tensor::from_data(TensorData::new(v, [n]), device)
@@ -212,8 +213,8 @@ impl PropNet {
         }
         let edge_term = self.relation_edge.forward(self.edge_encoder.forward(edges));
         let (s, r) = (
-            ints(&graph.senders, &device),
-            ints(&graph.receivers, &device),
+            indices(&graph.senders, &device),
+            indices(&graph.receivers, &device),
         );
         let width = node_code.dims()[1];
         for _ in 0..self.steps {
