@@ -262,6 +262,9 @@ pub struct TrainDynamicsArgs {
     /// Epochs (default: the preset's).
     #[arg(long)]
     pub epochs: Option<usize>,
+    /// Adam's learning rate (default: the preset's, 1e-3).
+    #[arg(long)]
+    pub learning_rate: Option<f64>,
     /// Share of the episodes held out for evaluation (the last ones).
     #[arg(long, default_value_t = 0.25)]
     pub holdout: f64,

@@ -338,7 +338,7 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
             preset: args.preset.clone(),
             epochs,
             epochs_done: 0,
-            learning_rate: p.learning_rate,
+            learning_rate: args.learning_rate.unwrap_or(p.learning_rate),
             horizon: p.horizon,
             dcd_alpha: dcd.alpha,
             dcd_lambda: dcd.lambda,
