@@ -124,19 +124,37 @@ impl Dataset {
         })
     }
 
-    /// One frame's `k`-point state by `method`; the point-cloud methods' (seconds a frame)
-    /// are cached next to the frame's images as `state_METHOD.npy`.
+    /// One frame's class grid (`occ_gt.npy`).
+    fn classes(&self, e: usize, f: usize) -> anyhow::Result<Vec<u8>> {
+        let path = self.frame_dir(e, f).join(OCC_GT);
+        if !path.is_file() {
+            anyhow::bail!(
+                "{}: missing (run `clayform occgt {} --every 10` first)",
+                path.display(),
+                self.dir.display()
+            );
+        }
+        let dims = GridSpec::occupancy().dims.map(Some);
+        Ok(read_array_shaped::<u8>(&path, &dims)?.data)
+    }
+
+    /// One frame's `k`-point state by `method` (`Occupancy`: from the frame's `classes`); the
+    /// point-cloud methods' (seconds a frame) are cached next to the frame's images as
+    /// `state_METHOD.npy`.
     fn state(
         &self,
         e: usize,
         f: usize,
         method: StateMethod,
         k: usize,
+        classes: Option<&[u8]>,
     ) -> anyhow::Result<Vec<Point>> {
         let job = self.job(e, f)?;
         let name = method.name();
         if method == StateMethod::Occupancy {
-            return state_of(name, &self.dir, &job, &self.cameras, &self.upper, &self.cfg);
+            let classes = classes.expect("the occupancy is read for occupancy states");
+            return clayform_occgt::state::occupancy_state(&GridSpec::occupancy(), classes, k)
+                .with_context(|| format!("{} frame {f}", job.episode));
         }
         let cache = self.frame_dir(e, f).join(format!("state_{name}.npy"));
         if cache.is_file()
@@ -158,27 +176,15 @@ impl Dataset {
         Ok(points)
     }
 
-    fn voxels(&self, e: usize, f: usize) -> anyhow::Result<Voxels> {
-        let d = self.frame_dir(e, f);
-        let shape = [Some(100), Some(100), Some(40)];
-        let path = d.join(OCC_GT);
-        if !path.is_file() {
-            anyhow::bail!(
-                "{}: missing (run `clayform occgt {} --every 10` first)",
-                path.display(),
-                self.dir.display()
-            );
-        }
-        let classes = read_array_shaped::<u8>(&path, &shape)?;
+    /// The CNN's input: the frame's `classes` and their colours (`occ_gt_rgb.npy`).
+    fn voxels(&self, e: usize, f: usize, classes: &[u8]) -> anyhow::Result<Voxels> {
+        let spec = GridSpec::occupancy();
+        let [x, y, z] = spec.dims;
         let rgb = read_array_shaped::<u8>(
-            &d.join(OCC_GT_RGB),
-            &[Some(100), Some(100), Some(40), Some(3)],
+            &self.frame_dir(e, f).join(OCC_GT_RGB),
+            &[Some(x), Some(y), Some(z), Some(3)],
         )?;
-        Ok(Voxels::from_grid(
-            &GridSpec::occupancy(),
-            &classes.data,
-            Some(&rgb.data),
-        ))
+        Ok(Voxels::from_grid(&spec, classes, Some(&rgb.data)))
     }
 
     fn truth(&self, e: usize, f: usize, k: usize) -> anyhow::Result<Vec<Point>> {
@@ -226,8 +232,15 @@ fn sequences(
     let loaded: HashMap<(usize, usize), PerFrame> = frames
         .par_iter()
         .map(|&(e, f)| -> anyhow::Result<_> {
-            let s = ds.state(e, f, method, config.points)?;
-            let v = voxels.then(|| ds.voxels(e, f)).transpose()?;
+            // One read of occ_gt.npy serves both the state and the CNN's input.
+            let classes = (method == StateMethod::Occupancy || voxels)
+                .then(|| ds.classes(e, f))
+                .transpose()?;
+            let s = ds.state(e, f, method, config.points, classes.as_deref())?;
+            let v = match (&classes, voxels) {
+                (Some(c), true) => Some(ds.voxels(e, f, c)?),
+                _ => None,
+            };
             let t = truth.then(|| ds.truth(e, f, config.points)).transpose()?;
             pb.inc(1);
             Ok(((e, f), (s, v, t)))

@@ -268,21 +268,12 @@ pub struct DynamicsNet {
 }
 
 /// A dynamics model: its configuration and its networks.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Dynamics {
     /// Hyper-parameters.
     pub config: DynamicsConfig,
     /// Networks.
     pub net: DynamicsNet,
-}
-
-impl Clone for Dynamics {
-    fn clone(&self) -> Self {
-        Dynamics {
-            config: self.config.clone(),
-            net: self.net.clone(),
-        }
-    }
 }
 
 /// `[N, 3]` tensor of points.
@@ -350,6 +341,21 @@ impl Dynamics {
             })
             .collect();
         Ok(Some(voxel_set_abstraction(&levels, &nodes)))
+    }
+
+    /// The CNN features of `seq`'s object nodes at step `j`, from that step's occupancy
+    /// (`None` for GNN-only variants, whose sequences carry no voxels).
+    pub fn features_at(
+        &self,
+        seq: &crate::GripSequence,
+        j: usize,
+        spec: &GridSpec,
+        device: &Device,
+    ) -> Result<Option<Tensor<2>>> {
+        match seq.voxels.get(j) {
+            Some(v) => self.voxel_features(v, &seq.states[j], spec, device),
+            None => Ok(None),
+        }
     }
 
     /// One step: `past` holds the object nodes at t − history … t (oldest first, `[K, 3]`
@@ -468,10 +474,7 @@ impl Dynamics {
         spec: &GridSpec,
         device: &Device,
     ) -> Result<Vec<Tensor<2>>> {
-        let features = match seq.voxels.first() {
-            Some(v) => self.voxel_features(v, &seq.states[0], spec, device)?,
-            None => None,
-        };
+        let features = self.features_at(seq, 0, spec, device)?;
         let past = seq
             .past(0, self.config.history)
             .into_iter()

@@ -48,10 +48,7 @@ pub fn rollout_loss(
             seq.steps()
         )));
     }
-    let features = match seq.voxels.get(start) {
-        Some(v) => model.voxel_features(v, &seq.states[start], spec, device)?,
-        None => None,
-    };
+    let features = model.features_at(seq, start, spec, device)?;
     let past = tensors(&seq.past(start, model.config.history), device);
     let fingers: Vec<&[Point]> = seq.fingers[start..=start + horizon]
         .iter()
@@ -218,16 +215,19 @@ pub fn evaluate(
         has_truth(seq)?;
         let fingers: Vec<&[Point]> = seq.fingers.iter().map(|f| &f[..]).collect();
         let fingers = tensors(&fingers, device);
+        let mut first = None;
         for j in 0..seq.steps() {
-            let features = match seq.voxels.get(j) {
-                Some(v) => model.voxel_features(v, &seq.states[j], spec, device)?,
-                None => None,
-            };
+            let features = model.features_at(seq, j, spec, device)?;
             let past = tensors(&seq.past(j, model.config.history), device);
             let p = model.step(&past, (&fingers[j], &fingers[j + 1]), features.as_ref())?;
             one.push(distances(&to_points(&p)?, &seq.truth[j + 1], dcd)?);
+            if j == 0 {
+                first = Some((past, features));
+            }
         }
-        let preds = model.rollout_grip(seq, spec, device)?;
+        // The whole grip from step 0, reusing that step's inputs and CNN features.
+        let (past, features) = first.expect("a grip has steps");
+        let preds = model.rollout(past, &fingers, features.as_ref())?;
         let last = preds.last().expect("a grip has steps");
         whole.push(distances(
             &to_points(last)?,

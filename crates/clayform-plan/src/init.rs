@@ -100,17 +100,12 @@ pub fn shape_based(state: &[Point], goal: &[Point], p: InitParams) -> Result<Opt
             slab(q, 1) == r - p.m
         }
     };
-    let members = |pts: &mut dyn Iterator<Item = Point>, r: usize| -> Vec<Point> {
-        pts.filter(|q| in_region(q, r)).collect()
+    let rest: Vec<Point> = rest.into_iter().map(|(q, _)| q).collect();
+    let members = |pts: &[Point], r: usize| -> Vec<Point> {
+        pts.iter().copied().filter(|q| in_region(q, r)).collect()
     };
-    let (s1, s2) = (
-        members(&mut rest.iter().map(|x| x.0), r1),
-        members(&mut rest.iter().map(|x| x.0), r2),
-    );
-    let (g1, g2) = (
-        members(&mut goal.iter().copied(), r1),
-        members(&mut goal.iter().copied(), r2),
-    );
+    let (s1, s2) = (members(&rest, r1), members(&rest, r2));
+    let (g1, g2) = (members(goal, r1), members(goal, r2));
     if s1.is_empty() || s2.is_empty() {
         return Ok(None);
     }
