@@ -40,6 +40,9 @@ pub enum Command {
     Train(TrainCommand),
     /// A goal shape as 300 points (.npy) with the object's volume, and a PNG preview.
     Goal(GoalArgs),
+    /// Shape the object into a goal: observe, plan a grip by MPC through the learned dynamics,
+    /// execute it in the simulator, re-plan (writes metrics.json, report.html and pictures).
+    Shape(ShapeArgs),
     /// Benchmarks of the pipeline's stages.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -265,6 +268,9 @@ pub struct TrainDynamicsArgs {
     /// Adam's learning rate (default: the preset's, 1e-3).
     #[arg(long)]
     pub learning_rate: Option<f64>,
+    /// Model steps unrolled per training sample (default: the preset's, a whole grip).
+    #[arg(long)]
+    pub horizon: Option<usize>,
     /// Share of the episodes held out for evaluation (the last ones).
     #[arg(long, default_value_t = 0.25)]
     pub holdout: f64,
@@ -367,6 +373,50 @@ pub struct GoalArgs {
     /// Points.
     #[arg(long, default_value_t = 300)]
     pub points: usize,
+}
+
+/// `clayform shape`.
+#[derive(Debug, clap::Args)]
+pub struct ShapeArgs {
+    /// The goal: a letter or digit (A–Z, 0–9), a goal .npy from `clayform goal`, or a
+    /// silhouette .png.
+    #[arg(long)]
+    pub goal: String,
+    /// Scene: a TOML file, or a built-in name; its object is the starting shape.
+    #[arg(long, default_value = "tabletop")]
+    pub scene: String,
+    /// Most grips.
+    #[arg(long, default_value_t = 8)]
+    pub grips: usize,
+    /// What the planner sees: pred (RGB → occupancy network), gt (the RGB-D pipeline), oracle
+    /// (the simulator's particles).
+    #[arg(long, default_value = "gt")]
+    pub state: String,
+    /// ours (L-BFGS through the `ours` model from the shape-based start) or robocraft
+    /// (RoboCraft's sampling + CEM + gradient refinement through its model).
+    #[arg(long, default_value = "ours")]
+    pub planner: String,
+    /// Starts of `ours`: shape (the shape-based initialization) or random.
+    #[arg(long, default_value = "shape")]
+    pub init: String,
+    /// Seed of the camera noise and of random starts.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output directory.
+    #[arg(long, default_value = "runs/shape")]
+    pub out: PathBuf,
+    /// Directory of the trained models (dyn-VARIANT.mpk).
+    #[arg(long, default_value = "models")]
+    pub models: PathBuf,
+    /// Seconds of planning per grip (all starts together).
+    #[arg(long, default_value_t = 6.0)]
+    pub plan_budget: f64,
+    /// Starts of the L-BFGS (the shape-based one and variations of it).
+    #[arg(long, default_value_t = 3)]
+    pub starts: usize,
+    /// L-BFGS iterations per start.
+    #[arg(long, default_value_t = 15)]
+    pub iterations: u64,
 }
 
 fn parse_ratio(s: &str) -> Result<f64, String> {

@@ -62,7 +62,7 @@ fn train_resume_and_eval() {
         err.contains("occ_gt.npy") && err.contains("clayform occgt"),
         "{err}"
     );
-    let occ = ok(&run(&["occgt", s(&d), "--every", "10"]));
+    let occ = ok(&run(&["occgt", s(&d), "--every", "5"]));
     assert_eq!(occ["frames"], 3 * 5);
 
     let trained = ok(&train(

@@ -14,7 +14,7 @@ use clayform_data::layout::*;
 use clayform_data::manifest::{read_json, sha256_hex};
 use clayform_dynamics::file::{self, TrainingRecord};
 use clayform_dynamics::sequence::{before_first, step_frames};
-use clayform_dynamics::states::{correspond, finger_nodes};
+use clayform_dynamics::states::{ADVECT_NEIGHBOURS, advect, correspond, finger_nodes};
 use clayform_dynamics::train::{
     Evaluation, TrainOptions, epoch_samples, evaluate, evaluate_static, train_step,
 };
@@ -45,15 +45,16 @@ fn preset(name: &str) -> Preset {
             width: 150,
             epochs: 24,
             learning_rate: 1e-3,
-            horizon: 4,
+            horizon: 1,
         },
         // Two cores: a narrower network (the rollout step then fits the 5 ms budget). Both
-        // unroll whole grips (four steps), the rollouts that planning makes.
+        // train one step at a time: whole-grip unrolls (`--horizon 8`) cost eight times as
+        // much and scored no better (docs/RESULTS.md).
         _ => Preset {
             width: 64,
-            epochs: 24,
+            epochs: 30,
             learning_rate: 1e-3,
-            horizon: 4,
+            horizon: 1,
         },
     }
 }
@@ -129,7 +130,7 @@ impl Dataset {
         let path = self.frame_dir(e, f).join(OCC_GT);
         if !path.is_file() {
             anyhow::bail!(
-                "{}: missing (run `clayform occgt {} --every 10` first)",
+                "{}: missing (run `clayform occgt {} --every 5` first)",
                 path.display(),
                 self.dir.display()
             );
@@ -187,12 +188,6 @@ impl Dataset {
         Ok(Voxels::from_grid(&spec, classes, Some(&rgb.data)))
     }
 
-    fn truth(&self, e: usize, f: usize, k: usize) -> anyhow::Result<Vec<Point>> {
-        let particles = read_points(&self.frame_dir(e, f).join(PARTICLES))?;
-        let idx = farthest_point_sampling(&particles, k, 0)?;
-        Ok(idx.into_iter().map(|i| particles[i]).collect())
-    }
-
     fn finger_nodes(
         &self,
         e: usize,
@@ -204,12 +199,33 @@ impl Dataset {
     }
 }
 
-/// The step sequences of every grip of `episodes`, with `method`'s states, the CNN's voxels
-/// if `voxels`, and the truth if `truth`.
+/// What a sequence's states after its first are.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Targets {
+    /// Each step's own observed state, matched to the previous one by optimal transport (what
+    /// a model sees at run time, and all a real-robot dataset has).
+    Observed,
+    /// The first step's observed state carried along by the simulator's particles
+    /// (`states::advect`): the material's true motion, for training.
+    Material,
+}
+
+impl Targets {
+    fn name(self) -> &'static str {
+        match self {
+            Targets::Observed => "observed",
+            Targets::Material => "material",
+        }
+    }
+}
+
+/// The step sequences of every grip of `episodes`, with `method`'s states (after the first,
+/// as `targets` says), the CNN's voxels if `voxels`, and the truth if `truth`.
 fn sequences(
     ds: &Dataset,
     episodes: &[usize],
     method: StateMethod,
+    targets: Targets,
     voxels: bool,
     truth: bool,
     config: &DynamicsConfig,
@@ -222,35 +238,88 @@ fn sequences(
             plan.push((e, g, frames));
         }
     }
+    let material = targets == Targets::Material;
+    // Which frames need a state of their own: with material targets, only a grip's first.
+    let observed: BTreeSet<(usize, usize)> = plan
+        .iter()
+        .flat_map(|(e, _, fs)| {
+            let n = if material { 1 } else { fs.len() };
+            fs[..n].iter().map(move |&f| (*e, f))
+        })
+        .collect();
     let frames: BTreeSet<(usize, usize)> = plan
         .iter()
         .flat_map(|(e, _, fs)| fs.iter().map(move |&f| (*e, f)))
         .collect();
     let frames: Vec<(usize, usize)> = frames.into_iter().collect();
     let pb = progress::bar(frames.len() as u64, &format!("{} states", method.name()));
-    type PerFrame = (Vec<Point>, Option<Voxels>, Option<Vec<Point>>);
+    struct PerFrame {
+        state: Option<Vec<Point>>,
+        voxels: Option<Voxels>,
+        truth: Option<Vec<Point>>,
+        particles: Option<Vec<Point>>,
+    }
     let loaded: HashMap<(usize, usize), PerFrame> = frames
         .par_iter()
         .map(|&(e, f)| -> anyhow::Result<_> {
+            let own = observed.contains(&(e, f));
             // One read of occ_gt.npy serves both the state and the CNN's input.
-            let classes = (method == StateMethod::Occupancy || voxels)
+            let classes = ((own && method == StateMethod::Occupancy) || voxels)
                 .then(|| ds.classes(e, f))
                 .transpose()?;
-            let s = ds.state(e, f, method, config.points, classes.as_deref())?;
+            let state = own
+                .then(|| ds.state(e, f, method, config.points, classes.as_deref()))
+                .transpose()?;
             let v = match (&classes, voxels) {
                 (Some(c), true) => Some(ds.voxels(e, f, c)?),
                 _ => None,
             };
-            let t = truth.then(|| ds.truth(e, f, config.points)).transpose()?;
+            let particles = (material || truth)
+                .then(|| read_points(&ds.frame_dir(e, f).join(PARTICLES)))
+                .transpose()?;
+            let t = match (&particles, truth) {
+                (Some(p), true) => {
+                    let idx = farthest_point_sampling(p, config.points, 0)?;
+                    Some(idx.into_iter().map(|i| p[i]).collect())
+                }
+                _ => None,
+            };
             pb.inc(1);
-            Ok(((e, f), (s, v, t)))
+            let particles = particles.filter(|_| material);
+            Ok((
+                (e, f),
+                PerFrame {
+                    state,
+                    voxels: v,
+                    truth: t,
+                    particles,
+                },
+            ))
         })
         .collect::<anyhow::Result<_>>()?;
     pb.finish_and_clear();
     plan.into_iter()
         .map(|(e, g, frames)| {
             let get = |f: usize| &loaded[&(e, f)];
-            let states = correspond(frames.iter().map(|&f| get(f).0.clone()).collect())?;
+            let states = if material {
+                let first = get(frames[0]);
+                let s0 = first.state.clone().expect("a grip's first state is loaded");
+                let p0 = first.particles.as_deref().expect("particles are loaded");
+                let later: Vec<&[Point]> = frames[1..]
+                    .iter()
+                    .map(|&f| get(f).particles.as_deref().expect("particles are loaded"))
+                    .collect();
+                let moved = advect(&s0, p0, &later, ADVECT_NEIGHBOURS)
+                    .with_context(|| format!("{} grip {g}", episode_name(e)))?;
+                std::iter::once(s0).chain(moved).collect()
+            } else {
+                correspond(
+                    frames
+                        .iter()
+                        .map(|&f| get(f).state.clone().expect("every state is loaded"))
+                        .collect(),
+                )?
+            };
             let mut fingers = Vec::with_capacity(frames.len());
             for (j, &f) in frames.iter().enumerate() {
                 fingers.push(if j == 0 {
@@ -267,14 +336,31 @@ fn sequences(
                 grip: g,
                 states,
                 fingers,
-                voxels: frames.iter().filter_map(|&f| get(f).1.clone()).collect(),
-                truth: frames.iter().filter_map(|&f| get(f).2.clone()).collect(),
+                voxels: frames
+                    .iter()
+                    .filter_map(|&f| get(f).voxels.clone())
+                    .collect(),
+                truth: frames
+                    .iter()
+                    .filter_map(|&f| get(f).truth.clone())
+                    .collect(),
                 frames,
             };
             seq.check()?;
             Ok(seq)
         })
         .collect()
+}
+
+/// The symmetry of sample `n` of `epoch`: a fixed function of the seed, so that a resumed run
+/// sees what an uninterrupted one would.
+fn symmetry(seed: u64, epoch: usize, n: usize) -> usize {
+    let mut h = seed ^ 0x51_7cc1_b727_220a;
+    for v in [epoch as u64, n as u64] {
+        h = (h ^ v).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        h ^= h >> 29;
+    }
+    (h % 8) as usize
 }
 
 /// Training episodes and held-out ones: the last `holdout` share.
@@ -352,15 +438,30 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
             epochs,
             epochs_done: 0,
             learning_rate: args.learning_rate.unwrap_or(p.learning_rate),
-            horizon: p.horizon,
+            horizon: args.horizon.unwrap_or(p.horizon),
             dcd_alpha: dcd.alpha,
             dcd_lambda: dcd.lambda,
             seed: args.seed,
             loss_history: Vec::new(),
             seconds: 0.0,
+            // A simulated dataset has the particles to follow the material by.
+            targets: if ds.frame_dir(train_eps[0], 0).join(PARTICLES).is_file() {
+                Targets::Material
+            } else {
+                Targets::Observed
+            }
+            .name()
+            .to_string(),
+            augment: true,
         };
         (
-            Dynamics::new(DynamicsConfig::new(variant, p.width), &device),
+            Dynamics::new(
+                DynamicsConfig {
+                    finger_capsule: ds.scene.fingers.radius,
+                    ..DynamicsConfig::new(variant, p.width)
+                },
+                &device,
+            ),
             AdamConfig::new().init(),
             record,
         )
@@ -375,20 +476,26 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
         },
         seed: record.seed,
     };
+    let targets = match record.targets.as_str() {
+        "material" => Targets::Material,
+        _ => Targets::Observed,
+    };
     let seqs = sequences(
         &ds,
         &train_eps,
         variant.state_method(),
+        targets,
         variant.uses_cnn(),
         false,
         &model.config,
     )?;
     eprintln!(
-        "train dynamics: {variant} on {} ({} training episodes, {} held out), {} states, width {}, {} epochs, α {:.0} λ {}",
+        "train dynamics: {variant} on {} ({} training episodes, {} held out), {} states, {} targets, width {}, {} epochs, α {:.0} λ {}",
         ds.dir.display(),
         train_eps.len(),
         held.len(),
         variant.state_method().name(),
+        targets.name(),
         model.config.width,
         epochs,
         opts.dcd.alpha,
@@ -406,7 +513,14 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
         );
         let mut sum = 0.0;
         for (n, &(i, j)) in samples.iter().enumerate() {
-            let (m, l) = train_step(model, &mut optim, (&seqs[i], j), &opts, &spec, &device)?;
+            // Each sample under one of the square's eight symmetries (plasticine on a plane
+            // deforms the same under all of them): eight times the grips to learn from.
+            let seq = if record.augment {
+                seqs[i].symmetric(symmetry(opts.seed, epoch, n))
+            } else {
+                seqs[i].clone()
+            };
+            let (m, l) = train_step(model, &mut optim, (&seq, j), &opts, &spec, &device)?;
             model = m;
             sum += l;
             pb.set_message(format!("loss {:.5}", sum / (n + 1) as f64));
@@ -556,7 +670,15 @@ pub fn eval(args: EvalDynamicsArgs) -> anyhow::Result<()> {
     let mut picture: Vec<(Variant, Vec<Point>, Vec<Point>)> = Vec::new();
     for (v, l) in &models {
         let m = &l.model;
-        let seqs = sequences(&ds, &held, v.state_method(), v.uses_cnn(), true, &m.config)?;
+        let seqs = sequences(
+            &ds,
+            &held,
+            v.state_method(),
+            Targets::Observed,
+            v.uses_cnn(),
+            true,
+            &m.config,
+        )?;
         let pb = progress::bar(seqs.len() as u64, &format!("eval {v}"));
         let e = evaluate(m, &seqs, dcd, &spec, &device, || pb.inc(1))?;
         pb.finish_and_clear();

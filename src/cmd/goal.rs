@@ -3,7 +3,7 @@
 use anyhow::Context;
 use clayform_geom::io::npy::write_points_f32;
 use clayform_geom::io::png::read_rgb;
-use clayform_plan::goal::{Placement, Silhouette, extruded, stamp};
+use clayform_plan::goal::{Goal, Placement, Silhouette, extruded, stamp};
 
 use crate::args::GoalArgs;
 use crate::preview::{Panel, write_panels};
@@ -14,36 +14,47 @@ const MAX_HEIGHT: f64 = 0.06;
 /// Widest goal the 0.2 m workspace holds with a margin.
 const MAX_SIZE: f64 = 0.19;
 
-/// Runs `clayform goal`.
-pub fn run(args: GoalArgs) -> anyhow::Result<()> {
-    let (scene, _) = scenes::load(&args.scene)?;
-    let shape = &scene.object.shape;
-    let volume = shape.area() * shape.height();
-    let centre = [args.centre[0], args.centre[1]];
-    let (name, sil) = if let Some(c) = args.letter {
-        (format!("letter {c}"), Some(Silhouette::letter(c)?))
-    } else if let Some(t) = &args.text {
-        (format!("text {t}"), Some(Silhouette::text(t)?))
-    } else if let Some(p) = &args.png {
-        let img = read_rgb(p)?;
-        (
-            format!("png {}", p.display()),
-            Some(Silhouette::from_image(&img).with_context(|| p.display().to_string())?),
-        )
-    } else {
-        (
-            format!("stamp {}", args.stamp.expect("clap: one shape")),
-            None,
-        )
+/// What a goal is made from.
+pub(crate) enum Shape {
+    Letter(char),
+    Text(String),
+    Png(std::path::PathBuf),
+    /// A two-layer stamp of this height ratio.
+    Stamp(f64),
+}
+
+/// The goal of `shape` holding the volume of `scene`'s object, `k` points: its name, the goal
+/// and its size across.
+pub(crate) fn make(
+    scene: &clayform_sim::Scene,
+    shape: &Shape,
+    size: Option<f64>,
+    height: Option<f64>,
+    centre: [f64; 2],
+    k: usize,
+) -> anyhow::Result<(String, Goal, f64)> {
+    let object = &scene.object.shape;
+    let volume = object.area() * object.height();
+    let (name, sil) = match shape {
+        Shape::Letter(c) => (format!("letter {c}"), Some(Silhouette::letter(*c)?)),
+        Shape::Text(t) => (format!("text {t}"), Some(Silhouette::text(t)?)),
+        Shape::Png(p) => {
+            let img = read_rgb(p)?;
+            (
+                format!("png {}", p.display()),
+                Some(Silhouette::from_image(&img).with_context(|| p.display().to_string())?),
+            )
+        }
+        Shape::Stamp(r) => (format!("stamp {r}"), None),
     };
-    let size = match (&sil, args.size, args.height) {
+    let size = match (&sil, size, height) {
         (_, Some(s), _) => s,
         // The size at which the extrusion is `h` tall: filled·(size/side)²·h = volume.
         (Some(s), None, h) => {
-            let h = h.unwrap_or(shape.height());
+            let h = h.unwrap_or(object.height());
             s.width.max(s.height) as f64 * (volume / (h * s.filled() as f64)).sqrt()
         }
-        (None, None, _) => shape.area().sqrt(),
+        (None, None, _) => object.area().sqrt(),
     };
     if !(size > 0.0 && size <= MAX_SIZE) {
         anyhow::bail!(
@@ -57,12 +68,30 @@ pub fn run(args: GoalArgs) -> anyhow::Result<()> {
         centre,
         max_height: MAX_HEIGHT,
     };
-    let goal = match (&sil, args.stamp) {
-        (Some(s), _) => extruded(s, place, volume, args.points),
-        (None, Some(r)) => stamp(place, r, volume, args.points),
-        (None, None) => unreachable!("clap requires one shape"),
+    let goal = match (&sil, shape) {
+        (Some(s), _) => extruded(s, place, volume, k),
+        (None, Shape::Stamp(r)) => stamp(place, *r, volume, k),
+        (None, _) => unreachable!("every other shape has a silhouette"),
     }
     .with_context(|| name.clone())?;
+    Ok((name, goal, size))
+}
+
+/// Runs `clayform goal`.
+pub fn run(args: GoalArgs) -> anyhow::Result<()> {
+    let (scene, _) = scenes::load(&args.scene)?;
+    let volume = scene.object.shape.area() * scene.object.shape.height();
+    let centre = [args.centre[0], args.centre[1]];
+    let shape = if let Some(c) = args.letter {
+        Shape::Letter(c)
+    } else if let Some(t) = &args.text {
+        Shape::Text(t.clone())
+    } else if let Some(p) = &args.png {
+        Shape::Png(p.clone())
+    } else {
+        Shape::Stamp(args.stamp.expect("clap: one shape"))
+    };
+    let (name, goal, size) = make(&scene, &shape, args.size, args.height, centre, args.points)?;
     let tmp = args.out.with_extension("partial");
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;

@@ -7,6 +7,7 @@ mod fps;
 mod goal;
 mod metrics;
 mod occgt;
+mod shape;
 mod sim;
 
 use crate::args::Command;
@@ -26,6 +27,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Eval(crate::args::EvalCommand::Dynamics(a)) => dynamics::eval(a),
         Command::Train(crate::args::TrainCommand::Dynamics(a)) => dynamics::train(a),
         Command::Goal(a) => goal::run(a),
+        Command::Shape(a) => shape::run(a),
         Command::Bench(crate::args::BenchCommand::Sim(a)) => bench::sim(a),
     }
 }

@@ -87,6 +87,7 @@ fn bench(c: &mut Criterion) {
                 c.radius,
                 c.finger_radius,
                 c.neighbours,
+                (c.finger_nodes, c.finger_neighbours),
             )
             .len()
         })

@@ -55,6 +55,18 @@ pub struct TrainingRecord {
     pub loss_history: Vec<f64>,
     /// Training wall time so far (s).
     pub seconds: f64,
+    /// What the states after a grip's first were: `observed` (each frame's own, matched by
+    /// optimal transport) or `material` (the first carried along by the simulator's particles).
+    #[serde(default = "observed")]
+    pub targets: String,
+    /// Whether each sample was taken under a random symmetry of the square (x/y swaps and
+    /// mirrors).
+    #[serde(default)]
+    pub augment: bool,
+}
+
+fn observed() -> String {
+    "observed".into()
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -153,12 +153,31 @@ pub struct DynamicsConfig {
     pub finger_radius: f64,
     /// Most object neighbours an object node receives from.
     pub neighbours: usize,
+    /// Most nodes of each finger an object node receives from (files without it: all).
+    #[serde(default = "all_finger_nodes")]
+    pub finger_neighbours: usize,
     /// Recorded frames per model step.
     pub stride: usize,
     /// Past displacements in a node's input (t−3..t: 3).
     pub history: usize,
     /// Largest displacement of a node in one step (m).
     pub max_motion: f64,
+    /// Node positions fed relative to the object's centroid in x and y (files without it:
+    /// absolute): plasticine on a plane behaves the same wherever it lies, so the network
+    /// need not learn that from data.
+    #[serde(default)]
+    pub centred: bool,
+    /// Whether the propagation network has a graph-level block (files without it: no).
+    #[serde(default)]
+    pub global: bool,
+    /// Radius of the fingers' capsules (m): a predicted node inside a finger at the step's
+    /// end is pushed out to its surface. 0 (files without it): no such step.
+    #[serde(default)]
+    pub finger_capsule: f64,
+}
+
+fn all_finger_nodes() -> usize {
+    usize::MAX
 }
 
 impl DynamicsConfig {
@@ -178,12 +197,25 @@ impl DynamicsConfig {
             // node the finger meets during the step hears from it at its start.
             finger_radius: 0.03,
             neighbours: 12,
-            // A grip in four steps (three closing, one opening): a finger closes about 12 mm a
-            // step, well above the few millimetres by which consecutive voxel states differ
-            // from sampling alone.
-            stride: 10,
-            history: 3,
+            // The nearest two of a finger give its position and motion; all eleven in range
+            // made a fifth of the edges and the step over the 5 ms budget.
+            finger_neighbours: 2,
+            // A grip in eight steps (six closing, two opening): a finger moves 6-9 mm a step,
+            // under the 15 mm edge radius, so that a step is a local push. (Ten-frame steps,
+            // chosen when the training targets were re-sampled states, moved the fingers
+            // 18 mm a step and trained to no better than predicting no motion.)
+            stride: 5,
+            // No past displacements: plasticine at a gripper's pace is quasi-static (the paper
+            // assumes so), and observed states re-sampled every step make the past ~4 mm of
+            // sampling noise a step against ~1 mm of motion (a model trained with RoboCraft's
+            // t−3..t read it as motion: one-step EMD 4.54 mm against 4.39 for no motion).
+            history: 0,
             max_motion: 0.02,
+            centred: true,
+            // Off-centre grips slide the whole slab by up to 8 mm (measured from the
+            // particles), more than they deform it: every node must hear of both fingers.
+            global: true,
+            finger_capsule: 0.0075,
         }
     }
 
@@ -249,6 +281,30 @@ impl Voxels {
         v
     }
 
+    /// The voxels under symmetry `s` of the square grid (see [`crate::sequence::symmetric`]):
+    /// exact, since the occupancy grid is centred on the origin in x and y.
+    pub fn symmetric(&self, s: usize) -> Voxels {
+        let [nx, ny, _] = self.dims;
+        let mut v = self.clone();
+        for (l, c) in v.coords.iter_mut().enumerate() {
+            let (mut i, mut j) = (c[0], c[1]);
+            if s & 4 != 0 {
+                std::mem::swap(&mut i, &mut j);
+            }
+            if s & 1 != 0 {
+                i = nx as i32 - 1 - i;
+            }
+            if s & 2 != 0 {
+                j = ny as i32 - 1 - j;
+            }
+            c[0] = i;
+            c[1] = j;
+            v.features[VOXEL_FEATURES * l] = i as f32 / nx as f32;
+            v.features[VOXEL_FEATURES * l + 1] = j as f32 / ny as f32;
+        }
+        v
+    }
+
     /// Number of voxels.
     pub fn len(&self) -> usize {
         self.coords.len()
@@ -276,6 +332,47 @@ pub struct Dynamics {
     pub net: DynamicsNet,
 }
 
+/// `nodes` (`[K, 3]`) with every node inside a finger moved out to the finger's surface along
+/// the normal: the fingers are vertical capsules of `radius` whose lower axis ends are the first
+/// of each run of `per_finger` rows of `fingers` (the tip node; the axis goes up from there).
+/// Solid fingers are the one thing about a grip known without learning: material cannot be
+/// where a finger is. Differentiable in the nodes and the finger positions, so the planner's
+/// gradient sees the push directly.
+pub fn push_out_of_fingers(
+    nodes: Tensor<2>,
+    fingers: &Tensor<2>,
+    per_finger: usize,
+    radius: f64,
+) -> Tensor<2> {
+    let [f, _] = fingers.dims();
+    let [k, _] = nodes.dims();
+    let mut out = nodes;
+    for start in (0..f).step_by(per_finger.max(1)) {
+        let tip = fingers.clone().slice([start..start + 1, 0..3]); // [1, 3]
+        let (tx, ty, tz) = (
+            tip.clone().slice([0..1, 0..1]),
+            tip.clone().slice([0..1, 1..2]),
+            tip.slice([0..1, 2..3]),
+        );
+        let z = out.clone().slice([0..k, 2..3]);
+        // The nearest point of the axis: at the node's height, or the tip below it.
+        let qz = z.clone().max_pair(tz.expand([k, 1]));
+        let q = Tensor::cat(vec![tx.expand([k, 1]), ty.expand([k, 1]), qz], 1);
+        let d = out.clone() - q.clone();
+        let dist = d
+            .clone()
+            .powf_scalar(2.0)
+            .sum_dim(1)
+            .add_scalar(1e-12)
+            .sqrt();
+        let scale = dist.recip().mul_scalar(radius as f32);
+        let inside = scale.clone().greater_elem(1.0).expand([k, 3]);
+        // Nodes outside keep their exact values (q + d is not bit-equal to the node).
+        out = out.mask_where(inside, q + d * scale);
+    }
+    out
+}
+
 /// `[N, 3]` tensor of points.
 pub fn points_tensor(points: &[Point], device: &Device) -> Tensor<2> {
     let v: Vec<f32> = points
@@ -300,6 +397,7 @@ impl Dynamics {
                     width: config.width,
                     steps: config.propagation_steps,
                     out: 3,
+                    global: config.global,
                 },
                 device,
             )
@@ -387,20 +485,29 @@ impl Dynamics {
             c.radius,
             c.finger_radius,
             c.neighbours,
+            (c.finger_nodes, c.finger_neighbours),
         );
 
         // Node features.
         let unit_p = (1.0 / POSITION_UNIT) as f32;
         let unit_m = (1.0 / MOTION_UNIT) as f32;
-        let mut object_cols = vec![now.clone().mul_scalar(unit_p)];
+        let origin = if c.centred {
+            let xy = Tensor::<1>::from_data(TensorData::new(vec![1.0f32, 1.0, 0.0], [3]), &device);
+            now.clone().mean_dim(0) * xy.unsqueeze_dim::<2>(0)
+        } else {
+            Tensor::zeros([1, 3], &device)
+        };
+        let mut object_cols = vec![(now.clone() - origin.clone()).mul_scalar(unit_p)];
         for w in past.windows(2).rev() {
             object_cols.push((w[1].clone() - w[0].clone()).mul_scalar(unit_m));
         }
         object_cols.push(Tensor::zeros([k, 3], &device));
         object_cols.push(Tensor::ones([k, 1], &device));
         object_cols.push(Tensor::zeros([k, 1], &device));
-        let mut finger_cols = vec![fingers.0.clone().mul_scalar(unit_p)];
-        finger_cols.push(Tensor::zeros([f, 3 * c.history], &device));
+        let mut finger_cols = vec![(fingers.0.clone() - origin).mul_scalar(unit_p)];
+        if c.history > 0 {
+            finger_cols.push(Tensor::zeros([f, 3 * c.history], &device));
+        }
         finger_cols.push((fingers.1.clone() - fingers.0.clone()).mul_scalar(unit_m));
         finger_cols.push(Tensor::zeros([f, 1], &device));
         finger_cols.push(Tensor::ones([f, 1], &device));
@@ -445,7 +552,12 @@ impl Dynamics {
         };
         let out = self.net.propnet.forward(nodes, edges, &graph);
         let motion = tanh(out.slice([0..k, 0..3])).mul_scalar(c.max_motion as f32);
-        Ok(now + motion)
+        let next = now + motion;
+        Ok(if c.finger_capsule > 0.0 {
+            push_out_of_fingers(next, fingers.1, c.finger_nodes, c.finger_capsule)
+        } else {
+            next
+        })
     }
 
     /// Rolls out over the finger trajectory `fingers` (t = 0 … T, `[F, 3]` each) from `past`

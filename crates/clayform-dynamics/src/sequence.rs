@@ -18,7 +18,7 @@ pub struct GripSequence {
     pub states: Vec<Vec<Point>>,
     /// Finger nodes at every step (at step 0: the fingers open, about to close).
     pub fingers: Vec<Vec<Point>>,
-    /// The CNN's input at every step (CNN variants; otherwise empty).
+    /// The CNN's input at every step, or at the first only (CNN variants; otherwise empty).
     pub voxels: Vec<Voxels>,
     /// Truth at every step: FPS of the simulator's particles (evaluation; may be empty).
     pub truth: Vec<Vec<Point>>,
@@ -51,7 +51,42 @@ pub fn before_first(first: &[Point], second: &[Point]) -> Vec<Point> {
         .collect()
 }
 
+/// Symmetry `s` (0–7) of the square's group applied to a world point: swap x and y if bit 2,
+/// then negate x if bit 0, y if bit 1. Plasticine on a plane deforms the same under all of
+/// them, so training on every image of a grip is eight grips' worth of data.
+pub fn symmetric(p: &Point, s: usize) -> Point {
+    let (mut x, mut y) = (p.x, p.y);
+    if s & 4 != 0 {
+        std::mem::swap(&mut x, &mut y);
+    }
+    if s & 1 != 0 {
+        x = -x;
+    }
+    if s & 2 != 0 {
+        y = -y;
+    }
+    Point::new(x, y, p.z)
+}
+
 impl GripSequence {
+    /// The grip under symmetry `s` (see [`symmetric`]): states, fingers, truth and voxels.
+    pub fn symmetric(&self, s: usize) -> GripSequence {
+        let map = |sets: &[Vec<Point>]| -> Vec<Vec<Point>> {
+            sets.iter()
+                .map(|v| v.iter().map(|p| symmetric(p, s)).collect())
+                .collect()
+        };
+        GripSequence {
+            episode: self.episode,
+            grip: self.grip,
+            frames: self.frames.clone(),
+            states: map(&self.states),
+            fingers: map(&self.fingers),
+            voxels: self.voxels.iter().map(|v| v.symmetric(s)).collect(),
+            truth: map(&self.truth),
+        }
+    }
+
     /// Model steps in the grip.
     pub fn steps(&self) -> usize {
         self.frames.len().saturating_sub(1)
@@ -83,7 +118,8 @@ impl GripSequence {
         if self.fingers.len() != n {
             return Err(bad("finger sets", self.fingers.len()));
         }
-        if !self.voxels.is_empty() && self.voxels.len() != n {
+        // Voxels at every step, or at the first only (rollouts use the first step's).
+        if self.voxels.len() > 1 && self.voxels.len() != n {
             return Err(bad("voxel sets", self.voxels.len()));
         }
         if !self.truth.is_empty() && self.truth.len() != n {
@@ -96,6 +132,35 @@ impl GripSequence {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn symmetries_map_voxels_as_they_map_points() {
+        use clayform_geom::GridSpec;
+        let spec = GridSpec::occupancy();
+        let mut classes = vec![0u8; spec.len()];
+        let cells = [[3usize, 70, 5], [50, 49, 0], [99, 0, 39]];
+        for c in cells {
+            classes[spec.linear(c)] = 1;
+        }
+        let v = Voxels::from_grid(&spec, &classes, None);
+        let mut seen = std::collections::BTreeSet::new();
+        for s in 0..8 {
+            let w = v.symmetric(s);
+            for (a, b) in v.coords.iter().zip(&w.coords) {
+                let before = spec.centre([a[0] as usize, a[1] as usize, a[2] as usize]);
+                let after = spec.centre([b[0] as usize, b[1] as usize, b[2] as usize]);
+                assert!(
+                    (symmetric(&before, s) - after).norm() < 1e-12,
+                    "s {s}: {a:?} → {b:?}"
+                );
+            }
+            // Features follow the coordinates.
+            assert!((w.features[0] - w.coords[0][0] as f32 / 100.0).abs() < 1e-6);
+            seen.insert(w.coords.clone());
+        }
+        // Eight distinct images of an asymmetric set: the whole group.
+        assert_eq!(seen.len(), 8);
+    }
 
     #[test]
     fn steps_of_a_grip() {

@@ -2,7 +2,7 @@
 //! nodes.
 
 use clayform_geom::metrics::emd;
-use clayform_geom::{Capsule, GeomError, Point, farthest_point_sampling};
+use clayform_geom::{Capsule, GeomError, Point, PointIndex, farthest_point_sampling};
 
 /// The object nodes of consecutive frames of one episode: `frames[t][i]` and `frames[t + 1][i]`
 /// are the same material point as far as optimal transport can tell. Each frame's set is FPS
@@ -36,6 +36,66 @@ pub fn correspond(sets: Vec<Vec<Point>>) -> Result<Vec<Vec<Point>>, GeomError> {
         out.push(ordered);
     }
     Ok(out)
+}
+
+/// Particles whose displacement carries a state point in [`advect`].
+pub const ADVECT_NEIGHBOURS: usize = 8;
+
+/// `points` carried along by the material's motion: `before` is the simulator's particles when
+/// `points` were observed and each of `after` the same particles (same order) later; every
+/// point moves by the inverse-distance-weighted mean displacement of its `neighbours` nearest
+/// particles. One set per `after`.
+///
+/// Training targets that follow the material where the simulator knows it: re-sampling every
+/// frame and matching by optimal transport ([`object_states`]) moves each node by the ~4 mm
+/// that two 300-point samplings of one shape differ by, more than a grip moves most material,
+/// and a model trained on that learns to predict no motion (measured, `docs/RESULTS.md`).
+pub fn advect(
+    points: &[Point],
+    before: &[Point],
+    after: &[&[Point]],
+    neighbours: usize,
+) -> Result<Vec<Vec<Point>>, GeomError> {
+    if before.is_empty() || neighbours == 0 {
+        return Err(GeomError::Invalid(
+            "advecting needs particles and at least one neighbour".into(),
+        ));
+    }
+    if let Some(a) = after.iter().find(|a| a.len() != before.len()) {
+        return Err(GeomError::Invalid(format!(
+            "{} particles later for {} before: not the same particles",
+            a.len(),
+            before.len()
+        )));
+    }
+    let index = PointIndex::new(before);
+    // Half a particle spacing keeps a point sitting on a particle from taking its motion alone.
+    const SOFTEN: f64 = 5e-4;
+    let weights: Vec<Vec<(usize, f64)>> = points
+        .iter()
+        .map(|p| {
+            let n = index.k_nearest(p, neighbours);
+            let total: f64 = n.iter().map(|x| 1.0 / (x.distance + SOFTEN)).sum();
+            n.iter()
+                .map(|x| (x.index, 1.0 / (x.distance + SOFTEN) / total))
+                .collect()
+        })
+        .collect();
+    Ok(after
+        .iter()
+        .map(|a| {
+            points
+                .iter()
+                .zip(&weights)
+                .map(|(p, w)| {
+                    p + w
+                        .iter()
+                        .map(|&(i, wi)| (a[i] - before[i]) * wi)
+                        .sum::<nalgebra::Vector3<f64>>()
+                })
+                .collect()
+        })
+        .collect())
 }
 
 /// `per_finger` nodes evenly along the lowest `reach` metres of each finger's axis segment
@@ -105,6 +165,45 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("frame 0") && err.contains("100"), "{err}");
+    }
+
+    #[test]
+    fn advection_follows_the_particles() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let before: Vec<Point> = (0..5000)
+            .map(|_| {
+                Point::new(
+                    rng.gen_range(-0.03..0.03),
+                    rng.gen_range(-0.03..0.03),
+                    rng.gen_range(0.0..0.02),
+                )
+            })
+            .collect();
+        let nodes: Vec<Point> = before[..300].iter().map(|p| p * 0.9).collect();
+        // A rigid shift moves every point by exactly the shift; a rotation about z by 0.05
+        // rad, by the field's value at the point up to its variation over the neighbours.
+        let shift = nalgebra::Vector3::new(0.004, -0.001, 0.002);
+        let shifted: Vec<Point> = before.iter().map(|p| p + shift).collect();
+        let rot = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), 0.05);
+        let turned: Vec<Point> = before.iter().map(|p| rot * p).collect();
+        let out = advect(&nodes, &before, &[&shifted, &turned], ADVECT_NEIGHBOURS).unwrap();
+        assert!(
+            nodes
+                .iter()
+                .zip(&out[0])
+                .all(|(a, b)| (b - a - shift).norm() < 1e-12)
+        );
+        let worst = nodes
+            .iter()
+            .zip(&out[1])
+            .map(|(a, b)| (b - rot * a).norm())
+            .fold(0.0, f64::max);
+        // The field varies by 0.05 per metre of offset; neighbours lie within a few mm.
+        assert!(worst < 3e-4, "{worst}");
+        let err = advect(&nodes, &before, &[&shifted[..10]], 8)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("10 particles later for 5000"), "{err}");
     }
 
     #[test]

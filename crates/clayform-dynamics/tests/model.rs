@@ -31,22 +31,26 @@ fn fingers(step: usize, close: f64) -> Vec<Point> {
     let x = 0.03 - close * step as f64;
     let mut out = Vec::new();
     for side in [-1.0, 1.0] {
-        for i in 0..5 {
+        for i in 0..PER_FINGER {
             out.push(Point::new(side * x, 0.0, 0.002 * i as f64));
         }
     }
     out
 }
 
-/// Ground truth of the toy push: nodes within reach of a finger move with it, inward.
+/// Finger nodes per finger in [`fingers`].
+const PER_FINGER: usize = 5;
+
+/// Ground truth of the toy push: nodes within reach of a finger move with it, inward, at
+/// half its speed.
 fn push(points: &[Point], f: &[Point], next: &[Point]) -> Vec<Point> {
     points
         .iter()
         .map(|p| {
             let mut q = *p;
-            for (a, b) in f.iter().zip(next) {
-                if (p - a).norm() < 0.012 {
-                    q += (b - a) * 0.5;
+            for (a, b) in f.chunks(PER_FINGER).zip(next.chunks(PER_FINGER)) {
+                if a.iter().any(|a| (p - a).norm() < 0.012) {
+                    q += (b[0] - a[0]) * 0.5;
                 }
             }
             q
@@ -75,7 +79,12 @@ fn sequence(steps: usize) -> GripSequence {
 }
 
 fn config(variant: Variant) -> DynamicsConfig {
-    DynamicsConfig::new(variant, 32)
+    // The network alone (`nodes_inside_a_finger_are_pushed_to_its_surface` tests the push).
+    DynamicsConfig {
+        finger_nodes: PER_FINGER,
+        finger_capsule: 0.0,
+        ..DynamicsConfig::new(variant, 32)
+    }
 }
 
 #[test]
@@ -291,4 +300,41 @@ fn model_files_round_trip_and_refuse_others() {
     std::fs::write(&cut, b"PK\x03\x04 something else entirely").unwrap();
     assert!(err(&cut, None).contains("not a clayform dynamics model file"));
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn nodes_inside_a_finger_are_pushed_to_its_surface() {
+    use clayform_dynamics::model::push_out_of_fingers;
+    let device = Device::flex().autodiff();
+    // One finger of three nodes, tip at (0, 0, 0.01), radius 5 mm.
+    let finger: Vec<Point> = (0..3)
+        .map(|i| Point::new(0.0, 0.0, 0.01 + 0.01 * i as f64))
+        .collect();
+    let nodes = [
+        Point::new(0.002, 0.0, 0.02), // inside, beside the axis: out along +x to 5 mm
+        Point::new(0.0, 0.001, 0.007), // inside the tip's sphere: out from the tip centre
+        Point::new(0.008, 0.0, 0.02), // outside: stays
+        Point::new(0.0, 0.0, 0.001),  // below the tip, 9 mm from it: stays
+    ];
+    let f = points_tensor(&finger, &device).require_grad();
+    let out = push_out_of_fingers(points_tensor(&nodes, &device), &f, 3, 0.005);
+    let got = to_points(&out).unwrap();
+    assert!(
+        (got[0] - Point::new(0.005, 0.0, 0.02)).norm() < 1e-6,
+        "{:?}",
+        got[0]
+    );
+    let tip = Point::new(0.0, 0.0, 0.01);
+    assert!(((got[1] - tip).norm() - 0.005).abs() < 1e-6, "{:?}", got[1]);
+    assert!(
+        (got[1] - tip)
+            .normalize()
+            .dot(&(nodes[1] - tip).normalize())
+            > 0.999
+    );
+    assert!((got[2] - nodes[2]).norm() < 1e-7 && (got[3] - nodes[3]).norm() < 1e-7);
+    // A pushed node moves with the finger: d(x of node 0)/d(finger x) = 1 for the tip row.
+    let g = out.slice([0..1, 0..1]).sum().backward();
+    let gf: Vec<f32> = f.grad(&g).unwrap().into_data().try_to_vec().unwrap();
+    assert!((gf[0] - 1.0).abs() < 1e-4, "{gf:?}");
 }

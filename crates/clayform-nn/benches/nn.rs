@@ -93,6 +93,7 @@ fn bench(c: &mut Criterion) {
         width: 150,
         steps: 2,
         out: 3,
+        global: false,
     };
     let plain = Device::flex();
     let model = PropNet::new(cfg, &plain);

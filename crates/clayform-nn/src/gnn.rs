@@ -40,17 +40,28 @@ impl Graph {
     /// neighbours (fingers always reach every object node in range): bounds the edge count,
     /// and with it the cost of a propagation step, whatever the density.
     pub fn radius_capped(object: &[Point], finger: &[Point], radius: f64, cap: usize) -> Graph {
-        Self::radius_split(object, finger, radius, radius, cap)
+        Self::radius_split(
+            object,
+            finger,
+            radius,
+            radius,
+            cap,
+            (finger.len(), usize::MAX),
+        )
     }
 
     /// As [`Graph::radius_capped`] with finger→object edges out to `finger_radius`: a finger
-    /// that moves far in one step must reach the nodes it will meet during it.
+    /// that moves far in one step must reach the nodes it will meet during it. `finger` is
+    /// `fingers.0` consecutive runs of nodes, one run per finger; each object node hears from
+    /// at most the `fingers.1` nearest nodes of each finger within range (the nearest tell it
+    /// where the finger is and how it moves; a whole finger's worth per node triples the edges).
     pub fn radius_split(
         object: &[Point],
         finger: &[Point],
         radius: f64,
         finger_radius: f64,
         cap: usize,
+        fingers: (usize, usize),
     ) -> Graph {
         let index = PointIndex::new(object);
         let mut g = Graph::default();
@@ -68,11 +79,24 @@ impl Graph {
             }
         }
         let n = object.len();
-        for (f, p) in finger.iter().enumerate() {
-            for nb in index.within(p, finger_radius) {
-                g.senders.push(n + f);
-                g.receivers.push(nb.index);
-                g.relations.push(Relation::FingerObject);
+        let (per, keep) = (fingers.0.max(1), fingers.1);
+        let mut near: Vec<(f64, usize)> = Vec::with_capacity(per);
+        for (i, p) in object.iter().enumerate() {
+            for (run, nodes) in finger.chunks(per).enumerate() {
+                near.clear();
+                near.extend(
+                    nodes
+                        .iter()
+                        .enumerate()
+                        .map(|(j, q)| ((q - p).norm(), run * per + j))
+                        .filter(|&(d, _)| d <= finger_radius),
+                );
+                near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                for &(_, f) in near.iter().take(keep) {
+                    g.senders.push(n + f);
+                    g.receivers.push(i);
+                    g.relations.push(Relation::FingerObject);
+                }
             }
         }
         g
@@ -146,6 +170,10 @@ pub struct PropNetConfig {
     pub steps: usize,
     /// Outputs per node (a displacement: 3).
     pub out: usize,
+    /// Whether every node's update also sees the mean of all nodes' states (a graph-level
+    /// block): radius edges carry a push a few centimetres in two rounds, while a slab pushed
+    /// by one finger slides as a whole.
+    pub global: bool,
 }
 
 /// The propagation network.
@@ -166,6 +194,7 @@ pub struct PropNet {
     node_propagator: Mlp,
     predictor: Mlp,
     steps: usize,
+    global: bool,
 }
 
 /// Row indices as an integer tensor (for `select` / `select_assign`).
@@ -186,9 +215,10 @@ impl PropNet {
             relation_sender: LinearConfig::new(w, w).with_bias(false).init(device),
             relation_receiver: LinearConfig::new(w, w).with_bias(false).init(device),
             relation_rest: Mlp::new(&[w, w], device),
-            node_propagator: Mlp::new(&[3 * w, w, w], device),
+            node_propagator: Mlp::new(&[if c.global { 4 } else { 3 } * w, w, w], device),
             predictor: Mlp::new(&[w, w, c.out], device),
             steps: c.steps,
+            global: c.global,
         }
     }
 
@@ -232,11 +262,12 @@ impl PropNet {
                 effect,
                 IndexingUpdateOp::Add,
             );
+            let mut input = vec![node_code.clone(), summed, h.clone()];
+            if self.global {
+                input.push(h.clone().mean_dim(0).expand([v, width]));
+            }
             // Residual: each round refines the nodes' state.
-            h = h.clone()
-                + self
-                    .node_propagator
-                    .forward(Tensor::cat(vec![node_code.clone(), summed, h], 1));
+            h = h + self.node_propagator.forward(Tensor::cat(input, 1));
         }
         self.predictor.forward(h)
     }
@@ -277,5 +308,17 @@ mod tests {
             .collect();
         assert_eq!(into0, vec![1]);
         assert_eq!(g.len(), 3);
+        // Two fingers of three nodes, one object node between them: it hears from the two
+        // nearest of each finger in range, not from the third of either.
+        let object = [Point::new(0.0, 0.0, 0.0)];
+        let finger: Vec<Point> = [-0.01, 0.01]
+            .iter()
+            .flat_map(|&x| [0.0, 0.005, 0.02].map(|z| Point::new(x, 0.0, z)))
+            .collect();
+        let g = Graph::radius_split(&object, &finger, 0.012, 0.03, 12, (3, 2));
+        let mut heard: Vec<usize> = g.senders.clone();
+        heard.sort_unstable();
+        assert_eq!(heard, vec![1, 2, 4, 5]);
+        assert!(g.relations.iter().all(|&r| r == Relation::FingerObject));
     }
 }

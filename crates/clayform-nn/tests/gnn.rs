@@ -72,6 +72,7 @@ fn propnet_overfits_a_push() {
         width: 32,
         steps: 2,
         out: 3,
+        global: true,
     };
     let mut model = PropNet::new(cfg, &device);
     let mut optim = AdamConfig::new().init();

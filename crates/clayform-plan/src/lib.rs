@@ -1,14 +1,17 @@
-//! Planning (paper Sec. III-D) — in progress: goal shapes and the shape-based action
-//! initialization so far; the L-BFGS MPC through the learned dynamics is still to come.
+//! Planning (paper Sec. III-D): goal shapes, the shape-based action initialization and the
+//! L-BFGS MPC through the learned dynamics.
 //!
 //! - [`goal`]: letters and digits from a 5 × 7 glyph set embedded in the crate, silhouettes,
 //!   extruded to the height that gives the object's volume, sampled to k points.
 //! - [`init`]: the shape-based action initialization of Fig. 6.
 //! - [`trajectory`]: a grip's finger nodes at the model's steps, differentiable in the grip.
+//! - [`mpc`]: the goal loss of a grip through the model's rollout, L-BFGS over the grip from
+//!   several starts, and RoboCraft's cross-entropy sampling for the baseline planner.
 #![warn(missing_docs)]
 
 pub mod goal;
 pub mod init;
+pub mod mpc;
 pub mod trajectory;
 
 /// What can go wrong.

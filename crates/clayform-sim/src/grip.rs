@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, SimError};
 use crate::scene::Scene;
+use clayform_geom::Point;
 
 /// One grip: gripper centre `(x, y, z)` (world m; `z` the height of the fingers' geometric
 /// centres), rotation `rz` about world z (rad; `rz = atan2(y_l − y_r, x_l − x_r)`), and `l`,
@@ -91,6 +92,31 @@ impl Grip {
             )));
         }
         self.check_start_width(scene, f.open_width, index)
+    }
+
+    /// Distance between the finger centres at the start of the grip on an object made of
+    /// `points`: the open width, or wider where the object reaches further along the grip line
+    /// than the open fingers (a rotated block's corners, an off-centre grip), so that the
+    /// fingers never start inside the object. The margin is half a grid cell. The planner
+    /// calls it with the observed state, the simulator with its particles.
+    pub fn start_width(&self, scene: &Scene, points: &[Point]) -> f64 {
+        let f = &scene.fingers;
+        let r = f.radius;
+        let half_h = 0.5 * (f.length - 2.0 * r);
+        let (sn, cs) = self.rz.sin_cos();
+        let margin = 0.5 * scene.grid.dx;
+        let mut half = 0.5 * f.open_width;
+        for p in points {
+            let (dx, dy) = (p.x - self.x, p.y - self.y);
+            let along = dx * cs + dy * sn;
+            let across = -dx * sn + dy * cs;
+            let dz = ((p.z - self.z).abs() - half_h).max(0.0);
+            let reach2 = (r + margin).powi(2) - dz * dz - across * across;
+            if reach2 > 0.0 {
+                half = half.max(along.abs() + reach2.sqrt());
+            }
+        }
+        2.0 * half
     }
 
     /// Checks that the fingers can start `width` apart (the open width, or wider when the

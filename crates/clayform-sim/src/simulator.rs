@@ -179,29 +179,11 @@ impl Simulator {
         Ok(ControlFlow::Continue(()))
     }
 
-    /// Distance between the finger centres at the start of a grip: the open width, or wider
-    /// where the object reaches further along the grip line than the open fingers (a rotated
-    /// block's corners, an off-centre grip), so that the fingers never start inside the object.
-    /// The margin is half a grid cell.
+    /// Distance between the finger centres at the start of a grip (see [`Grip::start_width`]),
+    /// checked against the domain.
     fn start_width(&self, grip: &Grip, index: usize) -> Result<f64> {
-        let f = &self.scene.fingers;
-        let r = f.radius;
-        let half_h = 0.5 * (f.length - 2.0 * r);
-        let (sn, cs) = grip.rz.sin_cos();
-        let margin = 0.5 * self.scene.grid.dx;
-        let mut half = 0.5 * f.open_width;
-        for p in self.particles() {
-            let (dx, dy) = (p.x - grip.x, p.y - grip.y);
-            let along = dx * cs + dy * sn;
-            let across = -dx * sn + dy * cs;
-            let dz = ((p.z - grip.z).abs() - half_h).max(0.0);
-            let reach2 = (r + margin).powi(2) - dz * dz - across * across;
-            if reach2 > 0.0 {
-                half = half.max(along.abs() + reach2.sqrt());
-            }
-        }
-        let width = 2.0 * half;
-        if width > f.open_width {
+        let width = grip.start_width(&self.scene, &self.particles());
+        if width > self.scene.fingers.open_width {
             grip.check_start_width(&self.scene, width, index)?;
         }
         Ok(width)

@@ -1,0 +1,452 @@
+//! Model predictive control over one grip (paper Sec. III-D): the learned dynamics rolled out
+//! through the whole grip, the loss to the goal at its end, and L-BFGS over the grip's
+//! parameters `[x, y, z, rz, l]` with gradients from burn's autodiff.
+//!
+//! Bounds are kept by a smooth change of variables: a bounded parameter is
+//! `lo + (hi − lo)·σ(u)` of an unbounded `u` that L-BFGS moves freely (rz is periodic and stays
+//! unbounded). The loss is divided by the goal loss of the state before the grip, so that the
+//! line search starts at a sensible scale whatever the goal.
+
+use std::cell::RefCell;
+use std::time::{Duration, Instant};
+
+use argmin::core::{CostFunction, Executor, Gradient, State};
+use argmin::solver::linesearch::MoreThuenteLineSearch;
+use argmin::solver::quasinewton::LBFGS;
+use burn::tensor::{Device, Tensor, TensorData};
+use clayform_dynamics::Dynamics;
+use clayform_dynamics::model::points_tensor;
+use clayform_geom::Point;
+use clayform_geom::metrics::{DcdParams, LossWeights};
+use clayform_nn::losses::{point_losses, to_points};
+
+use crate::trajectory::{FingerModel, finger_steps};
+use crate::{PlanError, Result};
+
+/// A grip's parameters `[x, y, z, rz, l]` (world m, rad).
+pub type GripParams = [f64; 5];
+
+/// Box bounds of the grip parameters; rz is never bounded.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds {
+    /// Lower bounds (rz's ignored).
+    pub lo: GripParams,
+    /// Upper bounds (rz's ignored).
+    pub hi: GripParams,
+}
+
+const RZ: usize = 3;
+
+impl Bounds {
+    /// `p` moved inside the bounds.
+    pub fn clamp(&self, mut p: GripParams) -> GripParams {
+        for i in (0..5).filter(|&i| i != RZ) {
+            p[i] = p[i].clamp(self.lo[i], self.hi[i]);
+        }
+        p
+    }
+
+    fn free_of(&self, p: &GripParams) -> Vec<f64> {
+        (0..5)
+            .map(|i| {
+                if i == RZ {
+                    p[i]
+                } else {
+                    let t = ((p[i] - self.lo[i]) / (self.hi[i] - self.lo[i])).clamp(0.02, 0.98);
+                    (t / (1.0 - t)).ln()
+                }
+            })
+            .collect()
+    }
+
+    /// The parameters of free variables `u`, and dp/du.
+    fn params_of(&self, u: &[f64]) -> (GripParams, GripParams) {
+        let mut p = [0.0; 5];
+        let mut d = [1.0; 5];
+        for i in 0..5 {
+            if i == RZ {
+                p[i] = u[i];
+            } else {
+                let s = 1.0 / (1.0 + (-u[i]).exp());
+                p[i] = self.lo[i] + (self.hi[i] - self.lo[i]) * s;
+                d[i] = (self.hi[i] - self.lo[i]) * s * (1.0 - s);
+            }
+        }
+        (p, d)
+    }
+}
+
+/// What one grip's plan is scored by: the model, the state before the grip, the goal.
+pub struct Problem<'a> {
+    /// The learned dynamics (its parameters frozen: only the grip is optimised).
+    pub model: &'a Dynamics,
+    /// The observed state.
+    pub state: &'a [Point],
+    /// The state's voxel features (CNN variants), computed once per plan.
+    pub features: Option<Tensor<2>>,
+    /// The goal's points.
+    pub goal: &'a [Point],
+    /// The gripper and the model's steps.
+    pub fingers: FingerModel,
+    /// The distance the fingers start apart for a grip (the simulator opens wider where the
+    /// object reaches past the open width).
+    pub start_width: &'a dyn Fn(&GripParams) -> f64,
+    /// Parameter bounds.
+    pub bounds: Bounds,
+    /// DCD parameters of the loss.
+    pub dcd: DcdParams,
+    /// Loss weights (the paper: 0.5·EMD + 0.4·DCD + 0.1·CD).
+    pub weights: LossWeights,
+    /// The autodiff device the model lives on.
+    pub device: &'a Device,
+}
+
+/// Where a plan's time went (s), summed over its loss evaluations.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Timing {
+    /// Loss evaluations.
+    pub evaluations: usize,
+    /// Rollout forward (graph builds and the network), with the loss.
+    pub forward: f64,
+    /// Backward pass.
+    pub backward: f64,
+    /// Everything else: L-BFGS's updates and line search bookkeeping, sampling.
+    pub other: f64,
+    /// The whole plan.
+    pub total: f64,
+}
+
+impl Timing {
+    fn add(&mut self, o: &Timing) {
+        self.evaluations += o.evaluations;
+        self.forward += o.forward;
+        self.backward += o.backward;
+    }
+}
+
+impl Problem<'_> {
+    /// The goal loss of the state as it is (no grip): what a grip has to improve on.
+    pub fn rest_loss(&self) -> Result<f64> {
+        let s = points_tensor(self.state, self.device);
+        let g = points_tensor(self.goal, self.device);
+        let l = point_losses(&s, &g, self.dcd)
+            .map_err(|e| PlanError::Input(e.to_string()))?
+            .total(self.weights);
+        scalar(&l)
+    }
+
+    fn rollout_end(&self, grip: &Tensor<1>, host: &GripParams) -> Result<Tensor<2>> {
+        let sw = (self.start_width)(host);
+        let steps = finger_steps(grip, sw, &self.fingers, self.device)?;
+        let now = points_tensor(self.state, self.device);
+        let preds = self
+            .model
+            .rollout(self.model.at_rest(&now), &steps, self.features.as_ref())
+            .map_err(|e| PlanError::Input(e.to_string()))?;
+        Ok(preds.into_iter().last().expect("a grip has steps"))
+    }
+
+    /// The model's state at the end of grip `p`.
+    pub fn predict(&self, p: &GripParams) -> Result<Vec<Point>> {
+        let grip = grip_tensor(p, self.device);
+        to_points(&self.rollout_end(&grip, p)?).map_err(|e| PlanError::Input(e.to_string()))
+    }
+
+    /// The goal loss after grip `p`, with its gradient in `p` if `gradient`.
+    pub fn loss(
+        &self,
+        p: &GripParams,
+        gradient: bool,
+        timing: &mut Timing,
+    ) -> Result<(f64, Option<GripParams>)> {
+        let t = Instant::now();
+        let grip = grip_tensor(p, self.device);
+        let grip = if gradient { grip.require_grad() } else { grip };
+        let end = self.rollout_end(&grip, p)?;
+        let goal = points_tensor(self.goal, self.device);
+        let loss = point_losses(&end, &goal, self.dcd)
+            .map_err(|e| PlanError::Input(e.to_string()))?
+            .total(self.weights);
+        let value = scalar(&loss)?;
+        timing.forward += t.elapsed().as_secs_f64();
+        timing.evaluations += 1;
+        if !gradient {
+            return Ok((value, None));
+        }
+        let t = Instant::now();
+        let grads = loss.backward();
+        let g: Vec<f32> = grip
+            .grad(&grads)
+            .map(|g| {
+                g.into_data()
+                    .convert::<f32>()
+                    .try_to_vec::<f32>()
+                    .unwrap_or_default()
+            })
+            .unwrap_or_default();
+        timing.backward += t.elapsed().as_secs_f64();
+        let mut out = [0.0; 5];
+        for (o, v) in out.iter_mut().zip(&g) {
+            *o = *v as f64;
+        }
+        Ok((value, Some(out)))
+    }
+}
+
+fn grip_tensor(p: &GripParams, device: &Device) -> Tensor<1> {
+    let v: Vec<f32> = p.iter().map(|&x| x as f32).collect();
+    Tensor::from_data(TensorData::new(v, [5]), device)
+}
+
+fn scalar(t: &Tensor<1>) -> Result<f64> {
+    let v: Vec<f32> = t
+        .to_data()
+        .convert::<f32>()
+        .try_to_vec::<f32>()
+        .map_err(|e| PlanError::Input(format!("{e:?}")))?;
+    Ok(v[0] as f64)
+}
+
+/// Free variables, their normalised loss and its gradient.
+type Evaluated = (Vec<f64>, f64, Vec<f64>);
+
+/// The objective argmin sees: the normalised loss of the free variables. Cost and gradient
+/// come from one forward and backward pass, cached for the line search's paired calls.
+struct Objective<'p, 'a> {
+    problem: &'p Problem<'a>,
+    scale: f64,
+    cache: RefCell<Option<Evaluated>>,
+    // Outside the objective, which the executor owns and does not return from a failed run.
+    timing: &'p RefCell<Timing>,
+    best: &'p RefCell<Option<(f64, GripParams)>>,
+}
+
+impl Objective<'_, '_> {
+    fn eval(&self, u: &[f64]) -> std::result::Result<(f64, Vec<f64>), argmin::core::Error> {
+        if let Some((cu, c, g)) = &*self.cache.borrow()
+            && cu.as_slice() == u
+        {
+            return Ok((*c, g.clone()));
+        }
+        let (p, dp) = self.problem.bounds.params_of(u);
+        let mut timing = self.timing.borrow_mut();
+        let (value, grad) = self
+            .problem
+            .loss(&p, true, &mut timing)
+            .map_err(|e| argmin::core::Error::msg(e.to_string()))?;
+        let grad = grad.expect("asked for");
+        let c = value / self.scale;
+        let g: Vec<f64> = (0..5).map(|i| grad[i] * dp[i] / self.scale).collect();
+        let mut best = self.best.borrow_mut();
+        if c.is_finite() && best.is_none_or(|(b, _)| value < b) {
+            *best = Some((value, p));
+        }
+        *self.cache.borrow_mut() = Some((u.to_vec(), c, g.clone()));
+        Ok((c, g))
+    }
+}
+
+impl CostFunction for Objective<'_, '_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, u: &Vec<f64>) -> std::result::Result<f64, argmin::core::Error> {
+        Ok(self.eval(u)?.0)
+    }
+}
+
+impl Gradient for Objective<'_, '_> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+    fn gradient(&self, u: &Vec<f64>) -> std::result::Result<Vec<f64>, argmin::core::Error> {
+        Ok(self.eval(u)?.1)
+    }
+}
+
+/// A refined grip.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Refined {
+    /// The best parameters seen.
+    pub grip: GripParams,
+    /// Their goal loss.
+    pub loss: f64,
+    /// L-BFGS iterations run.
+    pub iterations: u64,
+    /// Where the time went.
+    pub timing: Timing,
+}
+
+/// L-BFGS from `start` for at most `iterations` iterations or until `deadline`, through the
+/// rollout of `problem`; the best parameters any evaluation saw (the line search may end on a
+/// worse one).
+pub fn refine(
+    problem: &Problem<'_>,
+    start: &GripParams,
+    iterations: u64,
+    deadline: Instant,
+) -> Result<Refined> {
+    let t0 = Instant::now();
+    let start = problem.bounds.clamp(*start);
+    let scale = problem.rest_loss()?.max(1e-9);
+    let timing = RefCell::new(Timing::default());
+    let best = RefCell::new(None);
+    let objective = Objective {
+        problem,
+        scale,
+        cache: RefCell::new(None),
+        timing: &timing,
+        best: &best,
+    };
+    let init = problem.bounds.free_of(&start);
+    let left = deadline.saturating_duration_since(Instant::now());
+    // The start's own loss first: a deadline that leaves no time still returns a grip.
+    objective
+        .eval(&init)
+        .map_err(|e| PlanError::Input(e.to_string()))?;
+    let mut iters = 0;
+    if iterations > 0 && left > Duration::from_millis(1) {
+        let solver = LBFGS::new(MoreThuenteLineSearch::new(), 5);
+        let run = Executor::new(objective, solver)
+            .configure(|s| s.param(init).max_iters(iterations))
+            .timeout(left)
+            .run();
+        match run {
+            Ok(r) => iters = r.state().get_iter(),
+            // A failed line search (a flat or kinked loss) ends the run, not the plan: the
+            // best grip so far stands.
+            Err(_) if best.borrow().is_some() => {}
+            Err(e) => return Err(PlanError::Input(format!("L-BFGS: {e}"))),
+        }
+    }
+    let (loss, grip) = best.borrow().expect("the start was evaluated");
+    let mut timing = *timing.borrow();
+    timing.total = t0.elapsed().as_secs_f64();
+    timing.other = (timing.total - timing.forward - timing.backward).max(0.0);
+    Ok(Refined {
+        grip,
+        loss,
+        iterations: iters,
+        timing,
+    })
+}
+
+/// How to plan one grip.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlanOptions {
+    /// L-BFGS iterations per start.
+    pub iterations: u64,
+    /// Seconds for the whole plan (all starts).
+    pub budget: f64,
+}
+
+/// The plan of one grip.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plan {
+    /// The grip.
+    pub grip: GripParams,
+    /// Its predicted goal loss.
+    pub loss: f64,
+    /// The goal loss of not gripping.
+    pub rest_loss: f64,
+    /// Starts refined.
+    pub starts: usize,
+    /// Where the time went.
+    pub timing: Timing,
+}
+
+/// Refines each of `starts` in turn (each gets an equal share of what is left of the budget)
+/// and keeps the best.
+pub fn plan(problem: &Problem<'_>, starts: &[GripParams], opts: PlanOptions) -> Result<Plan> {
+    if starts.is_empty() {
+        return Err(PlanError::Input("no start to plan from".into()));
+    }
+    let t0 = Instant::now();
+    let end = t0 + Duration::from_secs_f64(opts.budget.max(0.0));
+    let rest_loss = problem.rest_loss()?;
+    let mut best: Option<Refined> = None;
+    let mut timing = Timing::default();
+    for (i, s) in starts.iter().enumerate() {
+        let now = Instant::now();
+        let share = end.saturating_duration_since(now) / (starts.len() - i) as u32;
+        let r = refine(problem, s, opts.iterations, now + share)?;
+        timing.add(&r.timing);
+        if best.is_none_or(|b| r.loss < b.loss) {
+            best = Some(r);
+        }
+    }
+    let best = best.expect("at least one start");
+    timing.total = t0.elapsed().as_secs_f64();
+    timing.other = (timing.total - timing.forward - timing.backward).max(0.0);
+    Ok(Plan {
+        grip: best.grip,
+        loss: best.loss,
+        rest_loss,
+        starts: starts.len(),
+        timing,
+    })
+}
+
+/// RoboCraft's cross-entropy search: `samples` grips a round from a Gaussian (clamped to the
+/// bounds), the best `elite` refit it, `rounds` times; forward passes only.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cem {
+    /// The first round's mean.
+    pub mean: GripParams,
+    /// The first round's standard deviation per parameter.
+    pub spread: GripParams,
+    /// Grips sampled a round.
+    pub samples: usize,
+    /// The best kept to refit.
+    pub elite: usize,
+    /// Rounds.
+    pub rounds: usize,
+}
+
+/// Runs the search of `c` on `problem`; the best grip seen and its loss.
+pub fn cem(
+    problem: &Problem<'_>,
+    c: Cem,
+    rng: &mut impl rand::Rng,
+    timing: &mut Timing,
+) -> Result<(GripParams, f64)> {
+    let mut mean = problem.bounds.clamp(c.mean);
+    let mut spread = c.spread;
+    let mut best: Option<(GripParams, f64)> = None;
+    for _ in 0..c.rounds.max(1) {
+        let mut scored = Vec::with_capacity(c.samples);
+        for _ in 0..c.samples.max(1) {
+            let mut p = [0.0; 5];
+            for i in 0..5 {
+                p[i] = mean[i] + spread[i] * gaussian(rng);
+            }
+            let p = problem.bounds.clamp(p);
+            let (l, _) = problem.loss(&p, false, timing)?;
+            if l.is_finite() {
+                scored.push((p, l));
+            }
+        }
+        scored.sort_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some(&(p, l)) = scored.first()
+            && best.is_none_or(|(_, b)| l < b)
+        {
+            best = Some((p, l));
+        }
+        let top = &scored[..c.elite.clamp(1, scored.len().max(1)).min(scored.len())];
+        if top.is_empty() {
+            break;
+        }
+        for i in 0..5 {
+            let m = top.iter().map(|(p, _)| p[i]).sum::<f64>() / top.len() as f64;
+            let v = top.iter().map(|(p, _)| (p[i] - m).powi(2)).sum::<f64>() / top.len() as f64;
+            mean[i] = m;
+            spread[i] = v.sqrt().max(1e-4);
+        }
+    }
+    best.ok_or_else(|| PlanError::Input("every sampled grip had a non-finite loss".into()))
+}
+
+/// A standard normal draw (Box–Muller).
+fn gaussian(rng: &mut impl rand::Rng) -> f64 {
+    let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
+    let u2: f64 = rng.gen_range(0.0..1.0);
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}

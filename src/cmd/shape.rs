@@ -1,0 +1,664 @@
+//! `clayform shape`: the closed loop of the paper's Sec. III-D with the simulator as the world.
+//! Observe the object (cameras → state), plan one grip by MPC through the learned dynamics,
+//! execute it, re-observe, re-plan; stop when a grip no longer helps or the budget of grips is
+//! spent. Scores against the goal come from the simulator's particles, whatever the planner saw.
+
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use burn::tensor::Device;
+use clayform_data::DatasetSpec;
+use clayform_dynamics::{Dynamics, Variant, Voxels, file};
+use clayform_geom::io::npy::{read_points, write_points_f32};
+use clayform_geom::io::png::write_rgb;
+use clayform_geom::metrics::{DcdParams, LossWeights, distances};
+use clayform_geom::{Camera, GridSpec, Point, farthest_point_sampling};
+use clayform_occgt::OccGtConfig;
+use clayform_occgt::segment::View;
+use clayform_plan::init::{InitParams, shape_based};
+use clayform_plan::mpc::{
+    Bounds, Cem, GripParams, PlanOptions, Problem, Timing, cem, plan, refine,
+};
+use clayform_plan::trajectory::FingerModel;
+use clayform_render::{Renderer, SceneState, Surface};
+use clayform_sim::{Grip, Scene, Simulator};
+use rand::{Rng, SeedableRng};
+use serde_json::json;
+
+use super::goal::{Shape, make};
+use super::occgt::scaled_alpha;
+use crate::args::ShapeArgs;
+use crate::preview::{Panel, write_panels};
+use crate::{progress, scenes};
+
+/// Points of a state and of the goal.
+const K: usize = 300;
+
+/// The goal of `spec`: a letter or digit, or a file (`.npy` points, `.png` silhouette).
+fn resolve_goal(spec: &str, scene: &Scene) -> anyhow::Result<(String, Vec<Point>)> {
+    let mut chars = spec.chars();
+    if let (Some(c), None) = (chars.next(), chars.next()) {
+        let (name, goal, _) = make(scene, &Shape::Letter(c), None, None, [0.0, 0.0], K)?;
+        return Ok((name, goal.points));
+    }
+    let path = Path::new(spec);
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("npy") => {
+            let p = read_points(path).with_context(|| format!("--goal {spec}"))?;
+            if p.len() < K {
+                anyhow::bail!("--goal {spec}: {} points, need at least {K}", p.len());
+            }
+            let idx = farthest_point_sampling(&p, K, 0)?;
+            Ok((spec.to_string(), idx.into_iter().map(|i| p[i]).collect()))
+        }
+        Some("png") => {
+            let (name, goal, _) = make(scene, &Shape::Png(path.into()), None, None, [0.0, 0.0], K)?;
+            Ok((name, goal.points))
+        }
+        _ => anyhow::bail!(
+            "--goal {spec}: not a letter or digit (A–Z, 0–9), a goal .npy (from `clayform goal`) or a silhouette .png"
+        ),
+    }
+}
+
+/// What the planner sees of the object.
+struct Observation {
+    state: Vec<Point>,
+    voxels: Option<Voxels>,
+    /// The top camera's colour image.
+    top: clayform_geom::io::png::RgbImage,
+}
+
+/// The simulated world with its cameras.
+struct World {
+    sim: Simulator,
+    renderer: Renderer,
+    cameras: Vec<Camera>,
+    upper: Vec<usize>,
+    cfg: OccGtConfig,
+    particle_volume: f64,
+    color: [u8; 3],
+    seed: u64,
+}
+
+impl World {
+    fn particles(&self) -> Vec<Point> {
+        self.sim.particles()
+    }
+
+    fn truth(&self) -> anyhow::Result<Vec<Point>> {
+        let p = self.particles();
+        let idx = farthest_point_sampling(&p, K, 0)?;
+        Ok(idx.into_iter().map(|i| p[i]).collect())
+    }
+
+    /// The object as `method` sees it (`oracle`: the particles; `gt`: the six RGB-D views →
+    /// the occupancy pipeline; `crop`: the four upper views → RoboCraft's points), and the
+    /// CNN's voxels if `voxels`.
+    fn observe(&self, method: &str, voxels: bool, k: usize) -> anyhow::Result<Observation> {
+        let particles = self.particles();
+        let surface = Surface::from_particles(
+            &particles,
+            self.particle_volume,
+            self.renderer.config().surface_cell,
+        );
+        let scene = SceneState {
+            surface: &surface,
+            color: self.color,
+            fingers: &[],
+        };
+        let seeds: Vec<u64> = (0..self.cameras.len() as u64)
+            .map(|c| self.seed.wrapping_mul(1_000_003) ^ ((k as u64) << 8) ^ c)
+            .collect();
+        let views = self.renderer.render(&scene, Some(&seeds));
+        let top = views[self.upper[0]].rgb.clone();
+        let spec = GridSpec::occupancy();
+        let all: Vec<View<'_>> = views
+            .iter()
+            .zip(&self.cameras)
+            .map(|(v, camera)| View {
+                camera,
+                rgb: &v.rgb,
+                depth: &v.depth,
+            })
+            .collect();
+        let occ = || clayform_occgt::occupancy_gt(&all, &[], &self.cfg, &spec, None);
+        let (state, grid) = match method {
+            "oracle" => {
+                let idx = farthest_point_sampling(&particles, K, 0)?;
+                let grid = voxels.then(|| {
+                    let o = clayform_render::occupancy_oracle(
+                        &spec,
+                        &surface,
+                        &[],
+                        self.renderer.config().plane_size,
+                    );
+                    let rgb: Vec<u8> = o
+                        .data
+                        .iter()
+                        .flat_map(|&c| {
+                            if c == clayform_occgt::class::PLASTICINE {
+                                self.color
+                            } else {
+                                [0; 3]
+                            }
+                        })
+                        .collect();
+                    (o.data, rgb)
+                });
+                (idx.into_iter().map(|i| particles[i]).collect(), grid)
+            }
+            "gt" => {
+                let o = occ().context("the occupancy pipeline")?;
+                let s = clayform_occgt::state::occupancy_state(&spec, &o.classes, K)
+                    .context("the observed occupancy")?;
+                (s, voxels.then_some((o.classes, o.rgb)))
+            }
+            "crop" => {
+                let upper: Vec<View<'_>> = self
+                    .upper
+                    .iter()
+                    .map(|&c| View {
+                        camera: all[c].camera,
+                        rgb: all[c].rgb,
+                        depth: all[c].depth,
+                    })
+                    .collect();
+                let raw = clayform_occgt::state::robocraft_points(&upper, &[], &self.cfg, 0.0015)
+                    .context("RoboCraft's points")?;
+                let s = clayform_occgt::state::crop_state(&raw, K).context("the crop state")?;
+                let grid = if voxels {
+                    let o = occ().context("the occupancy pipeline")?;
+                    Some((o.classes, o.rgb))
+                } else {
+                    None
+                };
+                (s, grid)
+            }
+            other => anyhow::bail!("state method `{other}`"),
+        };
+        Ok(Observation {
+            state,
+            voxels: grid.map(|(c, rgb)| Voxels::from_grid(&spec, &c, Some(&rgb))),
+            top,
+        })
+    }
+}
+
+/// The bounds the planner searches: the centre over the object's footprint, the finger tips
+/// at 5–40 % of its height (the range the model was trained on), the fingers from touching to
+/// the open width.
+fn bounds(scene: &Scene, state: &[Point], min_gap: f64) -> Bounds {
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in state {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    let floor = scene.floor_z();
+    let h = (hi[2] - floor).max(0.005);
+    let half = 0.5 * scene.fingers.length;
+    Bounds {
+        lo: [
+            lo[0],
+            lo[1],
+            floor + 0.05 * h + half,
+            0.0,
+            2.0 * scene.fingers.radius + min_gap,
+        ],
+        hi: [
+            hi[0],
+            hi[1],
+            floor + 0.4 * h + half,
+            0.0,
+            scene.fingers.open_width * 0.6,
+        ],
+    }
+}
+
+/// The starts of the MPC: the shape-based initialization and variations of it (or random
+/// grips with `random`).
+fn starts(
+    state: &[Point],
+    goal: &[Point],
+    b: &Bounds,
+    n: usize,
+    random: bool,
+    rng: &mut impl Rng,
+) -> anyhow::Result<Vec<GripParams>> {
+    let draw = |rng: &mut dyn rand::RngCore| -> GripParams {
+        std::array::from_fn(|i| {
+            if i == 3 {
+                rng.gen_range(0.0..std::f64::consts::PI)
+            } else {
+                rng.gen_range(b.lo[i]..=b.hi[i])
+            }
+        })
+    };
+    if random {
+        return Ok((0..n.max(1)).map(|_| draw(rng)).collect());
+    }
+    let mid_z = 0.5 * (b.lo[2] + b.hi[2]);
+    let init = shape_based(
+        state,
+        goal,
+        InitParams {
+            m: 4,
+            near: 0.004,
+            min_width: b.lo[4],
+        },
+    )?;
+    let Some(g) = init else {
+        return Ok((0..n.max(1)).map(|_| draw(rng)).collect());
+    };
+    let base = b.clamp([g.centre.x, g.centre.y, mid_z, g.rz, g.l]);
+    let mut out = vec![base];
+    // Variations: the same line squeezed harder and softer, and turned a little.
+    let tweaks = [(0.0, 0.7), (0.0, 1.4), (0.3, 1.0), (-0.3, 1.0)];
+    for &(drz, sl) in tweaks.iter().take(n.saturating_sub(1)) {
+        out.push(b.clamp([base[0], base[1], base[2], base[3] + drz, base[4] * sl]));
+    }
+    Ok(out)
+}
+
+/// One grip of the run, as `metrics.json` lists it.
+#[derive(Clone, Debug, serde::Serialize)]
+struct GripRecord {
+    grip: GripParams,
+    emd: f64,
+    cd: f64,
+    dcd: f64,
+    plan_seconds: f64,
+    predicted_loss: f64,
+    rest_loss: f64,
+    timing: Timing,
+}
+
+/// Runs `clayform shape`.
+pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
+    let (text, path) = scenes::load_text(&args.scene).context("--scene")?;
+    let spec = DatasetSpec::new(text.clone(), &path, args.seed, 1, None, true)?;
+    let scene = spec.scene.clone();
+    let cfg = OccGtConfig::from_toml(&text, &path)?;
+    let (goal_name, goal) = resolve_goal(&args.goal, &scene)?;
+    let variant = match args.planner.as_str() {
+        "ours" => Variant::Ours,
+        "robocraft" => Variant::Robocraft,
+        other => anyhow::bail!("--planner {other}: expected ours or robocraft"),
+    };
+    let method = match (args.state.as_str(), variant) {
+        ("pred", _) => anyhow::bail!(
+            "--state pred: the occupancy network (four RGB views → occupancy) is not built yet; use --state gt (the RGB-D pipeline) or oracle"
+        ),
+        ("oracle", _) => "oracle",
+        ("gt", Variant::Robocraft) => "crop",
+        ("gt", _) => "gt",
+        (other, _) => anyhow::bail!("--state {other}: expected pred, gt or oracle"),
+    };
+    let random_init = match args.init.as_str() {
+        "shape" => false,
+        "random" => true,
+        other => anyhow::bail!("--init {other}: expected shape or random"),
+    };
+    if args.plan_budget.is_nan() || args.plan_budget <= 0.0 {
+        anyhow::bail!("--plan-budget {}: must be > 0 seconds", args.plan_budget);
+    }
+    let model_path = args.models.join(format!("dyn-{}.mpk", variant.name()));
+    let device = Device::flex().autodiff();
+    let mut model: Dynamics = file::load(&model_path, Some(variant), &device)
+        .with_context(|| format!("the {} planner's model", args.planner))?
+        .model;
+    // Only the grip is optimised: the network's weights need no gradients.
+    model.net = burn::module::Module::no_grad(model.net);
+
+    std::fs::create_dir_all(&args.out).with_context(|| args.out.display().to_string())?;
+    // Results of an earlier run must not vouch for this one until it finishes.
+    for f in ["metrics.json", "report.html"] {
+        let p = args.out.join(f);
+        if p.exists() {
+            std::fs::remove_file(&p).with_context(|| p.display().to_string())?;
+        }
+    }
+    let renderer = spec.renderer()?;
+    let cameras: Vec<Camera> = renderer
+        .cameras()
+        .iter()
+        .map(|c| c.camera.clone())
+        .collect();
+    let upper: Vec<usize> = (0..cameras.len())
+        .filter(|&c| cameras[c].centre().z > 0.0)
+        .collect();
+    let object = &scene.object;
+    let mut world = World {
+        sim: Simulator::new(scene.clone()),
+        renderer,
+        cameras,
+        upper,
+        cfg,
+        particle_volume: object.shape.area() * object.shape.height() / object.particles as f64,
+        color: clayform_sim::sampling::parse_color(&scene.material.color).unwrap_or([40, 90, 210]),
+        seed: args.seed,
+    };
+    let eval_dcd = DcdParams {
+        alpha: scaled_alpha(&scene, 500.0),
+        lambda: 0.5,
+    };
+    let plan_dcd = DcdParams {
+        alpha: scaled_alpha(&scene, 20.0),
+        lambda: 0.1,
+    };
+    let fm = FingerModel {
+        radius: scene.fingers.radius,
+        length: scene.fingers.length,
+        closing_frames: scene.grip.closing_frames,
+        opening_frames: scene.grip.opening_frames,
+        stride: model.config.stride,
+        nodes: model.config.finger_nodes,
+        reach: model.config.finger_reach,
+    };
+    let min_gap = spec.generate.min_gap;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
+    let score = |w: &World| -> anyhow::Result<clayform_geom::metrics::SetDistances> {
+        Ok(distances(&w.truth()?, &goal, eval_dcd)?)
+    };
+    write_points_f32(&args.out.join("goal.npy"), &goal)?;
+    let initial = score(&world)?;
+    let mut records: Vec<GripRecord> = Vec::new();
+    let mut pictures: Vec<(String, String)> = Vec::new();
+    let mut stop_reason = format!("{} grips done", args.grips);
+    let pb = progress::bar(args.grips as u64, "shape");
+    let t_run = Instant::now();
+    for k in 0..args.grips {
+        pb.set_message(format!("grip {}: observing", k + 1));
+        let obs = world.observe(method, variant.uses_cnn(), k)?;
+        let top = format!("grip{k}_before_top.png");
+        write_rgb(&args.out.join(&top), &obs.top)?;
+        let panels = format!("grip{k}_before_state.png");
+        write_state_panels(&args.out.join(&panels), &obs.state, &goal)?;
+        pictures.push((top, panels));
+        pb.set_message(format!("grip {}: planning", k + 1));
+        let t0 = Instant::now();
+        let spec_grid = GridSpec::occupancy();
+        let features = match &obs.voxels {
+            Some(v) => model.voxel_features(v, &obs.state, &spec_grid, &device)?,
+            None => None,
+        };
+        let b = bounds(&scene, &obs.state, min_gap);
+        let state_pts = obs.state.clone();
+        let sw_scene = scene.clone();
+        let start_width = move |p: &GripParams| {
+            Grip {
+                x: p[0],
+                y: p[1],
+                z: p[2],
+                rz: p[3],
+                l: p[4],
+            }
+            .start_width(&sw_scene, &state_pts)
+        };
+        let problem = Problem {
+            model: &model,
+            state: &obs.state,
+            features,
+            goal: &goal,
+            fingers: fm,
+            start_width: &start_width,
+            bounds: b,
+            dcd: plan_dcd,
+            weights: LossWeights::PAPER,
+            device: &device,
+        };
+        let planned = match variant {
+            Variant::Robocraft => {
+                // RoboCraft's planner: sampling and CEM over the whole box, then a gradient
+                // refinement of the best sample, in the same budget.
+                let mut timing = Timing::default();
+                let end = t0 + std::time::Duration::from_secs_f64(args.plan_budget);
+                let mean = [
+                    0.5 * (b.lo[0] + b.hi[0]),
+                    0.5 * (b.lo[1] + b.hi[1]),
+                    0.5 * (b.lo[2] + b.hi[2]),
+                    std::f64::consts::FRAC_PI_2,
+                    0.5 * (b.lo[4] + b.hi[4]),
+                ];
+                let spread = [
+                    0.35 * (b.hi[0] - b.lo[0]),
+                    0.35 * (b.hi[1] - b.lo[1]),
+                    0.35 * (b.hi[2] - b.lo[2]),
+                    1.0,
+                    0.35 * (b.hi[4] - b.lo[4]),
+                ];
+                let search = Cem {
+                    mean,
+                    spread,
+                    samples: 16,
+                    elite: 4,
+                    rounds: 2,
+                };
+                let (best, _) = cem(&problem, search, &mut rng, &mut timing)?;
+                let r = refine(&problem, &best, args.iterations, end)?;
+                let mut t = r.timing;
+                t.evaluations += timing.evaluations;
+                t.forward += timing.forward;
+                t.total = t0.elapsed().as_secs_f64();
+                t.other = (t.total - t.forward - t.backward).max(0.0);
+                clayform_plan::mpc::Plan {
+                    grip: r.grip,
+                    loss: r.loss,
+                    rest_loss: problem.rest_loss()?,
+                    starts: 1,
+                    timing: t,
+                }
+            }
+            _ => {
+                let s = starts(&obs.state, &goal, &b, args.starts, random_init, &mut rng)?;
+                plan(
+                    &problem,
+                    &s,
+                    PlanOptions {
+                        iterations: args.iterations,
+                        budget: args.plan_budget,
+                    },
+                )?
+            }
+        };
+        let plan_seconds = t0.elapsed().as_secs_f64();
+        // The first grip is always made (shaping was asked for); a later one only if the
+        // model says it helps.
+        let helps = planned.loss.is_finite() && planned.loss < planned.rest_loss;
+        if !helps && k > 0 {
+            stop_reason = format!(
+                "grip {}: the best plan ({:.5}) does not improve on not gripping ({:.5})",
+                k + 1,
+                planned.loss,
+                planned.rest_loss
+            );
+            break;
+        }
+        pb.set_message(format!("grip {}: executing", k + 1));
+        let p = b.clamp(planned.grip);
+        let grip = Grip {
+            x: p[0],
+            y: p[1],
+            z: p[2],
+            rz: p[3].rem_euclid(std::f64::consts::PI),
+            l: p[4],
+        };
+        // The callback never stops the grip early.
+        let _ = world
+            .sim
+            .execute_grip(&grip, k, &mut |_| ControlFlow::Continue(()))
+            .with_context(|| format!("executing grip {}", k + 1))?;
+        let d = score(&world)?;
+        records.push(GripRecord {
+            grip: grip.to_array(),
+            emd: d.emd.unwrap_or(f64::NAN),
+            cd: d.cd,
+            dcd: d.dcd,
+            plan_seconds,
+            predicted_loss: planned.loss,
+            rest_loss: planned.rest_loss,
+            timing: planned.timing,
+        });
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    let last = world.observe(method, false, args.grips)?;
+    let top = "final_top.png".to_string();
+    write_rgb(&args.out.join(&top), &last.top)?;
+    let panels = "final_state.png".to_string();
+    write_state_panels(&args.out.join(&panels), &world.truth()?, &goal)?;
+    pictures.push((top, panels));
+    let final_d = records.last().map(|r| (r.emd, r.cd, r.dcd)).unwrap_or((
+        initial.emd.unwrap_or(f64::NAN),
+        initial.cd,
+        initial.dcd,
+    ));
+    write_points_f32(&args.out.join("final_particles_fps.npy"), &world.truth()?)?;
+    let metrics = json!({
+        "goal": goal_name,
+        "final_emd": final_d.0,
+        "final_cd": final_d.1,
+        "final_dcd": final_d.2,
+        "initial": {"emd": initial.emd, "cd": initial.cd, "dcd": initial.dcd},
+        "per_grip": records,
+        "planner": args.planner,
+        "state": args.state,
+        "init": args.init,
+        "seed": args.seed,
+        "plan_budget": args.plan_budget,
+        "dcd_alpha": eval_dcd.alpha,
+        "dcd_lambda": eval_dcd.lambda,
+        "stopped": stop_reason,
+        "seconds": t_run.elapsed().as_secs_f64(),
+    });
+    write_report(&args.out, &goal_name, &metrics, &pictures)?;
+    let mpath = args.out.join("metrics.json");
+    let tmp = mpath.with_extension("partial");
+    std::fs::write(&tmp, serde_json::to_string_pretty(&metrics)?)
+        .with_context(|| tmp.display().to_string())?;
+    std::fs::rename(&tmp, &mpath).with_context(|| mpath.display().to_string())?;
+    let mean_plan =
+        records.iter().map(|r| r.plan_seconds).sum::<f64>() / records.len().max(1) as f64;
+    eprintln!(
+        "shape {goal_name}: {} grips ({stop_reason}); CD {:.2} → {:.2} mm, EMD {:.2} → {:.2} mm; planning {mean_plan:.1} s a grip; wrote {} and {}",
+        records.len(),
+        initial.cd * 1e3,
+        final_d.1 * 1e3,
+        initial.emd.unwrap_or(f64::NAN) * 1e3,
+        final_d.0 * 1e3,
+        mpath.display(),
+        args.out.join("report.html").display()
+    );
+    println!("{}", serde_json::to_string(&metrics)?);
+    Ok(())
+}
+
+/// Top and side views of a state (blue) over the goal (orange).
+fn write_state_panels(path: &Path, state: &[Point], goal: &[Point]) -> anyhow::Result<()> {
+    let mut all = state.to_vec();
+    all.extend_from_slice(goal);
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in &all {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a] - 0.005);
+            hi[a] = hi[a].max(p[a] + 0.005);
+        }
+    }
+    fn row(pts: &[Point], color: [u8; 3]) -> Vec<Panel<'_>> {
+        vec![
+            Panel {
+                points: pts,
+                axes: (0, 1),
+                color,
+            },
+            Panel {
+                points: pts,
+                axes: (0, 2),
+                color,
+            },
+        ]
+    }
+    write_panels(
+        path,
+        &[row(goal, [230, 130, 40]), row(state, [40, 90, 220])],
+        lo,
+        hi,
+        240,
+    )
+}
+
+fn write_report(
+    dir: &Path,
+    goal: &str,
+    metrics: &serde_json::Value,
+    pictures: &[(String, String)],
+) -> anyhow::Result<()> {
+    let per = metrics["per_grip"].as_array().cloned().unwrap_or_default();
+    let mut cds: Vec<f64> = vec![metrics["initial"]["cd"].as_f64().unwrap_or(0.0)];
+    cds.extend(per.iter().map(|g| g["cd"].as_f64().unwrap_or(0.0)));
+    let max = cds.iter().cloned().fold(1e-9, f64::max);
+    let (w, h) = (420.0, 160.0);
+    let pts: Vec<String> = cds
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let x = 20.0 + i as f64 * (w - 40.0) / (cds.len().max(2) - 1) as f64;
+            let y = h - 20.0 - c / max * (h - 40.0);
+            format!("{x:.1},{y:.1}")
+        })
+        .collect();
+    let mut html = format!(
+        "<!doctype html><html><head><meta charset=\"utf-8\"><title>clayform shape {goal}</title>\
+         <style>body{{font-family:sans-serif;margin:2em}}td{{padding:4px 10px}}img{{max-width:480px}}</style></head><body>\
+         <h1>clayform shape — {goal}</h1><p>planner {}, state {}, init {}, seed {}; {}</p>\
+         <h2>CD to the goal after each grip (mm)</h2>\
+         <svg width=\"{w}\" height=\"{h}\" style=\"border:1px solid #ccc\"><polyline fill=\"none\" stroke=\"#2a5ad8\" stroke-width=\"2\" points=\"{}\"/></svg>\
+         <table><tr><th>after grip</th><th>grip [x, y, z, rz, l]</th><th>EMD mm</th><th>CD mm</th><th>DCD</th><th>plan s</th></tr>\
+         <tr><td>0</td><td>—</td><td>{:.2}</td><td>{:.2}</td><td>{:.4}</td><td></td></tr>",
+        metrics["planner"].as_str().unwrap_or(""),
+        metrics["state"].as_str().unwrap_or(""),
+        metrics["init"].as_str().unwrap_or(""),
+        metrics["seed"],
+        metrics["stopped"].as_str().unwrap_or(""),
+        pts.join(" "),
+        metrics["initial"]["emd"].as_f64().unwrap_or(f64::NAN) * 1e3,
+        metrics["initial"]["cd"].as_f64().unwrap_or(f64::NAN) * 1e3,
+        metrics["initial"]["dcd"].as_f64().unwrap_or(f64::NAN),
+    );
+    for (i, g) in per.iter().enumerate() {
+        let grip: Vec<String> = g["grip"]
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .map(|v| format!("{:.3}", v.as_f64().unwrap_or(0.0)))
+                    .collect()
+            })
+            .unwrap_or_default();
+        html += &format!(
+            "<tr><td>{}</td><td>[{}]</td><td>{:.2}</td><td>{:.2}</td><td>{:.4}</td><td>{:.1}</td></tr>",
+            i + 1,
+            grip.join(", "),
+            g["emd"].as_f64().unwrap_or(f64::NAN) * 1e3,
+            g["cd"].as_f64().unwrap_or(f64::NAN) * 1e3,
+            g["dcd"].as_f64().unwrap_or(f64::NAN),
+            g["plan_seconds"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+    html += "</table><h2>Before each grip and at the end: top camera; goal (orange) and state (blue), top and side</h2>";
+    for (i, (top, panels)) in pictures.iter().enumerate() {
+        let label = if i + 1 == pictures.len() {
+            "final".to_string()
+        } else {
+            format!("before grip {}", i + 1)
+        };
+        html += &format!("<h3>{label}</h3><img src=\"{top}\"> <img src=\"{panels}\">");
+    }
+    html += "</body></html>\n";
+    let path: PathBuf = dir.join("report.html");
+    std::fs::write(&path, html).with_context(|| path.display().to_string())?;
+    Ok(())
+}
