@@ -219,7 +219,13 @@ struct Objective<'p, 'a> {
     // Outside the objective, which the executor owns and does not return from a failed run.
     timing: &'p RefCell<Timing>,
     best: &'p RefCell<Option<(f64, GripParams)>>,
+    /// No evaluation starts after this: a line search may need many, and argmin's own timeout
+    /// is checked only between iterations.
+    deadline: Instant,
 }
+
+/// The error an evaluation past the deadline ends the run with.
+const BUDGET_SPENT: &str = "planning budget spent";
 
 impl Objective<'_, '_> {
     fn eval(&self, u: &[f64]) -> std::result::Result<(f64, Vec<f64>), argmin::core::Error> {
@@ -227,6 +233,9 @@ impl Objective<'_, '_> {
             && cu.as_slice() == u
         {
             return Ok((*c, g.clone()));
+        }
+        if self.best.borrow().is_some() && Instant::now() >= self.deadline {
+            return Err(argmin::core::Error::msg(BUDGET_SPENT));
         }
         let (p, dp) = self.problem.bounds.params_of(u);
         let mut timing = self.timing.borrow_mut();
@@ -295,6 +304,7 @@ pub fn refine(
         cache: RefCell::new(None),
         timing: &timing,
         best: &best,
+        deadline,
     };
     let init = problem.bounds.free_of(&start);
     let left = deadline.saturating_duration_since(Instant::now());
@@ -311,8 +321,8 @@ pub fn refine(
             .run();
         match run {
             Ok(r) => iters = r.state().get_iter(),
-            // A failed line search (a flat or kinked loss) ends the run, not the plan: the
-            // best grip so far stands.
+            // The budget spent, or a failed line search (a flat or kinked loss), ends the run,
+            // not the plan: the best grip so far stands.
             Err(_) if best.borrow().is_some() => {}
             Err(e) => return Err(PlanError::Input(format!("L-BFGS: {e}"))),
         }

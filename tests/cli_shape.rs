@@ -1,0 +1,96 @@
+//! `clayform shape` as a user runs it (issue #8): one grip of the closed loop with the shipped
+//! model, its files, its scores checked against the `metrics` command, and bad input refused in
+//! one line.
+
+mod common;
+use common::{ok, one_line_error, run, s, tmp};
+
+#[test]
+fn one_grip_of_the_closed_loop() {
+    let out = tmp("cli-shape", "t");
+    let j = ok(&run(&[
+        "shape",
+        "--goal",
+        "T",
+        "--grips",
+        "1",
+        "--state",
+        "oracle",
+        "--plan-budget",
+        "1",
+        "--out",
+        s(&out),
+    ]));
+    assert_eq!(j["goal"], "letter T");
+    let per = j["per_grip"].as_array().unwrap();
+    assert_eq!(per.len(), 1);
+    assert_eq!(per[0]["grip"].as_array().unwrap().len(), 5);
+    for k in ["emd", "cd", "dcd", "plan_seconds"] {
+        assert!(per[0][k].as_f64().unwrap().is_finite(), "{k}: {j}");
+    }
+    // The file says what the JSON line says.
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(file["final_cd"], j["final_cd"]);
+    // The scores are the metrics command's distances between the final state (FPS of the
+    // particles) and the goal.
+    let m = ok(&run(&[
+        "metrics",
+        s(&out.join("final_particles_fps.npy")),
+        s(&out.join("goal.npy")),
+        "--alpha",
+        &j["dcd_alpha"].to_string(),
+        "--lambda",
+        "0.5",
+    ]));
+    let close = |a: &serde_json::Value, b: &serde_json::Value| {
+        (a.as_f64().unwrap() - b.as_f64().unwrap()).abs() < 1e-6
+    };
+    assert!(close(&m["cd"], &j["final_cd"]), "{m} vs {j}");
+    assert!(close(&m["emd"], &j["final_emd"]), "{m} vs {j}");
+    // The report and every picture it shows.
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let mut shown = 0;
+    for part in html.split("src=\"").skip(1) {
+        let name = part.split('"').next().unwrap();
+        assert!(out.join(name).is_file(), "{name}");
+        shown += 1;
+    }
+    assert!(shown >= 4, "{html}");
+}
+
+#[test]
+fn bad_input_is_refused_in_one_line() {
+    let out = tmp("cli-shape", "bad");
+    let o = s(&out);
+    let err = one_line_error(&run(&["shape", "--goal", "?", "--out", o]));
+    assert!(err.contains("unknown letter"), "{err}");
+    let err = one_line_error(&run(&["shape", "--goal", "nothing.txt", "--out", o]));
+    assert!(err.contains("not a letter or digit"), "{err}");
+    let err = one_line_error(&run(&[
+        "shape", "--goal", "X", "--state", "pred", "--out", o,
+    ]));
+    assert!(err.contains("occupancy network"), "{err}");
+    let err = one_line_error(&run(&[
+        "shape",
+        "--goal",
+        "X",
+        "--planner",
+        "cem",
+        "--out",
+        o,
+    ]));
+    assert!(err.contains("--planner cem"), "{err}");
+    let err = one_line_error(&run(&[
+        "shape",
+        "--goal",
+        "X",
+        "--models",
+        "no/such/dir",
+        "--out",
+        o,
+    ]));
+    assert!(err.contains("no/such/dir/dyn-ours.mpk"), "{err}");
+    // Nothing that looks like a finished run is left behind.
+    assert!(!out.join("metrics.json").exists());
+}
