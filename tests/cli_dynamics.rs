@@ -63,7 +63,8 @@ fn train_resume_and_eval() {
         "{err}"
     );
     let occ = ok(&run(&["occgt", s(&d), "--every", "5"]));
-    assert_eq!(occ["frames"], 3 * 5);
+    // One grip of 40 frames: frames 0, 5, …, 40 of each episode.
+    assert_eq!(occ["frames"], 3 * 9);
 
     let trained = ok(&train(
         &d,

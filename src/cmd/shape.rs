@@ -264,6 +264,47 @@ fn starts(
     Ok(out)
 }
 
+/// The grip of parameters `p`, its centre pulled toward the object's (in tenths of the way)
+/// until the gripper can execute it: an off-centre grip across a long diagonal opens the
+/// fingers wider than the open width, and that can put a finger outside the workspace, which
+/// the model knows nothing about.
+fn executable(
+    scene: &Scene,
+    particles: &[Point],
+    state: &[Point],
+    p: GripParams,
+    index: usize,
+) -> anyhow::Result<Grip> {
+    let n = state.len().max(1) as f64;
+    let (cx, cy) = state
+        .iter()
+        .fold((0.0, 0.0), |(x, y), q| (x + q.x / n, y + q.y / n));
+    let mut last = None;
+    for t in 0..=10 {
+        let f = t as f64 / 10.0;
+        let grip = Grip {
+            x: p[0] + f * (cx - p[0]),
+            y: p[1] + f * (cy - p[1]),
+            z: p[2],
+            rz: p[3].rem_euclid(std::f64::consts::PI),
+            l: p[4],
+        };
+        let width = grip.start_width(scene, particles);
+        match grip
+            .check(scene, index)
+            .and_then(|_| grip.check_start_width(scene, width, index))
+        {
+            Ok(()) => return Ok(grip),
+            Err(e) => last = Some(e),
+        }
+    }
+    Err(anyhow::anyhow!(
+        "grip {}: no executable grip near the plan: {}",
+        index + 1,
+        last.expect("tried")
+    ))
+}
+
 /// One grip of the run, as `metrics.json` lists it.
 #[derive(Clone, Debug, serde::Serialize)]
 struct GripRecord {
@@ -479,14 +520,13 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
             break;
         }
         pb.set_message(format!("grip {}: executing", k + 1));
-        let p = b.clamp(planned.grip);
-        let grip = Grip {
-            x: p[0],
-            y: p[1],
-            z: p[2],
-            rz: p[3].rem_euclid(std::f64::consts::PI),
-            l: p[4],
-        };
+        let grip = executable(
+            &scene,
+            &world.particles(),
+            &obs.state,
+            b.clamp(planned.grip),
+            k,
+        )?;
         // The callback never stops the grip early.
         let _ = world
             .sim

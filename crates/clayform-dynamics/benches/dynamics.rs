@@ -116,7 +116,8 @@ fn bench(c: &mut Criterion) {
     };
     let opts = TrainOptions {
         learning_rate: 1e-3,
-        horizon: 4,
+        // The cpu preset's: one step a sample.
+        horizon: 1,
         dcd: DcdParams {
             alpha: 255.0,
             lambda: 0.1,
@@ -125,7 +126,7 @@ fn bench(c: &mut Criterion) {
     };
     let mut model = Some(Dynamics::new(DynamicsConfig::new(Variant::Ours, 64), &ad));
     let mut optim = AdamConfig::new().init();
-    g.bench_function("training step (ours, 4-step unroll)", |b| {
+    g.bench_function("training step (ours, one step)", |b| {
         b.iter(|| {
             let (m, l) = train_step(
                 model.take().unwrap(),
