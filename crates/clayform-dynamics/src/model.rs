@@ -198,7 +198,7 @@ impl DynamicsConfig {
             finger_radius: 0.03,
             neighbours: 12,
             // The nearest two of a finger give its position and motion; all eleven in range
-            // made a fifth of the edges and the step over the 5 ms budget.
+            // made a fifth of the edges.
             finger_neighbours: 2,
             // A grip in eight steps (six closing, two opening): a finger moves 6-9 mm a step,
             // under the 15 mm edge radius, so that a step is a local push. (Ten-frame steps,

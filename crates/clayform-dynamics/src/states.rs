@@ -125,10 +125,9 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng, seq::SliceRandom};
 
-    #[test]
-    fn correspondence_follows_the_material() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
-        let base: Vec<Point> = (0..2000)
+    /// `n` random points in a 60 × 60 × 20 mm slab.
+    fn slab(rng: &mut impl Rng, n: usize) -> Vec<Point> {
+        (0..n)
             .map(|_| {
                 Point::new(
                     rng.gen_range(-0.03..0.03),
@@ -136,7 +135,13 @@ mod tests {
                     rng.gen_range(0.0..0.02),
                 )
             })
-            .collect();
+            .collect()
+    }
+
+    #[test]
+    fn correspondence_follows_the_material() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let base = slab(&mut rng, 2000);
         // Frame 1: the same material moved 0.3 mm. Listed in the same order, FPS picks the
         // same points and each node moves by exactly the shift.
         let shift = nalgebra::Vector3::new(0.0003, -0.0002, 0.0);
@@ -170,15 +175,7 @@ mod tests {
     #[test]
     fn advection_follows_the_particles() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let before: Vec<Point> = (0..5000)
-            .map(|_| {
-                Point::new(
-                    rng.gen_range(-0.03..0.03),
-                    rng.gen_range(-0.03..0.03),
-                    rng.gen_range(0.0..0.02),
-                )
-            })
-            .collect();
+        let before = slab(&mut rng, 5000);
         let nodes: Vec<Point> = before[..300].iter().map(|p| p * 0.9).collect();
         // A rigid shift moves every point by exactly the shift; a rotation about z by 0.05
         // rad, by the field's value at the point up to its variation over the neighbours.

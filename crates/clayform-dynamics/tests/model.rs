@@ -136,12 +136,9 @@ fn a_step_is_bounded_and_reaches_the_fingers() {
         g.iter().any(|v| v.abs() > 0.0),
         "no gradient to the fingers"
     );
-    // Wrong history length is refused.
-    assert!(
-        model
-            .step(std::slice::from_ref(&now), (&f0, &f1), None)
-            .is_err()
-    );
+    // A history of another length than the model's is refused.
+    let wrong = vec![now.clone(); model.config.history + 2];
+    assert!(model.step(&wrong, (&f0, &f1), None).is_err());
 }
 
 #[test]
