@@ -224,3 +224,91 @@ fn finger_steps_follow_the_simulator_and_differentiate() {
     let g: Vec<f32> = t.grad(&grads).unwrap().into_data().try_to_vec().unwrap();
     assert!((g[4] as f64 - 11.0 * grip[3].cos()).abs() < 1e-4, "{g:?}");
 }
+
+/// The MPC on a problem with a known answer: a fresh model (its network predicts no motion, so
+/// the rollout is the solid fingers' push alone) and, as the goal, that model's own prediction
+/// for a grip g*. From a start 6 mm off along the grip line, the gradient agrees with finite
+/// differences and L-BFGS lowers the loss and moves the grip toward g*.
+#[test]
+fn mpc_recovers_a_grip_from_its_own_prediction() {
+    use burn::tensor::Device;
+    use clayform_dynamics::{Dynamics, DynamicsConfig, Variant};
+    use clayform_geom::metrics::{DcdParams, LossWeights};
+    use clayform_plan::mpc::{Bounds, Problem, Timing, refine};
+    use clayform_plan::trajectory::FingerModel;
+
+    let device = Device::flex().autodiff();
+    let model = Dynamics::new(DynamicsConfig::new(Variant::NoCnn, 16), &device);
+    let state = block(0.05, 0.03, [0.0, 0.0]);
+    let fm = FingerModel {
+        radius: 0.0075,
+        length: 0.15,
+        closing_frames: 30,
+        opening_frames: 10,
+        stride: model.config.stride,
+        nodes: model.config.finger_nodes,
+        reach: model.config.finger_reach,
+    };
+    let start_width = |_: &[f64; 5]| 0.13;
+    let bounds = Bounds {
+        lo: [-0.03, -0.02, 0.078, 0.0, 0.017],
+        hi: [0.03, 0.02, 0.09, 0.0, 0.08],
+    };
+    // g*: across the block's short side (y), 10 mm off centre in x, closing to 20 mm.
+    let target = [0.01, 0.0, 0.08, std::f64::consts::FRAC_PI_2, 0.02];
+    let mut problem = Problem {
+        model: &model,
+        state: &state,
+        features: None,
+        goal: &state,
+        fingers: fm,
+        start_width: &start_width,
+        bounds,
+        dcd: DcdParams {
+            alpha: 255.0,
+            lambda: 0.1,
+        },
+        weights: LossWeights::PAPER,
+        device: &device,
+    };
+    let goal = problem.predict(&target).unwrap();
+    problem.goal = &goal;
+    let mut t = Timing::default();
+    let (at_target, _) = problem.loss(&target, false, &mut t).unwrap();
+    let start = [0.004, 0.0, 0.08, std::f64::consts::FRAC_PI_2, 0.02];
+    let (l0, g) = problem.loss(&start, true, &mut t).unwrap();
+    assert!(at_target < 0.05 * l0, "{at_target} vs {l0}");
+    // d loss / dx against central differences.
+    let h = 2e-4;
+    let fd = |i: usize| {
+        let (mut a, mut b) = (start, start);
+        a[i] += h;
+        b[i] -= h;
+        let (la, _) = problem.loss(&a, false, &mut Timing::default()).unwrap();
+        let (lb, _) = problem.loss(&b, false, &mut Timing::default()).unwrap();
+        (la - lb) / (2.0 * h)
+    };
+    let (gx, fx) = (g.unwrap()[0], fd(0));
+    assert!(
+        gx < 0.0 && fx < 0.0,
+        "moving toward g* lowers the loss: {gx} vs {fx}"
+    );
+    assert!(
+        (0.5..2.0).contains(&(gx / fx)),
+        "autodiff {gx} vs finite differences {fx}"
+    );
+    let r = refine(
+        &problem,
+        &start,
+        20,
+        std::time::Instant::now() + std::time::Duration::from_secs(30),
+    )
+    .unwrap();
+    assert!(r.loss < 0.5 * l0, "{} → {}", l0, r.loss);
+    assert!(
+        (r.grip[0] - target[0]).abs() < 0.5 * (start[0] - target[0]).abs(),
+        "{:?}",
+        r.grip
+    );
+    assert!(r.timing.evaluations > 1 && r.timing.backward > 0.0);
+}
