@@ -21,7 +21,7 @@ use clayform_dynamics::train::{
 use clayform_dynamics::{Dynamics, DynamicsConfig, GripSequence, StateMethod, Variant, Voxels};
 use clayform_geom::io::npy::{read_array_shaped, read_points, write_points_f32};
 use clayform_geom::metrics::DcdParams;
-use clayform_geom::{Camera, GridSpec, Point, farthest_point_sampling};
+use clayform_geom::{Camera, GridSpec, Point, farthest_points};
 use clayform_occgt::OccGtConfig;
 use rayon::prelude::*;
 
@@ -278,10 +278,7 @@ fn sequences(
                 .then(|| read_points(&ds.frame_dir(e, f).join(PARTICLES)))
                 .transpose()?;
             let t = match (&particles, truth) {
-                (Some(p), true) => {
-                    let idx = farthest_point_sampling(p, config.points, 0)?;
-                    Some(idx.into_iter().map(|i| p[i]).collect())
-                }
+                (Some(p), true) => Some(farthest_points(p, config.points)?),
                 _ => None,
             };
             pb.inc(1);
@@ -515,12 +512,14 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
         for (n, &(i, j)) in samples.iter().enumerate() {
             // Each sample under one of the square's eight symmetries (plasticine on a plane
             // deforms the same under all of them): eight times the grips to learn from.
+            let image;
             let seq = if record.augment {
-                seqs[i].symmetric(symmetry(opts.seed, epoch, n))
+                image = seqs[i].symmetric(symmetry(opts.seed, epoch, n));
+                &image
             } else {
-                seqs[i].clone()
+                &seqs[i]
             };
-            let (m, l) = train_step(model, &mut optim, (&seq, j), &opts, &spec, &device)?;
+            let (m, l) = train_step(model, &mut optim, (seq, j), &opts, &spec, &device)?;
             model = m;
             sum += l;
             pb.set_message(format!("loss {:.5}", sum / (n + 1) as f64));

@@ -417,8 +417,7 @@ pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
                 .join(frame_dir(j.frame))
                 .join(PARTICLES);
             let particles = clayform_geom::io::npy::read_points(&path)?;
-            let idx = clayform_geom::farthest_point_sampling(&particles, s.len(), 0)?;
-            let truth: Vec<clayform_geom::Point> = idx.into_iter().map(|i| particles[i]).collect();
+            let truth = clayform_geom::farthest_points(&particles, s.len())?;
             Ok(distances(s, &truth, params)?)
         })
         .collect::<anyhow::Result<Vec<_>>>()?;

@@ -14,7 +14,7 @@ use clayform_dynamics::{Dynamics, Variant, Voxels, file};
 use clayform_geom::io::npy::{read_points, write_points_f32};
 use clayform_geom::io::png::write_rgb;
 use clayform_geom::metrics::{DcdParams, LossWeights, distances};
-use clayform_geom::{Camera, GridSpec, Point, farthest_point_sampling};
+use clayform_geom::{Camera, GridSpec, Point, farthest_points};
 use clayform_occgt::OccGtConfig;
 use clayform_occgt::segment::View;
 use clayform_plan::init::{InitParams, shape_based};
@@ -22,7 +22,7 @@ use clayform_plan::mpc::{
     Bounds, Cem, GripParams, PlanOptions, Problem, Timing, cem, plan, refine,
 };
 use clayform_plan::trajectory::FingerModel;
-use clayform_render::{Renderer, SceneState, Surface};
+use clayform_render::{Renderer, RgbdView, SceneState, Surface};
 use clayform_sim::{Grip, Scene, Simulator};
 use rand::{Rng, SeedableRng};
 use serde_json::json;
@@ -50,8 +50,7 @@ fn resolve_goal(spec: &str, scene: &Scene) -> anyhow::Result<(String, Vec<Point>
             if p.len() < K {
                 anyhow::bail!("--goal {spec}: {} points, need at least {K}", p.len());
             }
-            let idx = farthest_point_sampling(&p, K, 0)?;
-            Ok((spec.to_string(), idx.into_iter().map(|i| p[i]).collect()))
+            Ok((spec.to_string(), farthest_points(&p, K)?))
         }
         Some("png") => {
             let (name, goal, _) = make(scene, &Shape::Png(path.into()), None, None, [0.0, 0.0], K)?;
@@ -88,19 +87,10 @@ impl World {
         self.sim.particles()
     }
 
-    fn truth(&self) -> anyhow::Result<Vec<Point>> {
-        let p = self.particles();
-        let idx = farthest_point_sampling(&p, K, 0)?;
-        Ok(idx.into_iter().map(|i| p[i]).collect())
-    }
-
-    /// The object as `method` sees it (`oracle`: the particles; `gt`: the six RGB-D views →
-    /// the occupancy pipeline; `crop`: the four upper views → RoboCraft's points), and the
-    /// CNN's voxels if `voxels`.
-    fn observe(&self, method: &str, voxels: bool, k: usize) -> anyhow::Result<Observation> {
-        let particles = self.particles();
+    /// The object's surface and the cameras' views of it, with the noise of observation `k`.
+    fn render(&self, particles: &[Point], k: usize) -> (Surface, Vec<RgbdView>) {
         let surface = Surface::from_particles(
-            &particles,
+            particles,
             self.particle_volume,
             self.renderer.config().surface_cell,
         );
@@ -113,6 +103,26 @@ impl World {
             .map(|c| self.seed.wrapping_mul(1_000_003) ^ ((k as u64) << 8) ^ c)
             .collect();
         let views = self.renderer.render(&scene, Some(&seeds));
+        (surface, views)
+    }
+
+    /// The top camera's image of observation `k` (pictures only: no state is made).
+    fn top_image(&self, k: usize) -> clayform_geom::io::png::RgbImage {
+        let (_, mut views) = self.render(&self.particles(), k);
+        views.swap_remove(self.upper[0]).rgb
+    }
+
+    /// FPS of the particles: what every score is against.
+    fn truth(&self) -> anyhow::Result<Vec<Point>> {
+        Ok(farthest_points(&self.particles(), K)?)
+    }
+
+    /// The object as `method` sees it (`oracle`: the particles; `gt`: the six RGB-D views →
+    /// the occupancy pipeline; `crop`: the four upper views → RoboCraft's points), and the
+    /// CNN's voxels if `voxels`.
+    fn observe(&self, method: &str, voxels: bool, k: usize) -> anyhow::Result<Observation> {
+        let particles = self.particles();
+        let (surface, views) = self.render(&particles, k);
         let top = views[self.upper[0]].rgb.clone();
         let spec = GridSpec::occupancy();
         let all: Vec<View<'_>> = views
@@ -127,7 +137,6 @@ impl World {
         let occ = || clayform_occgt::occupancy_gt(&all, &[], &self.cfg, &spec, None);
         let (state, grid) = match method {
             "oracle" => {
-                let idx = farthest_point_sampling(&particles, K, 0)?;
                 let grid = voxels.then(|| {
                     let o = clayform_render::occupancy_oracle(
                         &spec,
@@ -148,7 +157,7 @@ impl World {
                         .collect();
                     (o.data, rgb)
                 });
-                (idx.into_iter().map(|i| particles[i]).collect(), grid)
+                (farthest_points(&particles, K)?, grid)
             }
             "gt" => {
                 let o = occ().context("the occupancy pipeline")?;
@@ -188,8 +197,8 @@ impl World {
 }
 
 /// The bounds the planner searches: the centre over the object's footprint, the finger tips
-/// at 5–40 % of its height (the range the model was trained on), the fingers from touching to
-/// the open width.
+/// at 5–40 % of its height (the range the model was trained on), the fingers from `min_gap`
+/// apart to 60 % of the open width.
 fn bounds(scene: &Scene, state: &[Point], min_gap: f64) -> Bounds {
     let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
     for p in state {
@@ -481,17 +490,14 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
                 };
                 let (best, _) = cem(&problem, search, &mut rng, &mut timing)?;
                 let r = refine(&problem, &best, args.iterations, end)?;
-                let mut t = r.timing;
-                t.evaluations += timing.evaluations;
-                t.forward += timing.forward;
-                t.total = t0.elapsed().as_secs_f64();
-                t.other = (t.total - t.forward - t.backward).max(0.0);
+                timing.add(&r.timing);
+                timing.close(t0);
                 clayform_plan::mpc::Plan {
                     grip: r.grip,
                     loss: r.loss,
                     rest_loss: problem.rest_loss()?,
                     starts: 1,
-                    timing: t,
+                    timing,
                 }
             }
             _ => {
@@ -546,18 +552,18 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
         pb.inc(1);
     }
     pb.finish_and_clear();
-    let last = world.observe(method, false, args.grips)?;
     let top = "final_top.png".to_string();
-    write_rgb(&args.out.join(&top), &last.top)?;
+    write_rgb(&args.out.join(&top), &world.top_image(args.grips))?;
     let panels = "final_state.png".to_string();
-    write_state_panels(&args.out.join(&panels), &world.truth()?, &goal)?;
+    let final_truth = world.truth()?;
+    write_state_panels(&args.out.join(&panels), &final_truth, &goal)?;
     pictures.push((top, panels));
     let final_d = records.last().map(|r| (r.emd, r.cd, r.dcd)).unwrap_or((
         initial.emd.unwrap_or(f64::NAN),
         initial.cd,
         initial.dcd,
     ));
-    write_points_f32(&args.out.join("final_particles_fps.npy"), &world.truth()?)?;
+    write_points_f32(&args.out.join("final_particles_fps.npy"), &final_truth)?;
     let metrics = json!({
         "goal": goal_name,
         "final_emd": final_d.0,

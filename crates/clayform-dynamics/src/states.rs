@@ -2,7 +2,7 @@
 //! nodes.
 
 use clayform_geom::metrics::emd;
-use clayform_geom::{Capsule, GeomError, Point, PointIndex, farthest_point_sampling};
+use clayform_geom::{Capsule, GeomError, Point, PointIndex, farthest_points};
 
 /// The object nodes of consecutive frames of one episode: `frames[t][i]` and `frames[t + 1][i]`
 /// are the same material point as far as optimal transport can tell. Each frame's set is FPS
@@ -17,8 +17,7 @@ pub fn object_states(voxels: &[Vec<Point>], k: usize) -> Result<Vec<Vec<Point>>,
                 v.len()
             )));
         }
-        let idx = farthest_point_sampling(v, k, 0)?;
-        sampled.push(idx.into_iter().map(|i| v[i]).collect());
+        sampled.push(farthest_points(v, k)?);
     }
     correspond(sampled)
 }
@@ -162,8 +161,7 @@ mod tests {
             a.iter().zip(b).map(|(p, q)| (q - p).norm()).sum::<f64>() / a.len() as f64
         };
         let matched = jump(&s[0], &s[1]);
-        let idx = farthest_point_sampling(&shuffled, 300, 0).unwrap();
-        let unordered: Vec<Point> = idx.iter().map(|&i| shuffled[i]).collect();
+        let unordered = farthest_points(&shuffled, 300).unwrap();
         let raw = jump(&s[0], &unordered);
         assert!(matched < 0.005 && matched < raw / 5.0, "{matched} vs {raw}");
         let err = object_states(&[base[..100].to_vec()], 300)

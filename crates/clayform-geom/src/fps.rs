@@ -9,6 +9,18 @@ use rayon::prelude::*;
 use crate::error::{GeomError, Result};
 use crate::math::{Point, Real};
 
+/// The `k` points that [`farthest_point_sampling`] picks from `points` (start index 0), in
+/// sampling order: a state, a goal or a truth set of `k` points.
+///
+/// # Errors
+/// As [`farthest_point_sampling`].
+pub fn farthest_points(points: &[Point], k: usize) -> Result<Vec<Point>> {
+    Ok(farthest_point_sampling(points, k, 0)?
+        .into_iter()
+        .map(|i| points[i])
+        .collect())
+}
+
 /// Picks `k` distinct indices of `points` by farthest point sampling, starting at `start`.
 ///
 /// # Errors

@@ -31,7 +31,7 @@ pub mod voxel;
 pub use camera::{Camera, Intrinsics, Projection};
 pub use capsule::Capsule;
 pub use error::{GeomError, Result};
-pub use fps::farthest_point_sampling;
+pub use fps::{farthest_point_sampling, farthest_points};
 pub use kdtree::PointIndex;
 pub use math::{Isometry, Point, Real, Vector};
 pub use pointcloud::PointCloud;

@@ -1,6 +1,6 @@
 //! Farthest point sampling against a brute-force reimplementation of its definition.
 
-use clayform_geom::{Point, farthest_point_sampling};
+use clayform_geom::{Point, farthest_point_sampling, farthest_points};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -59,6 +59,9 @@ fn large_sets_take_the_parallel_path_with_the_same_answer() {
         .collect();
     let ours = farthest_point_sampling(&pts, 12, 0).unwrap();
     assert_eq!(ours, brute(&pts, 12, 0));
+    // The points themselves, in the same order.
+    let picked: Vec<Point> = brute(&pts, 12, 0).into_iter().map(|i| pts[i]).collect();
+    assert_eq!(farthest_points(&pts, 12).unwrap(), picked);
 }
 
 #[test]

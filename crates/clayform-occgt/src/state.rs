@@ -2,7 +2,7 @@
 //! from this pipeline's occupancy (`occ-gt`) or from RoboCraft's and RoboCook's point-cloud
 //! methods on the four upper RGB-D views (`crop`, `patch`, `surface`).
 
-use clayform_geom::{Capsule, Point, PointIndex, farthest_point_sampling};
+use clayform_geom::{Capsule, Point, PointIndex, farthest_points};
 
 use crate::config::OccGtConfig;
 use crate::error::{OccGtError, Result};
@@ -33,9 +33,7 @@ fn fps(points: &[Point], k: usize) -> Result<Vec<Point>> {
             points.len()
         )));
     }
-    let idx =
-        farthest_point_sampling(points, k, 0).map_err(|e| OccGtError::Input(e.to_string()))?;
-    Ok(idx.into_iter().map(|i| points[i]).collect())
+    farthest_points(points, k).map_err(|e| OccGtError::Input(e.to_string()))
 }
 
 /// RoboCraft's reconstruction shared by `crop` and `patch`: the views fused, cropped to the

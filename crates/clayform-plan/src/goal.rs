@@ -3,7 +3,7 @@
 //! two-layer stamps.
 
 use clayform_geom::io::png::RgbImage;
-use clayform_geom::{Point, farthest_point_sampling};
+use clayform_geom::{Point, farthest_points};
 
 use crate::{PlanError, Result};
 
@@ -230,8 +230,7 @@ fn layered(
             dense.len()
         )));
     }
-    let idx = farthest_point_sampling(&dense, k, 0)?;
-    Ok(idx.into_iter().map(|i| dense[i]).collect())
+    Ok(farthest_points(&dense, k)?)
 }
 
 /// The paper's two-layer stamp: a square of side `place.size` from the plane to `h1`, and on

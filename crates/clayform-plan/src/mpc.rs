@@ -117,10 +117,17 @@ pub struct Timing {
 }
 
 impl Timing {
-    fn add(&mut self, o: &Timing) {
+    /// Adds `o`'s evaluations and their forward and backward time.
+    pub fn add(&mut self, o: &Timing) {
         self.evaluations += o.evaluations;
         self.forward += o.forward;
         self.backward += o.backward;
+    }
+
+    /// Ends the account of a plan begun at `t0`: the total, and the rest of it as `other`.
+    pub fn close(&mut self, t0: Instant) {
+        self.total = t0.elapsed().as_secs_f64();
+        self.other = (self.total - self.forward - self.backward).max(0.0);
     }
 }
 
@@ -199,12 +206,7 @@ fn grip_tensor(p: &GripParams, device: &Device) -> Tensor<1> {
 }
 
 fn scalar(t: &Tensor<1>) -> Result<f64> {
-    let v: Vec<f32> = t
-        .to_data()
-        .convert::<f32>()
-        .try_to_vec::<f32>()
-        .map_err(|e| PlanError::Input(format!("{e:?}")))?;
-    Ok(v[0] as f64)
+    clayform_dynamics::train::scalar(t).map_err(|e| PlanError::Input(e.to_string()))
 }
 
 /// Free variables, their normalised loss and its gradient.
@@ -329,8 +331,7 @@ pub fn refine(
     }
     let (loss, grip) = best.borrow().expect("the start was evaluated");
     let mut timing = *timing.borrow();
-    timing.total = t0.elapsed().as_secs_f64();
-    timing.other = (timing.total - timing.forward - timing.backward).max(0.0);
+    timing.close(t0);
     Ok(Refined {
         grip,
         loss,
@@ -384,8 +385,7 @@ pub fn plan(problem: &Problem<'_>, starts: &[GripParams], opts: PlanOptions) -> 
         }
     }
     let best = best.expect("at least one start");
-    timing.total = t0.elapsed().as_secs_f64();
-    timing.other = (timing.total - timing.forward - timing.backward).max(0.0);
+    timing.close(t0);
     Ok(Plan {
         grip: best.grip,
         loss: best.loss,
