@@ -62,35 +62,23 @@ fn one_grip_of_the_closed_loop() {
 #[test]
 fn bad_input_is_refused_in_one_line() {
     let out = tmp("cli-shape", "bad");
-    let o = s(&out);
-    let err = one_line_error(&run(&["shape", "--goal", "?", "--out", o]));
-    assert!(err.contains("unknown letter"), "{err}");
-    let err = one_line_error(&run(&["shape", "--goal", "nothing.txt", "--out", o]));
-    assert!(err.contains("not a letter or digit"), "{err}");
-    let err = one_line_error(&run(&[
-        "shape", "--goal", "X", "--state", "pred", "--out", o,
-    ]));
-    assert!(err.contains("occupancy network"), "{err}");
-    let err = one_line_error(&run(&[
-        "shape",
-        "--goal",
-        "X",
-        "--planner",
-        "cem",
-        "--out",
-        o,
-    ]));
-    assert!(err.contains("--planner cem"), "{err}");
-    let err = one_line_error(&run(&[
-        "shape",
-        "--goal",
-        "X",
-        "--models",
-        "no/such/dir",
-        "--out",
-        o,
-    ]));
-    assert!(err.contains("no/such/dir/dyn-ours.mpk"), "{err}");
+    // `clayform shape ARGS --out DIR` fails with one line containing `want`.
+    let refused = |args: &[&str], want: &str| {
+        let all: Vec<&str> = std::iter::once("shape")
+            .chain(args.iter().copied())
+            .chain(["--out", s(&out)])
+            .collect();
+        let err = one_line_error(&run(&all));
+        assert!(err.contains(want), "{err}");
+    };
+    refused(&["--goal", "?"], "unknown letter");
+    refused(&["--goal", "nothing.txt"], "not a letter or digit");
+    refused(&["--goal", "X", "--state", "pred"], "occupancy network");
+    refused(&["--goal", "X", "--planner", "cem"], "--planner cem");
+    refused(
+        &["--goal", "X", "--models", "no/such/dir"],
+        "no/such/dir/dyn-ours.mpk",
+    );
     // Nothing that looks like a finished run is left behind.
     assert!(!out.join("metrics.json").exists());
 }
