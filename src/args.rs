@@ -43,6 +43,9 @@ pub enum Command {
     /// Shape the object into a goal: observe, plan a grip by MPC through the learned dynamics,
     /// execute it in the simulator, re-plan (writes metrics.json, report.html and pictures).
     Shape(ShapeArgs),
+    /// Write a rig file for `shape --robot ros` with the scene's cameras as the calibration
+    /// (a template for a real rig; the rig of a robot that replays a simulated dataset).
+    Rig(RigArgs),
     /// Benchmarks of the pipeline's stages.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -417,6 +420,27 @@ pub struct ShapeArgs {
     /// L-BFGS iterations per start.
     #[arg(long, default_value_t = 15)]
     pub iterations: u64,
+    /// The world: sim (the simulator and its rendered cameras) or ros (a real robot and
+    /// cameras over ROS 1, docs/ROS.md).
+    #[arg(long, default_value = "sim")]
+    pub robot: String,
+    /// The ROS master of `--robot ros` (default: $ROS_MASTER_URI, else http://127.0.0.1:11311).
+    #[arg(long)]
+    pub ros_master: Option<String>,
+    /// The rig of `--robot ros`: camera topics and extrinsics, grip topics (docs/ROS.md).
+    #[arg(long, default_value = "configs/rig.toml")]
+    pub rig: PathBuf,
+}
+
+/// `clayform rig`.
+#[derive(Debug, clap::Args)]
+pub struct RigArgs {
+    /// Scene whose cameras the rig lists (a TOML file or a built-in name).
+    #[arg(long, default_value = "tabletop")]
+    pub scene: String,
+    /// Output rig file.
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 fn parse_ratio(s: &str) -> Result<f64, String> {

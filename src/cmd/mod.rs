@@ -7,6 +7,7 @@ mod fps;
 mod goal;
 mod metrics;
 mod occgt;
+mod rig;
 mod shape;
 mod sim;
 
@@ -28,6 +29,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Train(crate::args::TrainCommand::Dynamics(a)) => dynamics::train(a),
         Command::Goal(a) => goal::run(a),
         Command::Shape(a) => shape::run(a),
+        Command::Rig(a) => rig::run(a),
         Command::Bench(crate::args::BenchCommand::Sim(a)) => bench::sim(a),
     }
 }

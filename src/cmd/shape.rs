@@ -3,7 +3,6 @@
 //! execute it, re-observe, re-plan; stop when a grip no longer helps or the budget of grips is
 //! spent. Scores against the goal come from the simulator's particles, whatever the planner saw.
 
-use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -13,8 +12,8 @@ use clayform_data::DatasetSpec;
 use clayform_dynamics::{Dynamics, Variant, Voxels, file};
 use clayform_geom::io::npy::{read_points, write_points_f32};
 use clayform_geom::io::png::write_rgb;
-use clayform_geom::metrics::{DcdParams, LossWeights, distances};
-use clayform_geom::{Camera, GridSpec, Point, farthest_points};
+use clayform_geom::metrics::{DcdParams, LossWeights, SetDistances, distances};
+use clayform_geom::{GridSpec, Point, farthest_points};
 use clayform_occgt::OccGtConfig;
 use clayform_occgt::segment::View;
 use clayform_plan::init::{InitParams, shape_based};
@@ -22,7 +21,10 @@ use clayform_plan::mpc::{
     Bounds, Cem, GripParams, PlanOptions, Problem, Timing, cem, plan, refine,
 };
 use clayform_plan::trajectory::FingerModel;
-use clayform_render::{Renderer, RgbdView, SceneState, Surface};
+use clayform_robot::rig::Rig;
+use clayform_robot::ros::{FingerGeometry, RosRig};
+use clayform_robot::sim::SimWorld;
+use clayform_robot::{CameraFrame, Cameras, Capture, Robot};
 use clayform_sim::{Grip, Scene, Simulator};
 use rand::{Rng, SeedableRng};
 use serde_json::json;
@@ -70,86 +72,71 @@ struct Observation {
     top: clayform_geom::io::png::RgbImage,
 }
 
-/// The simulated world with its cameras.
-struct World {
-    sim: Simulator,
-    renderer: Renderer,
-    cameras: Vec<Camera>,
-    upper: Vec<usize>,
-    cfg: OccGtConfig,
-    particle_volume: f64,
-    color: [u8; 3],
-    seed: u64,
+/// The world a run acts on: the simulator, or a real rig over ROS.
+enum World {
+    Sim(Box<SimWorld>),
+    Ros(Box<RosRig>),
 }
 
 impl World {
-    fn particles(&self) -> Vec<Point> {
-        self.sim.particles()
+    fn robot(&mut self) -> &mut dyn Robot {
+        match self {
+            World::Sim(w) => w.as_mut(),
+            World::Ros(r) => r.as_mut(),
+        }
     }
 
-    /// The object's surface and the cameras' views of it, with the noise of observation `k`.
-    fn render(&self, particles: &[Point], k: usize) -> (Surface, Vec<RgbdView>) {
-        let surface = Surface::from_particles(
-            particles,
-            self.particle_volume,
-            self.renderer.config().surface_cell,
-        );
-        let scene = SceneState {
-            surface: &surface,
-            color: self.color,
-            fingers: &[],
+    fn cameras(&mut self) -> &mut dyn Cameras {
+        match self {
+            World::Sim(w) => w.as_mut(),
+            World::Ros(r) => r.as_mut(),
+        }
+    }
+
+    /// The simulator's particles (the truth), where there is a simulator.
+    fn particles(&self) -> Option<Vec<Point>> {
+        match self {
+            World::Sim(w) => Some(w.sim.particles()),
+            World::Ros(_) => None,
+        }
+    }
+
+    /// The object as `method` sees it in `capture` (`oracle`: the simulator's particles; `gt`:
+    /// the RGB-D views → the occupancy pipeline; `crop`: the upper views → RoboCraft's points),
+    /// and the CNN's voxels if `voxels`.
+    fn observe(
+        &self,
+        capture: &Capture,
+        method: &str,
+        voxels: bool,
+        cfg: &OccGtConfig,
+    ) -> anyhow::Result<Observation> {
+        let frames = &capture.frames;
+        let upper: Vec<usize> = (0..frames.len())
+            .filter(|&c| frames[c].camera.centre().z > 0.0)
+            .collect();
+        let Some(&top_index) = upper.first() else {
+            anyhow::bail!("no camera looks down at the object (all are below the plane)");
         };
-        let seeds: Vec<u64> = (0..self.cameras.len() as u64)
-            .map(|c| self.seed.wrapping_mul(1_000_003) ^ ((k as u64) << 8) ^ c)
-            .collect();
-        let views = self.renderer.render(&scene, Some(&seeds));
-        (surface, views)
-    }
-
-    /// The top camera's image of observation `k` (pictures only: no state is made).
-    fn top_image(&self, k: usize) -> clayform_geom::io::png::RgbImage {
-        let (_, mut views) = self.render(&self.particles(), k);
-        views.swap_remove(self.upper[0]).rgb
-    }
-
-    /// FPS of the particles: what every score is against.
-    fn truth(&self) -> anyhow::Result<Vec<Point>> {
-        Ok(farthest_points(&self.particles(), K)?)
-    }
-
-    /// The object as `method` sees it (`oracle`: the particles; `gt`: the six RGB-D views →
-    /// the occupancy pipeline; `crop`: the four upper views → RoboCraft's points), and the
-    /// CNN's voxels if `voxels`.
-    fn observe(&self, method: &str, voxels: bool, k: usize) -> anyhow::Result<Observation> {
-        let particles = self.particles();
-        let (surface, views) = self.render(&particles, k);
-        let top = views[self.upper[0]].rgb.clone();
+        let top = frames[top_index].rgb.clone();
         let spec = GridSpec::occupancy();
-        let all: Vec<View<'_>> = views
-            .iter()
-            .zip(&self.cameras)
-            .map(|(v, camera)| View {
-                camera,
-                rgb: &v.rgb,
-                depth: &v.depth,
-            })
-            .collect();
-        let occ = || clayform_occgt::occupancy_gt(&all, &[], &self.cfg, &spec, None);
-        let (state, grid) = match method {
-            "oracle" => {
+        let all = views(frames, method)?;
+        let occ = || clayform_occgt::occupancy_gt(&all, &capture.fingers, cfg, &spec, None);
+        let (state, grid) = match (method, self) {
+            ("oracle", World::Sim(w)) => {
                 let grid = voxels.then(|| {
                     let o = clayform_render::occupancy_oracle(
                         &spec,
-                        &surface,
+                        &w.surface(),
                         &[],
-                        self.renderer.config().plane_size,
+                        w.renderer().config().plane_size,
                     );
                     let rgb: Vec<u8> = o
                         .data
                         .iter()
                         .flat_map(|&c| {
                             if c == clayform_occgt::class::PLASTICINE {
-                                self.color
+                                w.color()
                             } else {
                                 [0; 3]
                             }
@@ -157,17 +144,21 @@ impl World {
                         .collect();
                     (o.data, rgb)
                 });
-                (farthest_points(&particles, K)?, grid)
+                (farthest_points(&w.sim.particles(), K)?, grid)
             }
-            "gt" => {
+            ("oracle", World::Ros(_)) => {
+                anyhow::bail!(
+                    "--state oracle needs the simulator's particles: use --state gt with --robot ros"
+                )
+            }
+            ("gt", _) => {
                 let o = occ().context("the occupancy pipeline")?;
                 let s = clayform_occgt::state::occupancy_state(&spec, &o.classes, K)
                     .context("the observed occupancy")?;
                 (s, voxels.then_some((o.classes, o.rgb)))
             }
-            "crop" => {
-                let upper: Vec<View<'_>> = self
-                    .upper
+            ("crop", _) => {
+                let up: Vec<View<'_>> = upper
                     .iter()
                     .map(|&c| View {
                         camera: all[c].camera,
@@ -175,8 +166,9 @@ impl World {
                         depth: all[c].depth,
                     })
                     .collect();
-                let raw = clayform_occgt::state::robocraft_points(&upper, &[], &self.cfg, 0.0015)
-                    .context("RoboCraft's points")?;
+                let raw =
+                    clayform_occgt::state::robocraft_points(&up, &capture.fingers, cfg, 0.0015)
+                        .context("RoboCraft's points")?;
                 let s = clayform_occgt::state::crop_state(&raw, K).context("the crop state")?;
                 let grid = if voxels {
                     let o = occ().context("the occupancy pipeline")?;
@@ -186,7 +178,7 @@ impl World {
                 };
                 (s, grid)
             }
-            other => anyhow::bail!("state method `{other}`"),
+            (other, _) => anyhow::bail!("state method `{other}`"),
         };
         Ok(Observation {
             state,
@@ -194,6 +186,29 @@ impl World {
             top,
         })
     }
+}
+
+/// The RGB-D views of a capture for the occupancy pipeline (the oracle needs none).
+fn views<'a>(frames: &'a [CameraFrame], method: &str) -> anyhow::Result<Vec<View<'a>>> {
+    if method == "oracle" {
+        return Ok(Vec::new());
+    }
+    frames
+        .iter()
+        .map(|f| {
+            let depth = f.depth.as_ref().ok_or_else(|| {
+                anyhow::anyhow!(
+                    "camera `{}` has no depth stream: --state gt needs RGB-D cameras (give it a depth topic in the rig)",
+                    f.name
+                )
+            })?;
+            Ok(View {
+                camera: &f.camera,
+                rgb: &f.rgb,
+                depth,
+            })
+        })
+        .collect()
 }
 
 /// The bounds the planner searches: the centre over the object's footprint, the finger tips
@@ -322,6 +337,8 @@ struct GripRecord {
     cd: f64,
     dcd: f64,
     plan_seconds: f64,
+    /// Seconds the robot (or simulator) took to execute it.
+    robot_seconds: f64,
     predicted_loss: f64,
     rest_loss: f64,
     timing: Timing,
@@ -372,25 +389,31 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
             std::fs::remove_file(&p).with_context(|| p.display().to_string())?;
         }
     }
-    let renderer = spec.renderer()?;
-    let cameras: Vec<Camera> = renderer
-        .cameras()
-        .iter()
-        .map(|c| c.camera.clone())
-        .collect();
-    let upper: Vec<usize> = (0..cameras.len())
-        .filter(|&c| cameras[c].centre().z > 0.0)
-        .collect();
-    let object = &scene.object;
-    let mut world = World {
-        sim: Simulator::new(scene.clone()),
-        renderer,
-        cameras,
-        upper,
-        cfg,
-        particle_volume: object.shape.area() * object.shape.height() / object.particles as f64,
-        color: clayform_sim::sampling::parse_color(&scene.material.color).unwrap_or([40, 90, 210]),
-        seed: args.seed,
+    let mut world = match args.robot.as_str() {
+        "sim" => World::Sim(Box::new(SimWorld::new(
+            Simulator::new(scene.clone()),
+            spec.renderer()?,
+            args.seed,
+        ))),
+        "ros" => {
+            if method == "oracle" {
+                anyhow::bail!(
+                    "--state oracle needs the simulator's particles: use --state gt with --robot ros"
+                );
+            }
+            let rig = Rig::load(&args.rig).context("--rig")?;
+            let master = args
+                .ros_master
+                .clone()
+                .or_else(|| std::env::var("ROS_MASTER_URI").ok())
+                .unwrap_or_else(|| "http://127.0.0.1:11311".into());
+            let geometry = FingerGeometry {
+                radius: scene.fingers.radius,
+                length: scene.fingers.length,
+            };
+            World::Ros(Box::new(RosRig::connect(&master, rig, geometry)?))
+        }
+        other => anyhow::bail!("--robot {other}: expected sim or ros"),
     };
     let eval_dcd = DcdParams {
         alpha: scaled_alpha(&scene, 500.0),
@@ -409,161 +432,56 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
         nodes: model.config.finger_nodes,
         reach: model.config.finger_reach,
     };
-    let min_gap = spec.generate.min_gap;
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
-    let score = |w: &World| -> anyhow::Result<clayform_geom::metrics::SetDistances> {
-        Ok(distances(&w.truth()?, &goal, eval_dcd)?)
-    };
     write_points_f32(&args.out.join("goal.npy"), &goal)?;
-    let initial = score(&world)?;
-    let mut records: Vec<GripRecord> = Vec::new();
-    let mut pictures: Vec<(String, String)> = Vec::new();
-    let mut stop_reason = format!("{} grips done", args.grips);
-    let pb = progress::bar(args.grips as u64, "shape");
-    let t_run = Instant::now();
-    for k in 0..args.grips {
-        pb.set_message(format!("grip {}: observing", k + 1));
-        let obs = world.observe(method, variant.uses_cnn(), k)?;
-        let top = format!("grip{k}_before_top.png");
-        write_rgb(&args.out.join(&top), &obs.top)?;
-        let panels = format!("grip{k}_before_state.png");
-        write_state_panels(&args.out.join(&panels), &obs.state, &goal)?;
-        pictures.push((top, panels));
-        pb.set_message(format!("grip {}: planning", k + 1));
-        let t0 = Instant::now();
-        let spec_grid = GridSpec::occupancy();
-        let features = match &obs.voxels {
-            Some(v) => model.voxel_features(v, &obs.state, &spec_grid, &device)?,
-            None => None,
-        };
-        let b = bounds(&scene, &obs.state, min_gap);
-        let state_pts = obs.state.clone();
-        let sw_scene = scene.clone();
-        let start_width = move |p: &GripParams| {
-            Grip {
-                x: p[0],
-                y: p[1],
-                z: p[2],
-                rz: p[3],
-                l: p[4],
-            }
-            .start_width(&sw_scene, &state_pts)
-        };
-        let problem = Problem {
-            model: &model,
-            state: &obs.state,
-            features,
-            goal: &goal,
-            fingers: fm,
-            start_width: &start_width,
-            bounds: b,
-            dcd: plan_dcd,
-            weights: LossWeights::PAPER,
-            device: &device,
-        };
-        let planned = match variant {
-            Variant::Robocraft => {
-                // RoboCraft's planner: sampling and CEM over the whole box, then a gradient
-                // refinement of the best sample, in the same budget.
-                let mut timing = Timing::default();
-                let end = t0 + std::time::Duration::from_secs_f64(args.plan_budget);
-                let mean = [
-                    0.5 * (b.lo[0] + b.hi[0]),
-                    0.5 * (b.lo[1] + b.hi[1]),
-                    0.5 * (b.lo[2] + b.hi[2]),
-                    std::f64::consts::FRAC_PI_2,
-                    0.5 * (b.lo[4] + b.hi[4]),
-                ];
-                let spread = [
-                    0.35 * (b.hi[0] - b.lo[0]),
-                    0.35 * (b.hi[1] - b.lo[1]),
-                    0.35 * (b.hi[2] - b.lo[2]),
-                    1.0,
-                    0.35 * (b.hi[4] - b.lo[4]),
-                ];
-                let search = Cem {
-                    mean,
-                    spread,
-                    samples: 16,
-                    elite: 4,
-                    rounds: 2,
-                };
-                let (best, _) = cem(&problem, search, &mut rng, &mut timing)?;
-                let r = refine(&problem, &best, args.iterations, end)?;
-                timing.add(&r.timing);
-                timing.close(t0);
-                clayform_plan::mpc::Plan {
-                    grip: r.grip,
-                    loss: r.loss,
-                    rest_loss: problem.rest_loss()?,
-                    starts: 1,
-                    timing,
-                }
-            }
-            _ => {
-                let s = starts(&obs.state, &goal, &b, args.starts, random_init, &mut rng)?;
-                plan(
-                    &problem,
-                    &s,
-                    PlanOptions {
-                        iterations: args.iterations,
-                        budget: args.plan_budget,
-                    },
-                )?
-            }
-        };
-        let plan_seconds = t0.elapsed().as_secs_f64();
-        // The first grip is always made (shaping was asked for); a later one only if the
-        // model says it helps.
-        let helps = planned.loss.is_finite() && planned.loss < planned.rest_loss;
-        if !helps && k > 0 {
-            stop_reason = format!(
-                "grip {}: the best plan ({:.5}) does not improve on not gripping ({:.5})",
-                k + 1,
-                planned.loss,
-                planned.rest_loss
-            );
-            break;
+    let ctx = Loop {
+        args: &args,
+        scene: &scene,
+        cfg: &cfg,
+        goal: &goal,
+        model: &model,
+        variant,
+        method,
+        random_init,
+        eval_dcd,
+        plan_dcd,
+        fingers: fm,
+        min_gap: spec.generate.min_gap,
+        device: &device,
+    };
+    let result = ctx.run(&mut world);
+    // The gripper is left open however the run ended.
+    let opened = world.robot().open();
+    let run = match (result, opened) {
+        (Ok(r), Ok(())) => r,
+        (Ok(_), Err(e)) => return Err(e).context("opening the gripper at the end"),
+        (Err(e), Ok(())) => return Err(e),
+        (Err(e), Err(o)) => {
+            anyhow::bail!("{e:#}; opening the gripper afterwards failed too: {o}")
         }
-        pb.set_message(format!("grip {}: executing", k + 1));
-        let grip = executable(
-            &scene,
-            &world.particles(),
-            &obs.state,
-            b.clamp(planned.grip),
-            k,
-        )?;
-        // The callback never stops the grip early.
-        let _ = world
-            .sim
-            .execute_grip(&grip, k, &mut |_| ControlFlow::Continue(()))
-            .with_context(|| format!("executing grip {}", k + 1))?;
-        let d = score(&world)?;
-        records.push(GripRecord {
-            grip: grip.to_array(),
-            emd: d.emd.unwrap_or(f64::NAN),
-            cd: d.cd,
-            dcd: d.dcd,
-            plan_seconds,
-            predicted_loss: planned.loss,
-            rest_loss: planned.rest_loss,
-            timing: planned.timing,
-        });
-        pb.inc(1);
-    }
-    pb.finish_and_clear();
-    let top = "final_top.png".to_string();
-    write_rgb(&args.out.join(&top), &world.top_image(args.grips))?;
-    let panels = "final_state.png".to_string();
-    let final_truth = world.truth()?;
-    write_state_panels(&args.out.join(&panels), &final_truth, &goal)?;
-    pictures.push((top, panels));
+    };
+    let Run {
+        records,
+        pictures,
+        initial,
+        final_state,
+        stop_reason,
+        seconds,
+    } = run;
     let final_d = records.last().map(|r| (r.emd, r.cd, r.dcd)).unwrap_or((
         initial.emd.unwrap_or(f64::NAN),
         initial.cd,
         initial.dcd,
     ));
-    write_points_f32(&args.out.join("final_particles_fps.npy"), &final_truth)?;
+    let scored_on = match world {
+        World::Sim(_) => {
+            write_points_f32(&args.out.join("final_particles_fps.npy"), &final_state)?;
+            "the simulator's particles (FPS)"
+        }
+        World::Ros(_) => {
+            write_points_f32(&args.out.join("final_observed.npy"), &final_state)?;
+            "the observed state (RGB-D occupancy pipeline)"
+        }
+    };
     let metrics = json!({
         "goal": goal_name,
         "final_emd": final_d.0,
@@ -574,12 +492,14 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
         "planner": args.planner,
         "state": args.state,
         "init": args.init,
+        "robot": args.robot,
+        "scored_on": scored_on,
         "seed": args.seed,
         "plan_budget": args.plan_budget,
         "dcd_alpha": eval_dcd.alpha,
         "dcd_lambda": eval_dcd.lambda,
         "stopped": stop_reason,
-        "seconds": t_run.elapsed().as_secs_f64(),
+        "seconds": seconds,
     });
     write_report(&args.out, &goal_name, &metrics, &pictures)?;
     let mpath = args.out.join("metrics.json");
@@ -601,6 +521,238 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
     );
     println!("{}", serde_json::to_string(&metrics)?);
     Ok(())
+}
+
+/// What a run needs besides the world.
+struct Loop<'a> {
+    args: &'a ShapeArgs,
+    scene: &'a Scene,
+    cfg: &'a OccGtConfig,
+    goal: &'a [Point],
+    model: &'a Dynamics,
+    variant: Variant,
+    method: &'a str,
+    random_init: bool,
+    eval_dcd: DcdParams,
+    plan_dcd: DcdParams,
+    fingers: FingerModel,
+    min_gap: f64,
+    device: &'a Device,
+}
+
+/// What a run did.
+struct Run {
+    records: Vec<GripRecord>,
+    /// (top camera, state panels) before every grip and at the end.
+    pictures: Vec<(String, String)>,
+    initial: SetDistances,
+    /// The state the final scores are of.
+    final_state: Vec<Point>,
+    stop_reason: String,
+    seconds: f64,
+}
+
+impl Loop<'_> {
+    /// The points a run is scored on: the simulator's particles (FPS) where there is one, else
+    /// the object as the RGB-D pipeline sees it in `capture`.
+    fn scored(&self, world: &World, capture: &Capture) -> anyhow::Result<Vec<Point>> {
+        match world.particles() {
+            Some(p) => Ok(farthest_points(&p, K)?),
+            None => Ok(world.observe(capture, "gt", false, self.cfg)?.state),
+        }
+    }
+
+    /// Observe → plan → grip → re-observe until the grips are spent or a grip no longer helps.
+    fn run(&self, world: &mut World) -> anyhow::Result<Run> {
+        let args = self.args;
+        let (scene, goal, model, variant, device) =
+            (self.scene, self.goal, self.model, self.variant, self.device);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
+        let out = &args.out;
+        let mut capture = world.cameras().capture().context("observing the object")?;
+        let initial = distances(&self.scored(world, &capture)?, goal, self.eval_dcd)?;
+        let mut records: Vec<GripRecord> = Vec::new();
+        let mut pictures: Vec<(String, String)> = Vec::new();
+        let mut stop_reason = format!("{} grips done", args.grips);
+        let mut executed: Vec<serde_json::Value> = Vec::new();
+        let pb = progress::bar(args.grips as u64, "shape");
+        let t_run = Instant::now();
+        for k in 0..args.grips {
+            pb.set_message(format!("grip {}: observing", k + 1));
+            let obs = world.observe(&capture, self.method, variant.uses_cnn(), self.cfg)?;
+            let top = format!("grip{k}_before_top.png");
+            write_rgb(&out.join(&top), &obs.top)?;
+            let panels = format!("grip{k}_before_state.png");
+            write_state_panels(&out.join(&panels), &obs.state, goal)?;
+            pictures.push((top, panels));
+            pb.set_message(format!("grip {}: planning", k + 1));
+            let t0 = Instant::now();
+            let spec_grid = GridSpec::occupancy();
+            let features = match &obs.voxels {
+                Some(v) => model.voxel_features(v, &obs.state, &spec_grid, device)?,
+                None => None,
+            };
+            let b = bounds(scene, &obs.state, self.min_gap);
+            let state_pts = obs.state.clone();
+            let sw_scene = scene.clone();
+            let start_width = move |p: &GripParams| {
+                Grip {
+                    x: p[0],
+                    y: p[1],
+                    z: p[2],
+                    rz: p[3],
+                    l: p[4],
+                }
+                .start_width(&sw_scene, &state_pts)
+            };
+            let problem = Problem {
+                model,
+                state: &obs.state,
+                features,
+                goal,
+                fingers: self.fingers,
+                start_width: &start_width,
+                bounds: b,
+                dcd: self.plan_dcd,
+                weights: LossWeights::PAPER,
+                device,
+            };
+            let planned = match variant {
+                Variant::Robocraft => robocraft_plan(&problem, &b, args, t0, &mut rng)?,
+                _ => {
+                    let s = starts(
+                        &obs.state,
+                        goal,
+                        &b,
+                        args.starts,
+                        self.random_init,
+                        &mut rng,
+                    )?;
+                    plan(
+                        &problem,
+                        &s,
+                        PlanOptions {
+                            iterations: args.iterations,
+                            budget: args.plan_budget,
+                        },
+                    )?
+                }
+            };
+            let plan_seconds = t0.elapsed().as_secs_f64();
+            // The first grip is always made (shaping was asked for); a later one only if the
+            // model says it helps.
+            let helps = planned.loss.is_finite() && planned.loss < planned.rest_loss;
+            if !helps && k > 0 {
+                stop_reason = format!(
+                    "grip {}: the best plan ({:.5}) does not improve on not gripping ({:.5})",
+                    k + 1,
+                    planned.loss,
+                    planned.rest_loss
+                );
+                break;
+            }
+            pb.set_message(format!("grip {}: executing", k + 1));
+            // The start width is the simulator's (from its particles) or, on a real rig, the
+            // planner's estimate from the observed state.
+            let width_points = world.particles().unwrap_or_else(|| obs.state.clone());
+            let grip = executable(scene, &width_points, &obs.state, b.clamp(planned.grip), k)?;
+            let done = world
+                .robot()
+                .execute(&grip, k)
+                .with_context(|| format!("executing grip {}", k + 1))?;
+            capture = world
+                .cameras()
+                .capture()
+                .with_context(|| format!("observing the object after grip {}", k + 1))?;
+            let d = distances(&self.scored(world, &capture)?, goal, self.eval_dcd)?;
+            executed.push(json!({
+                "grip": grip.to_array(),
+                "seconds": done.seconds,
+                "fingers": done.fingers,
+            }));
+            records.push(GripRecord {
+                grip: grip.to_array(),
+                emd: d.emd.unwrap_or(f64::NAN),
+                cd: d.cd,
+                dcd: d.dcd,
+                plan_seconds,
+                robot_seconds: done.seconds,
+                predicted_loss: planned.loss,
+                rest_loss: planned.rest_loss,
+                timing: planned.timing,
+            });
+            pb.inc(1);
+        }
+        pb.finish_and_clear();
+        let seconds = t_run.elapsed().as_secs_f64();
+        let p = out.join("executed.json");
+        std::fs::write(&p, serde_json::to_string_pretty(&executed)?)
+            .with_context(|| p.display().to_string())?;
+        let final_state = self.scored(world, &capture)?;
+        let top = "final_top.png".to_string();
+        let top_frame = capture
+            .frames
+            .iter()
+            .find(|f| f.camera.centre().z > 0.0)
+            .context("no camera looks down at the object")?;
+        write_rgb(&out.join(&top), &top_frame.rgb)?;
+        let panels = "final_state.png".to_string();
+        write_state_panels(&out.join(&panels), &final_state, goal)?;
+        pictures.push((top, panels));
+        Ok(Run {
+            records,
+            pictures,
+            initial,
+            final_state,
+            stop_reason,
+            seconds,
+        })
+    }
+}
+
+/// RoboCraft's planner: sampling and CEM over the whole box, then a gradient refinement of the
+/// best sample, in the same budget.
+fn robocraft_plan(
+    problem: &Problem<'_>,
+    b: &Bounds,
+    args: &ShapeArgs,
+    t0: Instant,
+    rng: &mut impl Rng,
+) -> anyhow::Result<clayform_plan::mpc::Plan> {
+    let mut timing = Timing::default();
+    let end = t0 + std::time::Duration::from_secs_f64(args.plan_budget);
+    let mean = [
+        0.5 * (b.lo[0] + b.hi[0]),
+        0.5 * (b.lo[1] + b.hi[1]),
+        0.5 * (b.lo[2] + b.hi[2]),
+        std::f64::consts::FRAC_PI_2,
+        0.5 * (b.lo[4] + b.hi[4]),
+    ];
+    let spread = [
+        0.35 * (b.hi[0] - b.lo[0]),
+        0.35 * (b.hi[1] - b.lo[1]),
+        0.35 * (b.hi[2] - b.lo[2]),
+        1.0,
+        0.35 * (b.hi[4] - b.lo[4]),
+    ];
+    let search = Cem {
+        mean,
+        spread,
+        samples: 16,
+        elite: 4,
+        rounds: 2,
+    };
+    let (best, _) = cem(problem, search, rng, &mut timing)?;
+    let r = refine(problem, &best, args.iterations, end)?;
+    timing.add(&r.timing);
+    timing.close(t0);
+    Ok(clayform_plan::mpc::Plan {
+        grip: r.grip,
+        loss: r.loss,
+        rest_loss: problem.rest_loss()?,
+        starts: 1,
+        timing,
+    })
 }
 
 /// Top and side views of a state (blue) over the goal (orange).
