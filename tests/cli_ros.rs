@@ -1,8 +1,9 @@
 //! `clayform shape --robot ros` against a real ROS 1 master (issue #9): a roscore on a loopback
 //! port, `tests/ros/player.py` (rospy) playing the robot and cameras from a recorded episode, and
 //! the Rust node running observe → plan → grip through ROS. Then the failures: master
-//! unreachable, a silent camera, a grip never acknowledged, a grip the robot reports failed —
-//! each a one-line error, and the gripper told to open whenever a master was reached.
+//! unreachable, a silent camera, a grip never acknowledged, Ctrl-C during a grip, a grip the
+//! robot reports failed — each a one-line error (Ctrl-C: exit 130), and the gripper told to open
+//! whenever a master was reached.
 //!
 //! Needs Debian's `ros-core`, `python3-rospy` and the message packages (`.ci/run` installs them).
 //! Without them the test says so and passes, unless `CLAYFORM_REQUIRE_ROS=1` (set by `.ci/run`).
@@ -325,6 +326,57 @@ fn observe_plan_grip_through_ros() {
         let cmds = commands(&log);
         assert!(cmds.iter().any(|c| c["type"] == "grip"), "{cmds:?}");
         assert_eq!(cmds.last().unwrap()["data"], "open");
+        assert!(!out.join("metrics.json").exists());
+    }
+
+    // Interrupted (Ctrl-C) while the robot holds the object: the gripper is told to open.
+    {
+        let _player = start_player(&master, &data, &log, &["--no-ack"]);
+        let out = tmp("interrupted");
+        let mut cmd = bin();
+        cmd.args([
+            "shape",
+            "--robot",
+            "ros",
+            "--ros-master",
+            &master,
+            "--rig",
+            s(&rig),
+        ])
+        .args([
+            "--goal",
+            "X",
+            "--grips",
+            "1",
+            "--plan-budget",
+            "1",
+            "--starts",
+            "1",
+        ])
+        .args(["--out", s(&out)])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+        ros_env(&mut cmd, &master);
+        let child = cmd.spawn().unwrap();
+        let end = Instant::now() + Duration::from_secs(60);
+        while !commands(&log).iter().any(|c| c["type"] == "grip") {
+            assert!(Instant::now() < end, "no grip arrived");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        success(
+            &Command::new("kill")
+                .args(["-INT", &child.id().to_string()])
+                .output()
+                .unwrap(),
+        );
+        let done = child.wait_with_output().unwrap();
+        assert_eq!(
+            done.status.code(),
+            Some(130),
+            "{}",
+            String::from_utf8_lossy(&done.stderr)
+        );
+        assert_eq!(commands(&log).last().unwrap()["data"], "open");
         assert!(!out.join("metrics.json").exists());
     }
 

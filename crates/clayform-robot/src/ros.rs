@@ -117,7 +117,8 @@ pub struct RosRig {
     inbox: Arc<Mutex<Inbox>>,
     grip: Publisher<geometry_msgs::PoseStamped>,
     width: Publisher<std_msgs::Float64>,
-    command: Publisher<std_msgs::String>,
+    /// Shared with the Ctrl-C handler.
+    command: Arc<Publisher<std_msgs::String>>,
     // Dropped last: the runtime runs the node that the publishers and subscriptions belong to.
     _node: NodeHandle,
     rt: Runtime,
@@ -149,6 +150,7 @@ fn one_line(e: impl std::fmt::Display) -> String {
 impl RosRig {
     /// Registers with the ROS master at `master`, subscribes every camera topic and tf, and
     /// advertises the grip topics. Fails within the rig's timeout if the master does not answer.
+    /// From then on Ctrl-C (SIGINT) publishes `open` and exits the process with status 130.
     pub fn connect(master: &str, rig: Rig, geometry: FingerGeometry) -> Result<RosRig> {
         let rt = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(2)
@@ -264,6 +266,23 @@ impl RosRig {
                 .map_err(|e| reg(&rig.topics.command, e))?;
             Ok::<_, RobotError>((grip, width, command))
         })?;
+        // Ctrl-C must not leave the gripper closed on the object: open it, then exit.
+        let command = Arc::new(command);
+        let open = command.clone();
+        let topic = rig.topics.command.clone();
+        rt.spawn(async move {
+            if tokio::signal::ctrl_c().await.is_ok() {
+                eprintln!("clayform: interrupted: sending `open` on {topic}");
+                let _ = open
+                    .publish(&std_msgs::String {
+                        data: "open".into(),
+                    })
+                    .await;
+                // Latched and sent from the publisher's own task: give it time to go out.
+                tokio::time::sleep(Duration::from_millis(500)).await;
+                std::process::exit(130);
+            }
+        });
         Ok(RosRig {
             rig,
             master: master.to_string(),
