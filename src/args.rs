@@ -341,9 +341,9 @@ pub struct EvalOccgtArgs {
     pub cameras: Option<Vec<usize>>,
 }
 
-/// `clayform goal (--letter C | --text T | --png FILE | --stamp H1/H2) --out goal.npy`.
+/// `clayform goal (--letter C | --text T | --png FILE | --stamp H1/H2 | --mesh FILE) --out goal.npy`.
 #[derive(Debug, clap::Args)]
-#[command(group(clap::ArgGroup::new("shape").required(true).args(["letter", "text", "png", "stamp"])))]
+#[command(group(clap::ArgGroup::new("shape").required(true).args(["letter", "text", "png", "stamp", "mesh"])))]
 pub struct GoalArgs {
     /// A letter or digit (A–Z, 0–9).
     #[arg(long)]
@@ -357,6 +357,10 @@ pub struct GoalArgs {
     /// A two-layer stamp with this ratio of the lower layer's height to the upper one's.
     #[arg(long, value_name = "H1/H2", value_parser = parse_ratio)]
     pub stamp: Option<f64>,
+    /// A closed triangle mesh (.ply or .obj, z up), scaled to the object's volume and stood on
+    /// the plane.
+    #[arg(long)]
+    pub mesh: Option<PathBuf>,
     /// Output: float32 [N, 3] world metres; the preview goes beside it as .png.
     #[arg(long)]
     pub out: PathBuf,
@@ -381,8 +385,8 @@ pub struct GoalArgs {
 /// `clayform shape`.
 #[derive(Debug, clap::Args)]
 pub struct ShapeArgs {
-    /// The goal: a letter or digit (A–Z, 0–9), a goal .npy from `clayform goal`, or a
-    /// silhouette .png.
+    /// The goal: a letter or digit (A–Z, 0–9), a goal .npy from `clayform goal`, a
+    /// silhouette .png, or a closed mesh .ply/.obj.
     #[arg(long)]
     pub goal: String,
     /// Scene: a TOML file, or a built-in name; its object is the starting shape.

@@ -68,3 +68,71 @@ fn goals_hold_the_object_volume() {
     let err = one_line_error(&run(&["goal", "--png", s(&black), "--out", s(&out)]));
     assert!(err.contains("black.png") && err.contains("empty"), "{err}");
 }
+
+#[test]
+fn mesh_goals() {
+    // A cube in an .obj (quads, 1-based indices) becomes the cube of the slab's volume.
+    let cube = tmp("cli-goal", "cube.obj");
+    let quads = "f 1 3 4 2\nf 5 6 8 7\nf 1 2 6 5\nf 3 7 8 4\nf 1 5 7 3\nf 2 4 8 6\n";
+    let mut text = String::from("# unit cube\n");
+    for i in 0..8 {
+        text += &format!("v {} {} {}\n", i & 1, (i >> 1) & 1, (i >> 2) & 1);
+    }
+    std::fs::write(&cube, format!("{text}{quads}")).unwrap();
+    let out = tmp("cli-goal", "cube.npy");
+    let j = ok(&run(&["goal", "--mesh", s(&cube), "--out", s(&out)]));
+    let side = (0.07f64 * 0.07 * 0.025).cbrt();
+    assert!((j["height"].as_f64().unwrap() - side).abs() < 1e-9, "{j}");
+    assert!((j["size"].as_f64().unwrap() - side).abs() < 1e-9, "{j}");
+    assert_eq!(
+        clayform_geom::io::npy::read_points(&out).unwrap().len(),
+        300
+    );
+    // The same cube through .ply, as Open3D or MeshLab write it.
+    let ply = tmp("cli-goal", "cube.ply");
+    let mut body = String::from(
+        "ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\nproperty float z\nelement face 6\nproperty list uchar int vertex_indices\nend_header\n",
+    );
+    for i in 0..8 {
+        body += &format!("{} {} {}\n", i & 1, (i >> 1) & 1, (i >> 2) & 1);
+    }
+    for q in quads.lines() {
+        let idx: Vec<i64> = q[2..]
+            .split(' ')
+            .map(|v| v.parse::<i64>().unwrap() - 1)
+            .collect();
+        body += &format!("4 {} {} {} {}\n", idx[0], idx[1], idx[2], idx[3]);
+    }
+    std::fs::write(&ply, body).unwrap();
+    let out2 = tmp("cli-goal", "cube2.npy");
+    let j2 = ok(&run(&["goal", "--mesh", s(&ply), "--out", s(&out2)]));
+    assert_eq!(j2["height"], j["height"]);
+    assert_eq!(
+        clayform_geom::io::npy::read_points(&out2).unwrap(),
+        clayform_geom::io::npy::read_points(&out).unwrap()
+    );
+    // An open box (one face missing) and a size for a mesh are refused, naming the file.
+    let open = tmp("cli-goal", "open.obj");
+    std::fs::write(
+        &open,
+        format!("{text}{}", &quads[quads.find('\n').unwrap() + 1..]),
+    )
+    .unwrap();
+    let err = one_line_error(&run(&["goal", "--mesh", s(&open), "--out", s(&out)]));
+    assert!(
+        err.contains("open.obj") && err.contains("not closed"),
+        "{err}"
+    );
+    let err = one_line_error(&run(&[
+        "goal",
+        "--mesh",
+        s(&cube),
+        "--size",
+        "0.05",
+        "--out",
+        s(&out),
+    ]));
+    assert!(err.contains("--size and --height do not apply"), "{err}");
+    let err = one_line_error(&run(&["shape", "--goal", s(&open), "--out", s(&out)]));
+    assert!(err.contains("not closed"), "{err}");
+}

@@ -3,6 +3,7 @@
 use anyhow::Context;
 use clayform_geom::io::npy::write_points_f32;
 use clayform_geom::io::png::read_rgb;
+use clayform_geom::io::read_mesh;
 use clayform_plan::goal::{Goal, Placement, Silhouette, extruded, stamp};
 
 use crate::args::GoalArgs;
@@ -21,6 +22,8 @@ pub(crate) enum Shape {
     Png(std::path::PathBuf),
     /// A two-layer stamp of this height ratio.
     Stamp(f64),
+    /// A closed mesh (.ply or .obj), scaled to the object's volume.
+    Mesh(std::path::PathBuf),
 }
 
 /// The goal of `shape` holding the volume of `scene`'s object, `k` points: its name, the goal
@@ -35,6 +38,24 @@ pub(crate) fn make(
 ) -> anyhow::Result<(String, Goal, f64)> {
     let object = &scene.object.shape;
     let volume = object.area() * object.height();
+    if let Shape::Mesh(p) = shape {
+        // The volume fixes a mesh's scale: there is no size or height to choose.
+        if size.is_some() || height.is_some() {
+            anyhow::bail!(
+                "--mesh {}: a mesh is scaled to the object's volume; --size and --height do not apply",
+                p.display()
+            );
+        }
+        let (vertices, faces) = read_mesh(p)?;
+        let place = Placement {
+            size: MAX_SIZE,
+            centre,
+            max_height: MAX_HEIGHT,
+        };
+        let (goal, size) = clayform_plan::goal::mesh(&vertices, &faces, place, volume, k)
+            .with_context(|| p.display().to_string())?;
+        return Ok((format!("mesh {}", p.display()), goal, size));
+    }
     let (name, sil) = match shape {
         Shape::Letter(c) => (format!("letter {c}"), Some(Silhouette::letter(*c)?)),
         Shape::Text(t) => (format!("text {t}"), Some(Silhouette::text(t)?)),
@@ -46,6 +67,7 @@ pub(crate) fn make(
             )
         }
         Shape::Stamp(r) => (format!("stamp {r}"), None),
+        Shape::Mesh(_) => unreachable!("handled above"),
     };
     let size = match (&sil, size, height) {
         (_, Some(s), _) => s,
@@ -88,6 +110,8 @@ pub fn run(args: GoalArgs) -> anyhow::Result<()> {
         Shape::Text(t.clone())
     } else if let Some(p) = &args.png {
         Shape::Png(p.clone())
+    } else if let Some(p) = &args.mesh {
+        Shape::Mesh(p.clone())
     } else {
         Shape::Stamp(args.stamp.expect("clap: one shape"))
     };

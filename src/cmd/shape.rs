@@ -38,7 +38,8 @@ use crate::{progress, scenes};
 /// Points of a state and of the goal.
 const K: usize = 300;
 
-/// The goal of `spec`: a letter or digit, or a file (`.npy` points, `.png` silhouette).
+/// The goal of `spec`: a letter or digit, or a file (`.npy` points, `.png` silhouette, `.ply` /
+/// `.obj` mesh).
 fn resolve_goal(spec: &str, scene: &Scene) -> anyhow::Result<(String, Vec<Point>)> {
     let mut chars = spec.chars();
     if let (Some(c), None) = (chars.next(), chars.next()) {
@@ -58,8 +59,13 @@ fn resolve_goal(spec: &str, scene: &Scene) -> anyhow::Result<(String, Vec<Point>
             let (name, goal, _) = make(scene, &Shape::Png(path.into()), None, None, [0.0, 0.0], K)?;
             Ok((name, goal.points))
         }
+        Some("ply" | "obj") => {
+            let (name, goal, _) =
+                make(scene, &Shape::Mesh(path.into()), None, None, [0.0, 0.0], K)?;
+            Ok((name, goal.points))
+        }
         _ => anyhow::bail!(
-            "--goal {spec}: not a letter or digit (A–Z, 0–9), a goal .npy (from `clayform goal`) or a silhouette .png"
+            "--goal {spec}: not a letter or digit (A–Z, 0–9), a goal .npy (from `clayform goal`), a silhouette .png or a mesh .ply/.obj"
         ),
     }
 }

@@ -1,4 +1,4 @@
-//! File formats: `.npy` (numpy), `.ply` (Open3D, MeshLab, CloudCompare) and PNG (8-bit RGB,
+//! File formats: `.npy` (numpy), `.ply` (Open3D, MeshLab, CloudCompare), `.obj` meshes and PNG (8-bit RGB,
 //! 16-bit depth in millimetres as RealSense writes it).
 //!
 //! Every writer goes through [`write_atomically`]: the data lands in a temporary file next to
@@ -6,6 +6,7 @@
 //! a truncated file that looks finished.
 
 pub mod npy;
+pub mod obj;
 pub mod ply;
 pub mod png;
 
@@ -72,6 +73,24 @@ pub fn read_point_cloud(path: &Path) -> Result<PointCloud> {
             Ok(cloud)
         }
         _ => read_point_set(path).map(PointCloud::from_points),
+    }
+}
+
+/// Reads a triangle mesh from `.ply` (vertices and faces) or `.obj`, by extension.
+pub fn read_mesh(path: &Path) -> Result<(Vec<Point>, Vec<[u32; 3]>)> {
+    match extension(path).as_deref() {
+        Some("obj") => obj::read_obj(path),
+        Some("ply") => {
+            let m = ply::read_mesh_ply(path)?;
+            if m.faces.is_empty() {
+                return Err(GeomError::format(path, "no faces: a point set, not a mesh"));
+            }
+            Ok((m.vertices.points, m.faces))
+        }
+        _ => Err(GeomError::format(
+            path,
+            "unknown mesh format (expected .ply or .obj)",
+        )),
     }
 }
 
