@@ -76,6 +76,21 @@ fn bench(c: &mut Criterion) {
                 next.into_data()
             })
         });
+        // What a planner's rollout does: the CNN features projected once, eight steps.
+        let trajectory: Vec<_> = (0..=8)
+            .map(|i| points_tensor(&fingers(0.04 - 0.0008 * i as f64), &device))
+            .collect();
+        g.bench_function(
+            format!("rollout of 8 steps k=300 width 64 ({variant})"),
+            |b| {
+                b.iter(|| {
+                    let out = model
+                        .rollout(past.clone(), &trajectory, feats.as_ref())
+                        .unwrap();
+                    out.last().unwrap().clone().into_data()
+                })
+            },
+        );
     }
     let c = DynamicsConfig::new(Variant::NoCnn, 64);
     let finger_points = fingers(0.04);

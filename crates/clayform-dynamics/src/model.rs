@@ -465,6 +465,33 @@ impl Dynamics {
         fingers: (&Tensor<2>, &Tensor<2>),
         features: Option<&Tensor<2>>,
     ) -> Result<Tensor<2>> {
+        let projected = self.project(features)?;
+        self.step_projected(past, fingers, projected.as_ref())
+    }
+
+    /// The node encoder's product with the object nodes' CNN features (`[K, width]`): what
+    /// [`Dynamics::step_projected`] takes, computed once per rollout since the features stay
+    /// the same through it. Errors if the variant needs features and has none.
+    pub fn project(&self, features: Option<&Tensor<2>>) -> Result<Option<Tensor<2>>> {
+        if !self.config.variant.uses_cnn() {
+            return Ok(None);
+        }
+        let feat = features.ok_or_else(|| {
+            DynamicsError::Input(format!(
+                "variant {} needs voxel features",
+                self.config.variant
+            ))
+        })?;
+        Ok(Some(self.net.propnet.project_tail(feat.clone())))
+    }
+
+    /// [`Dynamics::step`] with the CNN features already projected ([`Dynamics::project`]).
+    pub fn step_projected(
+        &self,
+        past: &[Tensor<2>],
+        fingers: (&Tensor<2>, &Tensor<2>),
+        projected: Option<&Tensor<2>>,
+    ) -> Result<Tensor<2>> {
         let c = &self.config;
         if past.len() != c.history + 1 {
             return Err(DynamicsError::Input(format!(
@@ -511,14 +538,24 @@ impl Dynamics {
         finger_cols.push((fingers.1.clone() - fingers.0.clone()).mul_scalar(unit_m));
         finger_cols.push(Tensor::zeros([f, 1], &device));
         finger_cols.push(Tensor::ones([f, 1], &device));
-        if c.variant.uses_cnn() {
-            let feat = features.ok_or_else(|| {
-                DynamicsError::Input(format!("variant {} needs voxel features", c.variant))
-            })?;
-            let width = feat.dims()[1];
-            object_cols.push(feat.clone());
-            finger_cols.push(Tensor::zeros([f, width], &device));
-        }
+        // The CNN features are the node input's last columns (zero for finger nodes); they
+        // enter through their projection by the encoder's first layer.
+        let tail = match (c.variant.uses_cnn(), projected) {
+            (false, _) => None,
+            (true, Some(p)) => {
+                let width = p.dims()[1];
+                Some(Tensor::cat(
+                    vec![p.clone(), Tensor::zeros([f, width], &device)],
+                    0,
+                ))
+            }
+            (true, None) => {
+                return Err(DynamicsError::Input(format!(
+                    "variant {} needs voxel features",
+                    c.variant
+                )));
+            }
+        };
         let nodes = Tensor::cat(
             vec![Tensor::cat(object_cols, 1), Tensor::cat(finger_cols, 1)],
             0,
@@ -550,7 +587,7 @@ impl Dynamics {
             let rel = Tensor::<2>::from_data(TensorData::new(rel, [e, 2]), &device);
             Tensor::cat(vec![offset, length, rel], 1)
         };
-        let out = self.net.propnet.forward(nodes, edges, &graph);
+        let out = self.net.propnet.forward_split(nodes, tail, edges, &graph);
         let motion = tanh(out.slice([0..k, 0..3])).mul_scalar(c.max_motion as f32);
         let next = now + motion;
         Ok(if c.finger_capsule > 0.0 {
@@ -569,8 +606,9 @@ impl Dynamics {
         features: Option<&Tensor<2>>,
     ) -> Result<Vec<Tensor<2>>> {
         let mut out = Vec::with_capacity(fingers.len().saturating_sub(1));
+        let projected = self.project(features)?;
         for w in fingers.windows(2) {
-            let next = self.step(&past, (&w[0], &w[1]), features)?;
+            let next = self.step_projected(&past, (&w[0], &w[1]), projected.as_ref())?;
             past.remove(0);
             past.push(next.clone());
             out.push(next);

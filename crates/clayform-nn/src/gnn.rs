@@ -144,6 +144,52 @@ impl Mlp {
         self
     }
 
+    /// Applies it to rows whose input is split in two: `x` holds the first input columns, and
+    /// `tail` (`[N, out of the first layer]`, from [`Mlp::project_tail`]) the first layer's
+    /// product with the remaining ones. Equal to `forward` on the concatenated input; a tail
+    /// that stays the same over many calls is projected once.
+    pub fn forward_split(&self, x: Tensor<2>, tail: Option<Tensor<2>>) -> Tensor<2> {
+        let Some((l0, rest)) = self.layers.split_first() else {
+            return x;
+        };
+        let w = l0.weight.val();
+        let [d_in, d_out] = w.dims();
+        let cols = x.dims()[1];
+        let w = if cols == d_in {
+            w
+        } else {
+            w.slice([0..cols, 0..d_out])
+        };
+        let mut y = x.matmul(w);
+        if let Some(b) = &l0.bias {
+            y = y + b.val().unsqueeze_dim::<2>(0);
+        }
+        if let Some(t) = tail {
+            y = y + t;
+        }
+        for l in rest {
+            y = l.forward(relu(y));
+        }
+        y
+    }
+
+    /// The first layer's product with the last `t.dims()[1]` input columns (no bias): the
+    /// `tail` of [`Mlp::forward_split`].
+    pub fn project_tail(&self, t: Tensor<2>) -> Tensor<2> {
+        let w = self.layers[0].weight.val();
+        let [d_in, d_out] = w.dims();
+        let c = t.dims()[1];
+        t.matmul(w.slice([d_in - c..d_in, 0..d_out]))
+    }
+
+    /// Its only layer, if it has exactly one (then it is a plain linear map).
+    pub fn single(&self) -> Option<&Linear> {
+        match self.layers.as_slice() {
+            [l] => Some(l),
+            _ => None,
+        }
+    }
+
     /// Applies it to rows `[N, in]`.
     pub fn forward(&self, mut x: Tensor<2>) -> Tensor<2> {
         let last = self.layers.len().saturating_sub(1);
@@ -233,7 +279,125 @@ impl PropNet {
 
     /// Per-node outputs `[V, out]` from node features `[V, node_in]` and edge features
     /// `[E, edge_in]` over `graph`.
+    ///
+    /// Two exact rewrites keep the per-edge work to one `[E, w] × [w, w]` product: the edge
+    /// encoder's last layer and `relation_edge` are consecutive linear maps, applied as their
+    /// product; and the relation propagator's last layer is linear, so it is applied after the
+    /// sum over each receiver's edges (`Σ_e (W·x_e + b) = W·Σ_e x_e + deg·b`) — per node, not
+    /// per edge. The function (and the parameters) are those of the unfused network.
     pub fn forward(&self, nodes: Tensor<2>, edges: Tensor<2>, graph: &Graph) -> Tensor<2> {
+        self.forward_split(nodes, None, edges, graph)
+    }
+
+    /// [`PropNet::forward`] with the node input split: `nodes` holds its first columns and
+    /// `tail` the node encoder's projection of the rest ([`PropNet::project_tail`]), e.g. CNN
+    /// features that stay the same through a rollout.
+    pub fn forward_split(
+        &self,
+        nodes: Tensor<2>,
+        tail: Option<Tensor<2>>,
+        edges: Tensor<2>,
+        graph: &Graph,
+    ) -> Tensor<2> {
+        let device = nodes.device();
+        let [v, _] = nodes.dims();
+        let node_code = self.node_encoder.forward_split(nodes, tail);
+        let mut h = node_code.clone();
+        if graph.is_empty() {
+            return self.predictor.forward(h);
+        }
+        let edge_term = self.edge_term(edges);
+        let (s, r) = (
+            indices(&graph.senders, &device),
+            indices(&graph.receivers, &device),
+        );
+        let width = node_code.dims()[1];
+        let rest = self
+            .relation_rest
+            .single()
+            .expect("relation_rest is one layer");
+        // In-degree of every node, for the summed bias.
+        let mut deg = vec![0f32; v];
+        for &i in &graph.receivers {
+            deg[i] += 1.0;
+        }
+        let deg = Tensor::<2>::from_data(TensorData::new(deg, [v, 1]), &device);
+        for _ in 0..self.steps {
+            let hs = self.relation_sender.forward(h.clone()).select(0, s.clone());
+            let hr = self
+                .relation_receiver
+                .forward(h.clone())
+                .select(0, r.clone());
+            let pre = relu(edge_term.clone() + hs + hr);
+            let pooled = Tensor::<2>::zeros([v, width], &device).select_assign(
+                0,
+                r.clone(),
+                pre,
+                IndexingUpdateOp::Add,
+            );
+            let mut summed = pooled.matmul(rest.weight.val());
+            if let Some(b) = &rest.bias {
+                summed = summed + deg.clone() * b.val().unsqueeze_dim::<2>(0);
+            }
+            let mut input = vec![node_code.clone(), summed, h.clone()];
+            if self.global {
+                input.push(h.clone().mean_dim(0).expand([v, width]));
+            }
+            // Residual: each round refines the nodes' state.
+            h = h + self.node_propagator.forward(Tensor::cat(input, 1));
+        }
+        self.predictor.forward(h)
+    }
+
+    /// The node encoder's first-layer product with the last `t.dims()[1]` node input columns,
+    /// for [`PropNet::forward_split`].
+    pub fn project_tail(&self, t: Tensor<2>) -> Tensor<2> {
+        self.node_encoder.project_tail(t)
+    }
+
+    /// `relation_edge(edge_encoder(edges))` with the two consecutive linear maps multiplied
+    /// into one.
+    fn edge_term(&self, edges: Tensor<2>) -> Tensor<2> {
+        let layers = &self.edge_encoder.layers;
+        let Some((last, first)) = layers.split_last() else {
+            return self.relation_edge.forward(edges);
+        };
+        let mut x = edges;
+        for l in first {
+            x = relu(l.forward(x));
+        }
+        let re = &self.relation_edge;
+        let w = last.weight.val().matmul(re.weight.val());
+        let mut b: Option<Tensor<1>> = None;
+        if let Some(b2) = &last.bias {
+            b = Some(
+                b2.val()
+                    .unsqueeze_dim::<2>(0)
+                    .matmul(re.weight.val())
+                    .squeeze_dim::<1>(0),
+            );
+        }
+        if let Some(br) = &re.bias {
+            b = Some(match b {
+                Some(b) => b + br.val(),
+                None => br.val(),
+            });
+        }
+        let y = x.matmul(w);
+        match b {
+            Some(b) => y + b.unsqueeze_dim::<2>(0),
+            None => y,
+        }
+    }
+
+    /// The unfused forward pass, layer by layer as the network is defined: the reference the
+    /// fused [`PropNet::forward`] is tested against.
+    pub fn forward_reference(
+        &self,
+        nodes: Tensor<2>,
+        edges: Tensor<2>,
+        graph: &Graph,
+    ) -> Tensor<2> {
         let device = nodes.device();
         let [v, _] = nodes.dims();
         let node_code = self.node_encoder.forward(nodes);
@@ -266,7 +430,6 @@ impl PropNet {
             if self.global {
                 input.push(h.clone().mean_dim(0).expand([v, width]));
             }
-            // Residual: each round refines the nodes' state.
             h = h + self.node_propagator.forward(Tensor::cat(input, 1));
         }
         self.predictor.forward(h)
@@ -320,5 +483,86 @@ mod tests {
         heard.sort_unstable();
         assert_eq!(heard, vec![1, 2, 4, 5]);
         assert!(g.relations.iter().all(|&r| r == Relation::FingerObject));
+    }
+
+    #[test]
+    fn fused_forward_is_the_network() {
+        use burn::tensor::Distribution;
+        let device = Device::flex().autodiff();
+        // A random cloud and one finger column: object–object and finger–object edges.
+        let mut seed = 7u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let object: Vec<Point> = (0..60)
+            .map(|_| Point::new(0.04 * next(), 0.04 * next(), 0.02 * next()))
+            .collect();
+        let finger: Vec<Point> = (0..5)
+            .map(|i| Point::new(0.02, -0.003, 0.005 * i as f64))
+            .collect();
+        let graph = Graph::radius(&object, &finger, 0.012);
+        assert!(graph.len() > 200, "{} edges", graph.len());
+        let max_abs = |t: Tensor<2>| -> f32 {
+            let v: Vec<f32> = t
+                .abs()
+                .max()
+                .to_data()
+                .convert::<f32>()
+                .try_into_vec()
+                .unwrap();
+            v[0]
+        };
+        for global in [false, true] {
+            let net = PropNet::new(
+                PropNetConfig {
+                    node_in: 9,
+                    edge_in: 6,
+                    width: 32,
+                    steps: 2,
+                    out: 3,
+                    global,
+                },
+                &device,
+            );
+            let v = object.len() + finger.len();
+            let nodes =
+                Tensor::<2>::random([v, 9], Distribution::Normal(0.0, 1.0), &device).require_grad();
+            let edges =
+                Tensor::<2>::random([graph.len(), 6], Distribution::Normal(0.0, 1.0), &device)
+                    .require_grad();
+            // The node input split after column 6, its tail projected: the same network.
+            let split = net.forward_split(
+                nodes.clone().slice([0..v, 0..6]),
+                Some(net.project_tail(nodes.clone().slice([0..v, 6..9]))),
+                edges.clone(),
+                &graph,
+            );
+            let fused = net.forward(nodes.clone(), edges.clone(), &graph);
+            let reference = net.forward_reference(nodes.clone(), edges.clone(), &graph);
+            assert!(max_abs(split - fused.clone()) <= 1e-5 * max_abs(fused.clone()).max(1.0));
+            let scale = max_abs(reference.clone());
+            let diff = max_abs(fused.clone() - reference.clone());
+            assert!(
+                diff <= 1e-5 * scale.max(1.0),
+                "global {global}: {diff} of {scale}"
+            );
+            // The same gradients, for the nodes and the edges.
+            let g1 = fused.sum().backward();
+            let g2 = reference.sum().backward();
+            for (a, b) in [
+                (nodes.grad(&g1).unwrap(), nodes.grad(&g2).unwrap()),
+                (edges.grad(&g1).unwrap(), edges.grad(&g2).unwrap()),
+            ] {
+                let scale = max_abs(b.clone());
+                let diff = max_abs(a - b);
+                assert!(
+                    diff <= 1e-4 * scale.max(1e-3),
+                    "global {global}: {diff} of {scale}"
+                );
+            }
+        }
     }
 }
