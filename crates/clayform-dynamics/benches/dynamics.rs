@@ -76,6 +76,32 @@ fn bench(c: &mut Criterion) {
                 next.into_data()
             })
         });
+        // What the planner differentiates: the same rollout on the autodiff device, fingers
+        // requiring gradients, forward and backward of a scalar of the last state.
+        let ad = Device::flex().autodiff();
+        let ad_model = Dynamics::new(DynamicsConfig::new(variant, 64), &ad);
+        let ad_feats = ad_model
+            .voxel_features(&v, &objects, &spec, &ad)
+            .unwrap()
+            .map(|f| f.detach());
+        let ad_now = points_tensor(&objects, &ad);
+        g.bench_function(
+            format!("rollout of 8 steps, forward + backward, autodiff ({variant})"),
+            |b| {
+                b.iter(|| {
+                    let traj: Vec<_> = (0..=8)
+                        .map(|i| {
+                            points_tensor(&fingers(0.04 - 0.0008 * i as f64), &ad).require_grad()
+                        })
+                        .collect();
+                    let out = ad_model
+                        .rollout(ad_model.at_rest(&ad_now), &traj, ad_feats.as_ref())
+                        .unwrap();
+                    let grads = out.last().unwrap().clone().sum().backward();
+                    traj[0].grad(&grads).map(|g| g.into_data())
+                })
+            },
+        );
         // What a planner's rollout does: the CNN features projected once, eight steps.
         let trajectory: Vec<_> = (0..=8)
             .map(|i| points_tensor(&fingers(0.04 - 0.0008 * i as f64), &device))
