@@ -41,7 +41,8 @@ pub enum Command {
     /// A goal shape as 300 points (.npy) with the object's volume, and a PNG preview.
     Goal(GoalArgs),
     /// Shape the object into a goal: observe, plan a grip by MPC through the learned dynamics,
-    /// execute it in the simulator, re-plan (writes metrics.json, report.html and pictures).
+    /// execute it (in the simulator, or on a robot over ROS 1), re-plan (writes metrics.json,
+    /// report.html and pictures).
     Shape(ShapeArgs),
     /// Write a rig file for `shape --robot ros` with the scene's cameras as the calibration
     /// (a template for a real rig; the rig of a robot that replays a simulated dataset).

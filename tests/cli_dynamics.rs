@@ -32,28 +32,7 @@ fn train(d: &Path, variant: &str, out: &Path, extra: &[&str]) -> Output {
 #[test]
 fn train_resume_and_eval() {
     let d = tmp("ds");
-    let _ = std::fs::remove_dir_all(&d);
-    let scene = tmp("one-grip.toml");
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/configs/tabletop.toml"
-    ))
-    .unwrap()
-    .replace("grips = 3", "grips = 1");
-    std::fs::write(&scene, text).unwrap();
-    ok(&run(&[
-        "generate",
-        "--scene",
-        s(&scene),
-        "--episodes",
-        "3",
-        "--resolution",
-        "160x120",
-        "--seed",
-        "4",
-        "--out",
-        s(&d),
-    ]));
+    common::one_grip_dataset(&d, 3);
     let m = tmp("models");
     let out = m.join("dyn-ours.mpk");
     // `ours` needs the occupancy of every step.

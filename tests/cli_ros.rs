@@ -121,8 +121,8 @@ fn commands(log: &Path) -> Vec<serde_json::Value> {
         .collect()
 }
 
-/// `clayform shape --robot ros` with the test's master and `rig`, and `extra` arguments.
-fn shape(master: &str, rig: &Path, out: &Path, extra: &[&str]) -> Output {
+/// `clayform shape --robot ros` with the test's master and `rig`: one grip toward X.
+fn shape_cmd(master: &str, rig: &Path, out: &Path) -> Command {
     let mut cmd = bin();
     cmd.args([
         "shape",
@@ -143,10 +143,14 @@ fn shape(master: &str, rig: &Path, out: &Path, extra: &[&str]) -> Output {
         "--starts",
         "1",
     ])
-    .args(["--out", s(out)])
-    .args(extra);
+    .args(["--out", s(out)]);
     ros_env(&mut cmd, master);
-    cmd.output().unwrap()
+    cmd
+}
+
+/// The same with `extra` arguments, run to completion.
+fn shape(master: &str, rig: &Path, out: &Path, extra: &[&str]) -> Output {
+    shape_cmd(master, rig, out).args(extra).output().unwrap()
 }
 
 /// The shipped rig with `from` replaced by `to`.
@@ -175,28 +179,7 @@ fn observe_plan_grip_through_ros() {
     }
     // A recorded episode: one grip, 160×120 views.
     let data = tmp("ds");
-    let _ = std::fs::remove_dir_all(&data);
-    let scene = tmp("one-grip.toml");
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/configs/tabletop.toml"
-    ))
-    .unwrap()
-    .replace("grips = 3", "grips = 1");
-    std::fs::write(&scene, text).unwrap();
-    ok(&run(&[
-        "generate",
-        "--scene",
-        s(&scene),
-        "--episodes",
-        "1",
-        "--resolution",
-        "160x120",
-        "--seed",
-        "4",
-        "--out",
-        s(&data),
-    ]));
+    common::one_grip_dataset(&data, 1);
     let rig = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/rig.toml"));
 
     // No master: refused at once, in one line.
@@ -333,31 +316,11 @@ fn observe_plan_grip_through_ros() {
     {
         let _player = start_player(&master, &data, &log, &["--no-ack"]);
         let out = tmp("interrupted");
-        let mut cmd = bin();
-        cmd.args([
-            "shape",
-            "--robot",
-            "ros",
-            "--ros-master",
-            &master,
-            "--rig",
-            s(&rig),
-        ])
-        .args([
-            "--goal",
-            "X",
-            "--grips",
-            "1",
-            "--plan-budget",
-            "1",
-            "--starts",
-            "1",
-        ])
-        .args(["--out", s(&out)])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
-        ros_env(&mut cmd, &master);
-        let child = cmd.spawn().unwrap();
+        let child = shape_cmd(&master, &rig, &out)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
         let end = Instant::now() + Duration::from_secs(60);
         while !commands(&log).iter().any(|c| c["type"] == "grip") {
             assert!(Instant::now() < end, "no grip arrived");

@@ -1,7 +1,10 @@
-//! `clayform shape`: the closed loop of the paper's Sec. III-D with the simulator as the world.
+//! `clayform shape`: the closed loop of the paper's Sec. III-D.
 //! Observe the object (cameras → state), plan one grip by MPC through the learned dynamics,
 //! execute it, re-observe, re-plan; stop when a grip no longer helps or the budget of grips is
-//! spent. Scores against the goal come from the simulator's particles, whatever the planner saw.
+//! spent. The world is the simulator (`--robot sim`: scores against the goal come from its
+//! particles, whatever the planner saw) or a real rig over ROS 1 (`--robot ros`, docs/ROS.md:
+//! scores are of the observed state); the loop sees either only through `clayform-robot`'s
+//! `Robot` and `Cameras`.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;

@@ -53,3 +53,31 @@ pub fn one_line_error(out: &Output) -> String {
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     err
 }
+
+/// A fresh dataset in `dir` of `episodes` one-grip episodes of the tabletop scene, 160 × 120
+/// views, seed 4 (the scene file goes beside it as `one-grip.toml`).
+pub fn one_grip_dataset(dir: &Path, episodes: usize) {
+    let _ = std::fs::remove_dir_all(dir);
+    let scene = dir.with_file_name("one-grip.toml");
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/tabletop.toml"
+    ))
+    .unwrap()
+    .replace("grips = 3", "grips = 1");
+    std::fs::write(&scene, text).unwrap();
+    let n = episodes.to_string();
+    ok(&run(&[
+        "generate",
+        "--scene",
+        s(&scene),
+        "--episodes",
+        &n,
+        "--resolution",
+        "160x120",
+        "--seed",
+        "4",
+        "--out",
+        s(dir),
+    ]));
+}

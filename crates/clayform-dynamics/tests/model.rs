@@ -78,6 +78,22 @@ fn sequence(steps: usize) -> GripSequence {
     }
 }
 
+/// Held by every test for its whole run. The tests share one device: its random generator
+/// (so, without this, initial weights would depend on scheduling) and burn's autodiff graph,
+/// whose backward passes from concurrent tests measured to interfere (`learns_a_push` failed
+/// about one run in three when run beside the others, never alone).
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// A model of `variant` initialised from seed 7 (call with [`serial`] held).
+fn seeded(variant: Variant, device: &Device) -> Dynamics {
+    device.seed(7);
+    Dynamics::new(config(variant), device)
+}
+
 fn config(variant: Variant) -> DynamicsConfig {
     // The network alone (`nodes_inside_a_finger_are_pushed_to_its_surface` tests the push).
     DynamicsConfig {
@@ -89,11 +105,12 @@ fn config(variant: Variant) -> DynamicsConfig {
 
 #[test]
 fn a_step_is_bounded_and_reaches_the_fingers() {
+    let _serial = serial();
     let device = Device::flex().autodiff();
     let seq = sequence(3);
     // A fresh model predicts no motion (its output layer starts at zero); a few training
     // steps give it a motion that depends on the fingers.
-    let mut model = Dynamics::new(config(Variant::NoCnn), &device);
+    let mut model = seeded(Variant::NoCnn, &device);
     let opts = TrainOptions {
         learning_rate: 3e-3,
         horizon: 1,
@@ -143,9 +160,9 @@ fn a_step_is_bounded_and_reaches_the_fingers() {
 
 #[test]
 fn learns_a_push() {
+    let _serial = serial();
     let device = Device::flex().autodiff();
-    device.seed(7);
-    let mut model = Dynamics::new(config(Variant::NoCnn), &device);
+    let mut model = seeded(Variant::NoCnn, &device);
     let seq = sequence(4);
     let spec = GridSpec::occupancy();
     let opts = TrainOptions {
@@ -190,6 +207,7 @@ fn voxels() -> Voxels {
 
 #[test]
 fn voxel_features_feed_the_cnn_variant() {
+    let _serial = serial();
     let device = Device::flex();
     let v = voxels();
     assert_eq!(v.len(), 400 * 6);
@@ -198,7 +216,7 @@ fn voxel_features_feed_the_cnn_variant() {
     let f = &v.features[7 * at..7 * at + 7];
     assert!((f[0] - 0.4).abs() < 1e-6 && (f[2] - 5.0 / 40.0).abs() < 1e-6);
     assert!((f[6] - 1.0 / 3.0).abs() < 1e-6);
-    let model = Dynamics::new(config(Variant::Ours), &device);
+    let model = seeded(Variant::Ours, &device);
     let seq = sequence(2);
     let spec = GridSpec::occupancy();
     let feats = model
@@ -225,7 +243,7 @@ fn voxel_features_feed_the_cnn_variant() {
             .is_err()
     );
     // GNN-only variants have none.
-    let gnn = Dynamics::new(config(Variant::Robocraft), &device);
+    let gnn = seeded(Variant::Robocraft, &device);
     assert!(
         gnn.voxel_features(&v, &seq.states[0], &spec, &device)
             .unwrap()
@@ -235,10 +253,11 @@ fn voxel_features_feed_the_cnn_variant() {
 
 #[test]
 fn model_files_round_trip_and_refuse_others() {
+    let _serial = serial();
     let device = Device::flex();
     let dir = std::env::temp_dir().join(format!("clayform-dyn-file-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let model = Dynamics::new(config(Variant::Ours), &device);
+    let model = seeded(Variant::Ours, &device);
     let record = TrainingRecord {
         command: "test".into(),
         train_episodes: vec![0, 1],
@@ -301,6 +320,7 @@ fn model_files_round_trip_and_refuse_others() {
 
 #[test]
 fn nodes_inside_a_finger_are_pushed_to_its_surface() {
+    let _serial = serial();
     use clayform_dynamics::model::push_out_of_fingers;
     let device = Device::flex().autodiff();
     // One finger of three nodes, tip at (0, 0, 0.01), radius 5 mm.

@@ -165,8 +165,13 @@ fn initialization_squeezes_what_lies_outside_the_goal() {
     assert!(shape_based(&state, &goal, bad).is_err());
 }
 
+/// Held by the tests that differentiate: they share one device and burn's autodiff graph, and
+/// concurrent backward passes were seen to interfere (clayform-dynamics' model tests).
+static AUTODIFF: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[test]
 fn finger_steps_follow_the_simulator_and_differentiate() {
+    let _serial = AUTODIFF.lock().unwrap_or_else(|p| p.into_inner());
     use burn::tensor::{Device, Tensor, TensorData};
     use clayform_plan::trajectory::{FingerModel, finger_steps};
     let m = FingerModel {
@@ -231,6 +236,7 @@ fn finger_steps_follow_the_simulator_and_differentiate() {
 /// differences and L-BFGS lowers the loss and moves the grip toward g*.
 #[test]
 fn mpc_recovers_a_grip_from_its_own_prediction() {
+    let _serial = AUTODIFF.lock().unwrap_or_else(|p| p.into_inner());
     use burn::tensor::Device;
     use clayform_dynamics::{Dynamics, DynamicsConfig, Variant};
     use clayform_geom::metrics::{DcdParams, LossWeights};
