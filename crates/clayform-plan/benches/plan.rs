@@ -1,0 +1,172 @@
+//! Where a planning evaluation's time goes (issue #8: graph build, rollout, backward, line
+//! search): one loss evaluation of a grip as `clayform shape` makes it — the finger trajectory,
+//! the eight-step rollout of the `cpu` preset's `ours` model with frozen weights, the
+//! 0.5·EMD + 0.4·DCD + 0.1·CD loss to a goal — with and without its gradient, and its parts.
+//!
+//! `cargo bench --profile release -p clayform-plan`
+
+use burn::tensor::{Device, Tensor, TensorData};
+use clayform_dynamics::model::points_tensor;
+use clayform_dynamics::{Dynamics, DynamicsConfig, Variant, Voxels};
+use clayform_geom::metrics::{DcdParams, LossWeights};
+use clayform_geom::{GridSpec, Point};
+use clayform_nn::losses::point_losses;
+use clayform_plan::mpc::{Bounds, Problem, Timing};
+use clayform_plan::trajectory::{FingerModel, finger_steps};
+use criterion::{Criterion, criterion_group, criterion_main};
+
+/// 300 points on a 3 mm lattice in a 70 × 70 × 24 mm slab on the plane.
+fn slab() -> Vec<Point> {
+    let mut out = Vec::new();
+    for i in 0..10 {
+        for j in 0..10 {
+            for k in 0..3 {
+                out.push(Point::new(
+                    -0.0315 + 0.007 * i as f64,
+                    -0.0315 + 0.007 * j as f64,
+                    0.004 + 0.008 * k as f64,
+                ));
+            }
+        }
+    }
+    out
+}
+
+/// The slab's occupancy, coloured, on the plane layer.
+fn voxels(spec: &GridSpec) -> Voxels {
+    let [nx, ny, nz] = spec.dims;
+    let mut classes = vec![0u8; nx * ny * nz];
+    let mut rgb = vec![0u8; nx * ny * nz * 3];
+    for x in 0..nx {
+        for y in 0..ny {
+            for z in 0..nz {
+                let i = (x * ny + y) * nz + z;
+                if z == 4 {
+                    classes[i] = 3;
+                } else if (33..67).contains(&x) && (33..67).contains(&y) && (5..17).contains(&z) {
+                    classes[i] = 1;
+                    rgb[3 * i..3 * i + 3].copy_from_slice(&[40, 90, 210]);
+                }
+            }
+        }
+    }
+    Voxels::from_grid(spec, &classes, Some(&rgb))
+}
+
+fn bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("plan");
+    g.sample_size(20);
+    let device = Device::flex().autodiff();
+    let spec = GridSpec::occupancy();
+    let mut model = Dynamics::new(DynamicsConfig::new(Variant::Ours, 64), &device);
+    model.net = burn::module::Module::no_grad(model.net);
+    let state = slab();
+    let goal: Vec<Point> = state
+        .iter()
+        .map(|p| Point::new(1.2 * p.x, 0.8 * p.y, p.z))
+        .collect();
+    let features = model
+        .voxel_features(&voxels(&spec), &state, &spec, &device)
+        .unwrap()
+        .map(|f| f.detach());
+    let fm = FingerModel {
+        radius: 0.0075,
+        length: 0.15,
+        closing_frames: 30,
+        opening_frames: 10,
+        stride: model.config.stride,
+        nodes: model.config.finger_nodes,
+        reach: model.config.finger_reach,
+    };
+    let start_width = |_: &[f64; 5]| 0.13;
+    let dcd = DcdParams {
+        alpha: 255.0,
+        lambda: 0.1,
+    };
+    let problem = Problem {
+        model: &model,
+        state: &state,
+        features: features.clone(),
+        goal: &goal,
+        fingers: fm,
+        start_width: &start_width,
+        bounds: Bounds {
+            lo: [-0.03, -0.03, 0.078, 0.0, 0.017],
+            hi: [0.03, 0.03, 0.09, 0.0, 0.08],
+        },
+        dcd,
+        weights: LossWeights::PAPER,
+        device: &device,
+    };
+    let grip = [0.004, -0.002, 0.08, 0.6, 0.03];
+    g.bench_function("evaluation: loss + gradient (what L-BFGS calls)", |b| {
+        b.iter(|| problem.loss(&grip, true, &mut Timing::default()).unwrap().0)
+    });
+    g.bench_function(
+        "evaluation: loss only (CEM samples, line-search probes)",
+        |b| {
+            b.iter(|| {
+                problem
+                    .loss(&grip, false, &mut Timing::default())
+                    .unwrap()
+                    .0
+            })
+        },
+    );
+    let grip_tensor = || {
+        Tensor::<1>::from_data(
+            TensorData::new(grip.iter().map(|&v| v as f32).collect::<Vec<_>>(), [5]),
+            &device,
+        )
+        .require_grad()
+    };
+    g.bench_function(
+        "part: finger trajectory (differentiable, 9 poses), forward + backward",
+        |b| {
+            b.iter(|| {
+                let grip = grip_tensor();
+                let steps = finger_steps(&grip, 0.13, &fm, &device).unwrap();
+                let total = steps
+                    .into_iter()
+                    .map(|s| s.sum())
+                    .reduce(|a, b| a + b)
+                    .unwrap();
+                grip.grad(&total.backward()).map(|g| g.into_data())
+            })
+        },
+    );
+    let now = points_tensor(&state, &device);
+    // Each part is timed with its own backward pass: an autodiff forward left without one keeps
+    // its graph alive and slows every later operation.
+    g.bench_function(
+        "part: finger trajectory + rollout of 8 steps, forward + backward to the grip",
+        |b| {
+            b.iter(|| {
+                let grip = grip_tensor();
+                let steps = finger_steps(&grip, 0.13, &fm, &device).unwrap();
+                let out = model
+                    .rollout(model.at_rest(&now), &steps, features.as_ref())
+                    .unwrap();
+                let grads = out.last().unwrap().clone().sum().backward();
+                grip.grad(&grads).map(|g| g.into_data())
+            })
+        },
+    );
+    g.bench_function(
+        "part: loss to the goal (300 × 300), forward + backward",
+        |b| {
+            b.iter(|| {
+                let p = points_tensor(&goal, &device).require_grad();
+                let target = points_tensor(&state, &device);
+                let l = point_losses(&p, &target, dcd)
+                    .unwrap()
+                    .total(LossWeights::PAPER);
+                p.grad(&l.backward()).map(|g| g.into_data())
+            })
+        },
+    );
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
