@@ -383,3 +383,20 @@ fn bad_rigs_are_refused_in_one_line() {
     ]));
     assert!(err.contains("--robot ur5: expected sim or ros"), "{err}");
 }
+
+#[test]
+fn the_shipped_rig_is_the_tabletop_cameras() {
+    // configs/rig.toml is what `clayform rig` writes for the default scene (the player's
+    // recordings are rendered from those cameras): regenerate it when the scene's cameras change.
+    let out = tmp("rig.toml");
+    success(&run(&[
+        "rig",
+        "--scene",
+        "configs/tabletop.toml",
+        "--out",
+        s(&out),
+    ]));
+    let shipped =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/rig.toml")).unwrap();
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), shipped);
+}
