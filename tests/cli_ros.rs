@@ -111,12 +111,13 @@ fn start_player(master: &str, data: &Path, log: &Path, extra: &[&str]) -> Guard 
     guard
 }
 
-/// The commands the player received, one JSON value each.
+/// The commands the player received, one JSON value each (a line the player is still writing
+/// is left for the next read).
 fn commands(log: &Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(log)
         .unwrap()
         .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
+        .filter_map(|l| serde_json::from_str(l).ok())
         .filter(|v: &serde_json::Value| v["type"] != "ready")
         .collect()
 }
