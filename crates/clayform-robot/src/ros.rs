@@ -178,42 +178,31 @@ impl RosRig {
             info: (0..n).map(|_| None).collect(),
             ..Inbox::default()
         }));
-        let reg = |topic: &str, e: roslibrust::ros1::NodeError| {
-            RobotError::Ros(format!("{topic}: {}", short_cause(&one_line(e))))
-        };
         let (grip, width, command) = rt.block_on(async {
             for (i, cam) in rig.cameras.iter().enumerate() {
-                let sub = node
-                    .subscribe::<sensor_msgs::Image>(&cam.color, 2)
-                    .await
-                    .map_err(|e| reg(&cam.color, e))?;
-                spawn_store(&rt, sub, cam.color.clone(), inbox.clone(), move |ib, m| {
+                store::<sensor_msgs::Image, _>(&node, &rt, &cam.color, 2, &inbox, move |ib, m| {
                     ib.color[i] = Some(m)
-                });
-                let sub = node
-                    .subscribe::<sensor_msgs::CameraInfo>(&cam.info, 2)
-                    .await
-                    .map_err(|e| reg(&cam.info, e))?;
-                spawn_store(&rt, sub, cam.info.clone(), inbox.clone(), move |ib, m| {
-                    ib.info[i] = Some(m)
-                });
+                })
+                .await?;
+                store::<sensor_msgs::CameraInfo, _>(
+                    &node,
+                    &rt,
+                    &cam.info,
+                    2,
+                    &inbox,
+                    move |ib, m| ib.info[i] = Some(m),
+                )
+                .await?;
                 if let Some(d) = &cam.depth {
-                    let sub = node
-                        .subscribe::<sensor_msgs::Image>(d, 2)
-                        .await
-                        .map_err(|e| reg(d, e))?;
-                    spawn_store(&rt, sub, d.clone(), inbox.clone(), move |ib, m| {
+                    store::<sensor_msgs::Image, _>(&node, &rt, d, 2, &inbox, move |ib, m| {
                         ib.depth[i] = Some(m)
-                    });
+                    })
+                    .await?;
                 }
             }
             for topic in ["/tf", "/tf_static"] {
-                let sub = node
-                    .subscribe::<tf2_msgs::TFMessage>(topic, 100)
-                    .await
-                    .map_err(|e| reg(topic, e))?;
                 let rig = rig.clone();
-                spawn_store(&rt, sub, topic.into(), inbox.clone(), move |ib, m| {
+                store::<tf2_msgs::TFMessage, _>(&node, &rt, topic, 100, &inbox, move |ib, m| {
                     for t in m.msg.transforms {
                         let (p, q) = (&t.transform.translation, &t.transform.rotation);
                         let pose = Isometry::from_parts(
@@ -239,31 +228,29 @@ impl RosRig {
                             right: f.1,
                         });
                     }
-                });
+                })
+                .await?;
             }
-            let sub = node
-                .subscribe::<std_msgs::String>(&rig.topics.done, 10)
-                .await
-                .map_err(|e| reg(&rig.topics.done, e))?;
-            spawn_store(&rt, sub, rig.topics.done.clone(), inbox.clone(), |ib, m| {
+            store::<std_msgs::String, _>(&node, &rt, &rig.topics.done, 10, &inbox, |ib, m| {
                 ib.replies.push(Arrived {
                     msg: m.msg.data,
                     at: m.at,
                 })
-            });
+            })
+            .await?;
             // Latched, so a driver that (re)connects late still gets the last command.
             let grip = node
                 .advertise::<geometry_msgs::PoseStamped>(&rig.topics.grip, 1, true)
                 .await
-                .map_err(|e| reg(&rig.topics.grip, e))?;
+                .map_err(|e| registration(&rig.topics.grip, e))?;
             let width = node
                 .advertise::<std_msgs::Float64>(&rig.topics.width, 1, true)
                 .await
-                .map_err(|e| reg(&rig.topics.width, e))?;
+                .map_err(|e| registration(&rig.topics.width, e))?;
             let command = node
                 .advertise::<std_msgs::String>(&rig.topics.command, 1, true)
                 .await
-                .map_err(|e| reg(&rig.topics.command, e))?;
+                .map_err(|e| registration(&rig.topics.command, e))?;
             Ok::<_, RobotError>((grip, width, command))
         })?;
         // Ctrl-C must not leave the gripper closed on the object: open it, then exit.
@@ -294,11 +281,6 @@ impl RosRig {
             _node: node,
             rt,
         })
-    }
-
-    /// The rig this connection was made with.
-    pub fn rig(&self) -> &Rig {
-        &self.rig
     }
 
     fn lock(&self) -> std::sync::MutexGuard<'_, Inbox> {
@@ -350,17 +332,30 @@ fn short_cause(s: &str) -> String {
     s
 }
 
-/// Stores every message of `sub` into the inbox with `put`, recording undecodable ones.
-fn spawn_store<T, F>(
+/// The error of a topic that could not be subscribed or advertised.
+fn registration(topic: &str, e: roslibrust::ros1::NodeError) -> RobotError {
+    RobotError::Ros(format!("{topic}: {}", short_cause(&one_line(e))))
+}
+
+/// Subscribes `topic` and stores each of its messages into the inbox with `put` (in a task of
+/// `rt`), recording the ones that do not decode.
+async fn store<T, F>(
+    node: &NodeHandle,
     rt: &Runtime,
-    mut sub: roslibrust::ros1::Subscriber<T>,
-    topic: String,
-    inbox: Arc<Mutex<Inbox>>,
+    topic: &str,
+    queue: usize,
+    inbox: &Arc<Mutex<Inbox>>,
     put: F,
-) where
+) -> Result<()>
+where
     T: roslibrust::RosMessageType,
     F: Fn(&mut Inbox, Arrived<T>) + Send + 'static,
 {
+    let mut sub = node
+        .subscribe::<T>(topic, queue)
+        .await
+        .map_err(|e| registration(topic, e))?;
+    let (topic, inbox) = (topic.to_string(), inbox.clone());
     rt.spawn(async move {
         while let Some(m) = sub.next().await {
             let mut ib = inbox.lock().unwrap_or_else(|p| p.into_inner());
@@ -378,6 +373,7 @@ fn spawn_store<T, F>(
             }
         }
     });
+    Ok(())
 }
 
 impl Cameras for RosRig {
