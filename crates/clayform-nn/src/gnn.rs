@@ -389,37 +389,40 @@ impl PropNet {
             None => y,
         }
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
 
     /// The unfused forward pass, layer by layer as the network is defined: the reference the
-    /// fused [`PropNet::forward`] is tested against.
-    pub fn forward_reference(
-        &self,
+    /// fused `PropNet::forward` is tested against.
+    fn forward_reference(
+        net: &PropNet,
         nodes: Tensor<2>,
         edges: Tensor<2>,
         graph: &Graph,
     ) -> Tensor<2> {
         let device = nodes.device();
         let [v, _] = nodes.dims();
-        let node_code = self.node_encoder.forward(nodes);
+        let node_code = net.node_encoder.forward(nodes);
         let mut h = node_code.clone();
         if graph.is_empty() {
-            return self.predictor.forward(h);
+            return net.predictor.forward(h);
         }
-        let edge_term = self.relation_edge.forward(self.edge_encoder.forward(edges));
+        let edge_term = net.relation_edge.forward(net.edge_encoder.forward(edges));
         let (s, r) = (
             indices(&graph.senders, &device),
             indices(&graph.receivers, &device),
         );
         let width = node_code.dims()[1];
-        for _ in 0..self.steps {
-            let hs = self.relation_sender.forward(h.clone()).select(0, s.clone());
-            let hr = self
+        for _ in 0..net.steps {
+            let hs = net.relation_sender.forward(h.clone()).select(0, s.clone());
+            let hr = net
                 .relation_receiver
                 .forward(h.clone())
                 .select(0, r.clone());
-            let effect = self
-                .relation_rest
-                .forward(relu(edge_term.clone() + hs + hr));
+            let effect = net.relation_rest.forward(relu(edge_term.clone() + hs + hr));
             let summed = Tensor::<2>::zeros([v, width], &device).select_assign(
                 0,
                 r.clone(),
@@ -427,18 +430,13 @@ impl PropNet {
                 IndexingUpdateOp::Add,
             );
             let mut input = vec![node_code.clone(), summed, h.clone()];
-            if self.global {
+            if net.global {
                 input.push(h.clone().mean_dim(0).expand([v, width]));
             }
-            h = h + self.node_propagator.forward(Tensor::cat(input, 1));
+            h = h + net.node_propagator.forward(Tensor::cat(input, 1));
         }
-        self.predictor.forward(h)
+        net.predictor.forward(h)
     }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
 
     #[test]
     fn radius_graph_edges() {
@@ -541,7 +539,7 @@ mod tests {
                 &graph,
             );
             let fused = net.forward(nodes.clone(), edges.clone(), &graph);
-            let reference = net.forward_reference(nodes.clone(), edges.clone(), &graph);
+            let reference = forward_reference(&net, nodes.clone(), edges.clone(), &graph);
             assert!(max_abs(split - fused.clone()) <= 1e-5 * max_abs(fused.clone()).max(1.0));
             let scale = max_abs(reference.clone());
             let diff = max_abs(fused.clone() - reference.clone());
