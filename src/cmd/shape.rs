@@ -432,15 +432,13 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
         alpha: scaled_alpha(&scene, 20.0),
         lambda: 0.1,
     };
-    let fm = FingerModel {
-        radius: scene.fingers.radius,
-        length: scene.fingers.length,
-        closing_frames: scene.grip.closing_frames,
-        opening_frames: scene.grip.opening_frames,
-        stride: model.config.stride,
-        nodes: model.config.finger_nodes,
-        reach: model.config.finger_reach,
-    };
+    let fm = FingerModel::new(
+        scene.fingers.radius,
+        scene.fingers.length,
+        scene.grip.closing_frames,
+        scene.grip.opening_frames,
+        &model.config,
+    );
     write_points_f32(&args.out.join("goal.npy"), &goal)?;
     let ctx = Loop {
         args: &args,

@@ -69,15 +69,7 @@ fn bench(c: &mut Criterion) {
         .voxel_features(&voxels(&spec), &state, &spec, &device)
         .unwrap()
         .map(|f| f.detach());
-    let fm = FingerModel {
-        radius: 0.0075,
-        length: 0.15,
-        closing_frames: 30,
-        opening_frames: 10,
-        stride: model.config.stride,
-        nodes: model.config.finger_nodes,
-        reach: model.config.finger_reach,
-    };
+    let fm = FingerModel::new(0.0075, 0.15, 30, 10, &model.config);
     let start_width = |_: &[f64; 5]| 0.13;
     let dcd = DcdParams {
         alpha: 255.0,

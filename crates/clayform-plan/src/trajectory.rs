@@ -29,6 +29,28 @@ pub struct FingerModel {
     pub reach: f64,
 }
 
+impl FingerModel {
+    /// The gripper of `radius` and tip-to-tip `length` executing grips of `closing_frames` +
+    /// `opening_frames`, seen at the steps and finger nodes of the model configured by `model`.
+    pub fn new(
+        radius: f64,
+        length: f64,
+        closing_frames: usize,
+        opening_frames: usize,
+        model: &clayform_dynamics::DynamicsConfig,
+    ) -> FingerModel {
+        FingerModel {
+            radius,
+            length,
+            closing_frames,
+            opening_frames,
+            stride: model.stride,
+            nodes: model.finger_nodes,
+            reach: model.finger_reach,
+        }
+    }
+}
+
 /// Finger distance (as a fraction from `start` (0) to `l` (1)) after `frame` frames of a grip.
 fn closure(frame: usize, m: &FingerModel) -> f64 {
     if frame <= m.closing_frames {

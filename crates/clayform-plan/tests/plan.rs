@@ -246,15 +246,7 @@ fn mpc_recovers_a_grip_from_its_own_prediction() {
     let device = Device::flex().autodiff();
     let model = Dynamics::new(DynamicsConfig::new(Variant::NoCnn, 16), &device);
     let state = block(0.05, 0.03, [0.0, 0.0]);
-    let fm = FingerModel {
-        radius: 0.0075,
-        length: 0.15,
-        closing_frames: 30,
-        opening_frames: 10,
-        stride: model.config.stride,
-        nodes: model.config.finger_nodes,
-        reach: model.config.finger_reach,
-    };
+    let fm = FingerModel::new(0.0075, 0.15, 30, 10, &model.config);
     let start_width = |_: &[f64; 5]| 0.13;
     let bounds = Bounds {
         lo: [-0.03, -0.02, 0.078, 0.0, 0.017],
