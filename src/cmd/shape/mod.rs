@@ -6,28 +6,27 @@
 //! scores are of the observed state); the loop sees either only through `clayform-robot`'s
 //! `Robot` and `Cameras`.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Context;
 use burn::tensor::Device;
 use clayform_data::DatasetSpec;
-use clayform_dynamics::{Dynamics, Variant, Voxels, file};
+use clayform_dynamics::{Dynamics, Variant, file};
 use clayform_geom::io::npy::{read_points, write_points_f32};
 use clayform_geom::io::png::write_rgb;
 use clayform_geom::metrics::{DcdParams, LossWeights, SetDistances, distances};
 use clayform_geom::{GridSpec, Point, farthest_points};
 use clayform_occgt::OccGtConfig;
-use clayform_occgt::segment::View;
 use clayform_plan::init::{InitParams, shape_based};
 use clayform_plan::mpc::{
     Bounds, Cem, GripParams, PlanOptions, Problem, Timing, cem, plan, refine,
 };
 use clayform_plan::trajectory::FingerModel;
+use clayform_robot::Capture;
 use clayform_robot::rig::Rig;
 use clayform_robot::ros::{FingerGeometry, RosRig};
 use clayform_robot::sim::SimWorld;
-use clayform_robot::{CameraFrame, Cameras, Capture, Robot};
 use clayform_sim::{Grip, Scene, Simulator};
 use rand::{Rng, SeedableRng};
 use serde_json::json;
@@ -35,11 +34,20 @@ use serde_json::json;
 use super::goal::{Shape, make};
 use super::occgt::scaled_alpha;
 use crate::args::ShapeArgs;
-use crate::preview::{Panel, write_panels};
 use crate::{progress, scenes};
+
+mod report;
+mod world;
+
+use report::{write_report, write_state_panels};
+use world::{Observation, World, top_camera};
 
 /// Points of a state and of the goal.
 const K: usize = 300;
+
+/// Why `--state oracle` cannot run on a real rig.
+const ORACLE_NEEDS_SIM: &str =
+    "--state oracle needs the simulator's particles: use --state gt with --robot ros";
 
 /// The goal of `spec`: a letter or digit, or a file (`.npy` points, `.png` silhouette, `.ply` /
 /// `.obj` mesh).
@@ -71,153 +79,6 @@ fn resolve_goal(spec: &str, scene: &Scene) -> anyhow::Result<(String, Vec<Point>
             "--goal {spec}: not a letter or digit (A–Z, 0–9), a goal .npy (from `clayform goal`), a silhouette .png or a mesh .ply/.obj"
         ),
     }
-}
-
-/// What the planner sees of the object.
-struct Observation {
-    state: Vec<Point>,
-    voxels: Option<Voxels>,
-    /// The top camera's colour image.
-    top: clayform_geom::io::png::RgbImage,
-}
-
-/// The world a run acts on: the simulator, or a real rig over ROS.
-enum World {
-    Sim(Box<SimWorld>),
-    Ros(Box<RosRig>),
-}
-
-impl World {
-    fn robot(&mut self) -> &mut dyn Robot {
-        match self {
-            World::Sim(w) => w.as_mut(),
-            World::Ros(r) => r.as_mut(),
-        }
-    }
-
-    fn cameras(&mut self) -> &mut dyn Cameras {
-        match self {
-            World::Sim(w) => w.as_mut(),
-            World::Ros(r) => r.as_mut(),
-        }
-    }
-
-    /// The simulator's particles (the truth), where there is a simulator.
-    fn particles(&self) -> Option<Vec<Point>> {
-        match self {
-            World::Sim(w) => Some(w.sim.particles()),
-            World::Ros(_) => None,
-        }
-    }
-
-    /// The object as `method` sees it in `capture` (`oracle`: the simulator's particles; `gt`:
-    /// the RGB-D views → the occupancy pipeline; `crop`: the upper views → RoboCraft's points),
-    /// and the CNN's voxels if `voxels`.
-    fn observe(
-        &self,
-        capture: &Capture,
-        method: &str,
-        voxels: bool,
-        cfg: &OccGtConfig,
-    ) -> anyhow::Result<Observation> {
-        let frames = &capture.frames;
-        let upper: Vec<usize> = (0..frames.len())
-            .filter(|&c| frames[c].camera.centre().z > 0.0)
-            .collect();
-        let Some(&top_index) = upper.first() else {
-            anyhow::bail!("no camera looks down at the object (all are below the plane)");
-        };
-        let top = frames[top_index].rgb.clone();
-        let spec = GridSpec::occupancy();
-        let all = views(frames, method)?;
-        let occ = || clayform_occgt::occupancy_gt(&all, &capture.fingers, cfg, &spec, None);
-        let (state, grid) = match (method, self) {
-            ("oracle", World::Sim(w)) => {
-                let grid = voxels.then(|| {
-                    let o = clayform_render::occupancy_oracle(
-                        &spec,
-                        &w.surface(),
-                        &[],
-                        w.renderer().config().plane_size,
-                    );
-                    let rgb: Vec<u8> = o
-                        .data
-                        .iter()
-                        .flat_map(|&c| {
-                            if c == clayform_occgt::class::PLASTICINE {
-                                w.color()
-                            } else {
-                                [0; 3]
-                            }
-                        })
-                        .collect();
-                    (o.data, rgb)
-                });
-                (farthest_points(&w.sim.particles(), K)?, grid)
-            }
-            ("oracle", World::Ros(_)) => {
-                anyhow::bail!(
-                    "--state oracle needs the simulator's particles: use --state gt with --robot ros"
-                )
-            }
-            ("gt", _) => {
-                let o = occ().context("the occupancy pipeline")?;
-                let s = clayform_occgt::state::occupancy_state(&spec, &o.classes, K)
-                    .context("the observed occupancy")?;
-                (s, voxels.then_some((o.classes, o.rgb)))
-            }
-            ("crop", _) => {
-                let up: Vec<View<'_>> = upper
-                    .iter()
-                    .map(|&c| View {
-                        camera: all[c].camera,
-                        rgb: all[c].rgb,
-                        depth: all[c].depth,
-                    })
-                    .collect();
-                let raw =
-                    clayform_occgt::state::robocraft_points(&up, &capture.fingers, cfg, 0.0015)
-                        .context("RoboCraft's points")?;
-                let s = clayform_occgt::state::crop_state(&raw, K).context("the crop state")?;
-                let grid = if voxels {
-                    let o = occ().context("the occupancy pipeline")?;
-                    Some((o.classes, o.rgb))
-                } else {
-                    None
-                };
-                (s, grid)
-            }
-            (other, _) => anyhow::bail!("state method `{other}`"),
-        };
-        Ok(Observation {
-            state,
-            voxels: grid.map(|(c, rgb)| Voxels::from_grid(&spec, &c, Some(&rgb))),
-            top,
-        })
-    }
-}
-
-/// The RGB-D views of a capture for the occupancy pipeline (the oracle needs none).
-fn views<'a>(frames: &'a [CameraFrame], method: &str) -> anyhow::Result<Vec<View<'a>>> {
-    if method == "oracle" {
-        return Ok(Vec::new());
-    }
-    frames
-        .iter()
-        .map(|f| {
-            let depth = f.depth.as_ref().ok_or_else(|| {
-                anyhow::anyhow!(
-                    "camera `{}` has no depth stream: --state gt needs RGB-D cameras (give it a depth topic in the rig)",
-                    f.name
-                )
-            })?;
-            Ok(View {
-                camera: &f.camera,
-                rgb: &f.rgb,
-                depth,
-            })
-        })
-        .collect()
 }
 
 /// The bounds the planner searches: the centre over the object's footprint, the finger tips
@@ -406,9 +267,8 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
         ))),
         "ros" => {
             if method == "oracle" {
-                anyhow::bail!(
-                    "--state oracle needs the simulator's particles: use --state gt with --robot ros"
-                );
+                // Refused before connecting to the robot (observe would refuse it too, later).
+                anyhow::bail!(ORACLE_NEEDS_SIM);
             }
             let rig = Rig::load(&args.rig).context("--rig")?;
             let master = args
@@ -466,36 +326,24 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
             anyhow::bail!("{e:#}; opening the gripper afterwards failed too: {o}")
         }
     };
-    let Run {
-        records,
-        pictures,
-        initial,
-        final_state,
-        stop_reason,
-        seconds,
-    } = run;
-    let final_d = records.last().map(|r| (r.emd, r.cd, r.dcd)).unwrap_or((
-        initial.emd.unwrap_or(f64::NAN),
-        initial.cd,
-        initial.dcd,
-    ));
+    let (initial, last) = (run.initial, run.last);
     let scored_on = match world {
         World::Sim(_) => {
-            write_points_f32(&args.out.join("final_particles_fps.npy"), &final_state)?;
+            write_points_f32(&args.out.join("final_particles_fps.npy"), &run.final_state)?;
             "the simulator's particles (FPS)"
         }
         World::Ros(_) => {
-            write_points_f32(&args.out.join("final_observed.npy"), &final_state)?;
+            write_points_f32(&args.out.join("final_observed.npy"), &run.final_state)?;
             "the observed state (RGB-D occupancy pipeline)"
         }
     };
     let metrics = json!({
         "goal": goal_name,
-        "final_emd": final_d.0,
-        "final_cd": final_d.1,
-        "final_dcd": final_d.2,
+        "final_emd": last.emd.unwrap_or(f64::NAN),
+        "final_cd": last.cd,
+        "final_dcd": last.dcd,
         "initial": {"emd": initial.emd, "cd": initial.cd, "dcd": initial.dcd},
-        "per_grip": records,
+        "per_grip": run.records,
         "planner": args.planner,
         "state": args.state,
         "init": args.init,
@@ -505,24 +353,25 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
         "plan_budget": args.plan_budget,
         "dcd_alpha": eval_dcd.alpha,
         "dcd_lambda": eval_dcd.lambda,
-        "stopped": stop_reason,
-        "seconds": seconds,
+        "stopped": run.stop_reason,
+        "seconds": run.seconds,
     });
-    write_report(&args.out, &goal_name, &metrics, &pictures)?;
+    write_report(&args.out, &goal_name, &metrics, &run.pictures)?;
     let mpath = args.out.join("metrics.json");
     let tmp = mpath.with_extension("partial");
     std::fs::write(&tmp, serde_json::to_string_pretty(&metrics)?)
         .with_context(|| tmp.display().to_string())?;
     std::fs::rename(&tmp, &mpath).with_context(|| mpath.display().to_string())?;
     let mean_plan =
-        records.iter().map(|r| r.plan_seconds).sum::<f64>() / records.len().max(1) as f64;
+        run.records.iter().map(|r| r.plan_seconds).sum::<f64>() / run.records.len().max(1) as f64;
     eprintln!(
-        "shape {goal_name}: {} grips ({stop_reason}); CD {:.2} → {:.2} mm, EMD {:.2} → {:.2} mm; planning {mean_plan:.1} s a grip; wrote {} and {}",
-        records.len(),
+        "shape {goal_name}: {} grips ({}); CD {:.2} → {:.2} mm, EMD {:.2} → {:.2} mm; planning {mean_plan:.1} s a grip; wrote {} and {}",
+        run.records.len(),
+        run.stop_reason,
         initial.cd * 1e3,
-        final_d.1 * 1e3,
+        last.cd * 1e3,
         initial.emd.unwrap_or(f64::NAN) * 1e3,
-        final_d.0 * 1e3,
+        last.emd.unwrap_or(f64::NAN) * 1e3,
         mpath.display(),
         args.out.join("report.html").display()
     );
@@ -553,7 +402,9 @@ struct Run {
     /// (top camera, state panels) before every grip and at the end.
     pictures: Vec<(String, String)>,
     initial: SetDistances,
-    /// The state the final scores are of.
+    /// The scores after the last grip (the initial ones if none was made).
+    last: SetDistances,
+    /// The state they are of.
     final_state: Vec<Point>,
     stop_reason: String,
     seconds: f64,
@@ -561,11 +412,22 @@ struct Run {
 
 impl Loop<'_> {
     /// The points a run is scored on: the simulator's particles (FPS) where there is one, else
-    /// the object as the RGB-D pipeline sees it in `capture`.
-    fn scored(&self, world: &World, capture: &Capture) -> anyhow::Result<Vec<Point>> {
+    /// the object as the RGB-D pipeline sees it in `capture` — and then, when the planner sees
+    /// the object the same way, that observation too, so that the next plan does not run the
+    /// pipeline on the same capture again.
+    fn scored(
+        &self,
+        world: &World,
+        capture: &Capture,
+    ) -> anyhow::Result<(Vec<Point>, Option<Observation>)> {
         match world.particles() {
-            Some(p) => Ok(farthest_points(&p, K)?),
-            None => Ok(world.observe(capture, "gt", false, self.cfg)?.state),
+            Some(p) => Ok((farthest_points(&p, K)?, None)),
+            None => {
+                let reuse = self.method == "gt";
+                let voxels = reuse && self.variant.uses_cnn();
+                let obs = world.observe(capture, "gt", voxels, self.cfg)?;
+                Ok((obs.state.clone(), reuse.then_some(obs)))
+            }
         }
     }
 
@@ -577,7 +439,9 @@ impl Loop<'_> {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
         let out = &args.out;
         let mut capture = world.cameras().capture().context("observing the object")?;
-        let initial = distances(&self.scored(world, &capture)?, goal, self.eval_dcd)?;
+        let (mut state, mut seen) = self.scored(world, &capture)?;
+        let initial = distances(&state, goal, self.eval_dcd)?;
+        let mut last = initial;
         let mut records: Vec<GripRecord> = Vec::new();
         let mut pictures: Vec<(String, String)> = Vec::new();
         let mut stop_reason = format!("{} grips done", args.grips);
@@ -586,7 +450,10 @@ impl Loop<'_> {
         let t_run = Instant::now();
         for k in 0..args.grips {
             pb.set_message(format!("grip {}: observing", k + 1));
-            let obs = world.observe(&capture, self.method, variant.uses_cnn(), self.cfg)?;
+            let obs = match seen.take() {
+                Some(o) => o,
+                None => world.observe(&capture, self.method, variant.uses_cnn(), self.cfg)?,
+            };
             let top = format!("grip{k}_before_top.png");
             write_rgb(&out.join(&top), &obs.top)?;
             let panels = format!("grip{k}_before_state.png");
@@ -671,7 +538,9 @@ impl Loop<'_> {
                 .cameras()
                 .capture()
                 .with_context(|| format!("observing the object after grip {}", k + 1))?;
-            let d = distances(&self.scored(world, &capture)?, goal, self.eval_dcd)?;
+            (state, seen) = self.scored(world, &capture)?;
+            let d = distances(&state, goal, self.eval_dcd)?;
+            last = d;
             executed.push(json!({
                 "grip": grip.to_array(),
                 "seconds": done.seconds,
@@ -695,22 +564,17 @@ impl Loop<'_> {
         let p = out.join("executed.json");
         std::fs::write(&p, serde_json::to_string_pretty(&executed)?)
             .with_context(|| p.display().to_string())?;
-        let final_state = self.scored(world, &capture)?;
         let top = "final_top.png".to_string();
-        let top_frame = capture
-            .frames
-            .iter()
-            .find(|f| f.camera.centre().z > 0.0)
-            .context("no camera looks down at the object")?;
-        write_rgb(&out.join(&top), &top_frame.rgb)?;
+        write_rgb(&out.join(&top), &top_camera(&capture)?.rgb)?;
         let panels = "final_state.png".to_string();
-        write_state_panels(&out.join(&panels), &final_state, goal)?;
+        write_state_panels(&out.join(&panels), &state, goal)?;
         pictures.push((top, panels));
         Ok(Run {
             records,
             pictures,
             initial,
-            final_state,
+            last,
+            final_state: state,
             stop_reason,
             seconds,
         })
@@ -760,110 +624,4 @@ fn robocraft_plan(
         starts: 1,
         timing,
     })
-}
-
-/// Top and side views of a state (blue) over the goal (orange).
-fn write_state_panels(path: &Path, state: &[Point], goal: &[Point]) -> anyhow::Result<()> {
-    let mut all = state.to_vec();
-    all.extend_from_slice(goal);
-    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for p in &all {
-        for a in 0..3 {
-            lo[a] = lo[a].min(p[a] - 0.005);
-            hi[a] = hi[a].max(p[a] + 0.005);
-        }
-    }
-    fn row(pts: &[Point], color: [u8; 3]) -> Vec<Panel<'_>> {
-        vec![
-            Panel {
-                points: pts,
-                axes: (0, 1),
-                color,
-            },
-            Panel {
-                points: pts,
-                axes: (0, 2),
-                color,
-            },
-        ]
-    }
-    write_panels(
-        path,
-        &[row(goal, [230, 130, 40]), row(state, [40, 90, 220])],
-        lo,
-        hi,
-        240,
-    )
-}
-
-fn write_report(
-    dir: &Path,
-    goal: &str,
-    metrics: &serde_json::Value,
-    pictures: &[(String, String)],
-) -> anyhow::Result<()> {
-    let per = metrics["per_grip"].as_array().cloned().unwrap_or_default();
-    let mut cds: Vec<f64> = vec![metrics["initial"]["cd"].as_f64().unwrap_or(0.0)];
-    cds.extend(per.iter().map(|g| g["cd"].as_f64().unwrap_or(0.0)));
-    let max = cds.iter().cloned().fold(1e-9, f64::max);
-    let (w, h) = (420.0, 160.0);
-    let pts: Vec<String> = cds
-        .iter()
-        .enumerate()
-        .map(|(i, c)| {
-            let x = 20.0 + i as f64 * (w - 40.0) / (cds.len().max(2) - 1) as f64;
-            let y = h - 20.0 - c / max * (h - 40.0);
-            format!("{x:.1},{y:.1}")
-        })
-        .collect();
-    let mut html = format!(
-        "<!doctype html><html><head><meta charset=\"utf-8\"><title>clayform shape {goal}</title>\
-         <style>body{{font-family:sans-serif;margin:2em}}td{{padding:4px 10px}}img{{max-width:480px}}</style></head><body>\
-         <h1>clayform shape — {goal}</h1><p>planner {}, state {}, init {}, seed {}; {}</p>\
-         <h2>CD to the goal after each grip (mm)</h2>\
-         <svg width=\"{w}\" height=\"{h}\" style=\"border:1px solid #ccc\"><polyline fill=\"none\" stroke=\"#2a5ad8\" stroke-width=\"2\" points=\"{}\"/></svg>\
-         <table><tr><th>after grip</th><th>grip [x, y, z, rz, l]</th><th>EMD mm</th><th>CD mm</th><th>DCD</th><th>plan s</th></tr>\
-         <tr><td>0</td><td>—</td><td>{:.2}</td><td>{:.2}</td><td>{:.4}</td><td></td></tr>",
-        metrics["planner"].as_str().unwrap_or(""),
-        metrics["state"].as_str().unwrap_or(""),
-        metrics["init"].as_str().unwrap_or(""),
-        metrics["seed"],
-        metrics["stopped"].as_str().unwrap_or(""),
-        pts.join(" "),
-        metrics["initial"]["emd"].as_f64().unwrap_or(f64::NAN) * 1e3,
-        metrics["initial"]["cd"].as_f64().unwrap_or(f64::NAN) * 1e3,
-        metrics["initial"]["dcd"].as_f64().unwrap_or(f64::NAN),
-    );
-    for (i, g) in per.iter().enumerate() {
-        let grip: Vec<String> = g["grip"]
-            .as_array()
-            .map(|a| {
-                a.iter()
-                    .map(|v| format!("{:.3}", v.as_f64().unwrap_or(0.0)))
-                    .collect()
-            })
-            .unwrap_or_default();
-        html += &format!(
-            "<tr><td>{}</td><td>[{}]</td><td>{:.2}</td><td>{:.2}</td><td>{:.4}</td><td>{:.1}</td></tr>",
-            i + 1,
-            grip.join(", "),
-            g["emd"].as_f64().unwrap_or(f64::NAN) * 1e3,
-            g["cd"].as_f64().unwrap_or(f64::NAN) * 1e3,
-            g["dcd"].as_f64().unwrap_or(f64::NAN),
-            g["plan_seconds"].as_f64().unwrap_or(f64::NAN)
-        );
-    }
-    html += "</table><h2>Before each grip and at the end: top camera; goal (orange) and state (blue), top and side</h2>";
-    for (i, (top, panels)) in pictures.iter().enumerate() {
-        let label = if i + 1 == pictures.len() {
-            "final".to_string()
-        } else {
-            format!("before grip {}", i + 1)
-        };
-        html += &format!("<h3>{label}</h3><img src=\"{top}\"> <img src=\"{panels}\">");
-    }
-    html += "</body></html>\n";
-    let path: PathBuf = dir.join("report.html");
-    std::fs::write(&path, html).with_context(|| path.display().to_string())?;
-    Ok(())
 }
