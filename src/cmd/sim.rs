@@ -157,14 +157,7 @@ fn write_preview(
     final_pts: &[Point],
 ) -> anyhow::Result<()> {
     // Frame the object (before and after) with a margin; side views stand on the plane.
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for p in initial.iter().chain(final_pts) {
-        for a in 0..3 {
-            lo[a] = lo[a].min(p[a]);
-            hi[a] = hi[a].max(p[a]);
-        }
-    }
+    let (mut lo, mut hi) = clayform_geom::math::bounds(initial.iter().chain(final_pts));
     let span = (0..3).map(|a| hi[a] - lo[a]).fold(0.0, f64::max).max(1e-6);
     for a in 0..3 {
         lo[a] -= 0.15 * span;

@@ -37,6 +37,18 @@ pub fn centroid(points: &[Point]) -> Option<Point> {
     Some(Point::from(sum / points.len() as Real))
 }
 
+/// Per-axis minimum and maximum of a set of points (`[+∞; 3]`, `[−∞; 3]` for an empty set).
+pub fn bounds<'a>(points: impl IntoIterator<Item = &'a Point>) -> ([Real; 3], [Real; 3]) {
+    let (mut lo, mut hi) = ([Real::INFINITY; 3], [Real::NEG_INFINITY; 3]);
+    for p in points {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    (lo, hi)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -46,5 +58,13 @@ mod tests {
         let iso = isometry_xyz_rz(1.0, 2.0, 3.0, std::f64::consts::FRAC_PI_2);
         let p = iso * Point::new(1.0, 0.0, 0.0);
         assert!((p - Point::new(1.0, 3.0, 3.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn bounds_per_axis() {
+        let pts = [Point::new(1.0, -2.0, 0.5), Point::new(-1.0, 3.0, 0.25)];
+        assert_eq!(bounds(&pts), ([-1.0, -2.0, 0.25], [1.0, 3.0, 0.5]));
+        let none: [Point; 0] = [];
+        assert_eq!(bounds(&none).0, [Real::INFINITY; 3]);
     }
 }

@@ -51,14 +51,7 @@ impl Implicit {
             return None;
         }
         let h = params.cell;
-        let mut lo = [f64::INFINITY; 3];
-        let mut hi = [f64::NEG_INFINITY; 3];
-        for p in points {
-            for a in 0..3 {
-                lo[a] = lo[a].min(p[a]);
-                hi[a] = hi[a].max(p[a]);
-            }
-        }
+        let (lo, hi) = clayform_geom::math::bounds(points);
         let m = params.margin as f64;
         let origin: [f64; 3] = std::array::from_fn(|a| {
             params.anchor[a] + ((lo[a] - m * h - params.anchor[a]) / h).floor() * h

@@ -314,13 +314,7 @@ pub fn mesh(
         .iter()
         .map(|f| v(f[0]).dot(&v(f[1]).cross(&v(f[2]))) / 6.0)
         .sum();
-    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for p in vertices {
-        for a in 0..3 {
-            lo[a] = lo[a].min(p[a]);
-            hi[a] = hi[a].max(p[a]);
-        }
-    }
+    let (lo, hi) = clayform_geom::math::bounds(vertices);
     // Relative to the bounding box's diagonal cubed, so rounding in a flat mesh counts as none.
     let diagonal = (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum::<f64>().sqrt();
     if !signed.is_finite() || signed.abs() <= 1e-9 * diagonal.powi(3) {
@@ -457,16 +451,7 @@ mod tests {
     /// The tabletop slab's volume (70 × 70 × 25 mm).
     const VOLUME: f64 = 0.07 * 0.07 * 0.025;
 
-    fn bounds(points: &[Point]) -> ([f64; 3], [f64; 3]) {
-        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-        for p in points {
-            for a in 0..3 {
-                lo[a] = lo[a].min(p[a]);
-                hi[a] = hi[a].max(p[a]);
-            }
-        }
-        (lo, hi)
-    }
+    use clayform_geom::math::bounds;
 
     #[test]
     fn a_cube_becomes_the_cube_of_the_objects_volume() {

@@ -57,14 +57,7 @@ impl Surface {
                 mesh: Mesh::default(),
             };
         }
-        let mut lo = [f64::INFINITY; 3];
-        let mut hi = [f64::NEG_INFINITY; 3];
-        for p in particles {
-            for a in 0..3 {
-                lo[a] = lo[a].min(p[a]);
-                hi[a] = hi[a].max(p[a]);
-            }
-        }
+        let (lo, hi) = clayform_geom::math::bounds(particles);
         // The kernel: a cubic B-spline scaled to the particle spacing, so that particles on a
         // lattice sum to exactly 1 inside and ½ on a face; it reaches 2 spacings.
         let spacing = particle_volume.cbrt();

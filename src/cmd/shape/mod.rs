@@ -85,13 +85,7 @@ fn resolve_goal(spec: &str, scene: &Scene) -> anyhow::Result<(String, Vec<Point>
 /// at 5–40 % of its height (the range the model was trained on), the fingers from `min_gap`
 /// apart to 60 % of the open width.
 fn bounds(scene: &Scene, state: &[Point], min_gap: f64) -> Bounds {
-    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for p in state {
-        for a in 0..3 {
-            lo[a] = lo[a].min(p[a]);
-            hi[a] = hi[a].max(p[a]);
-        }
-    }
+    let (lo, hi) = clayform_geom::math::bounds(state);
     let floor = scene.floor_z();
     let h = (hi[2] - floor).max(0.005);
     let half = 0.5 * scene.fingers.length;
@@ -169,10 +163,8 @@ fn executable(
     p: GripParams,
     index: usize,
 ) -> anyhow::Result<Grip> {
-    let n = state.len().max(1) as f64;
-    let (cx, cy) = state
-        .iter()
-        .fold((0.0, 0.0), |(x, y), q| (x + q.x / n, y + q.y / n));
+    let c = clayform_geom::math::centroid(state).unwrap_or_else(Point::origin);
+    let (cx, cy) = (c.x, c.y);
     let mut last = None;
     for t in 0..=10 {
         let f = t as f64 / 10.0;

@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clayform_geom::Point;
+use clayform_geom::math::bounds;
 
 use crate::preview::{Panel, write_panels};
 
@@ -13,14 +14,10 @@ pub(super) fn write_state_panels(
     state: &[Point],
     goal: &[Point],
 ) -> anyhow::Result<()> {
-    let mut all = state.to_vec();
-    all.extend_from_slice(goal);
-    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for p in &all {
-        for a in 0..3 {
-            lo[a] = lo[a].min(p[a] - 0.005);
-            hi[a] = hi[a].max(p[a] + 0.005);
-        }
+    let (mut lo, mut hi) = bounds(state.iter().chain(goal));
+    for a in 0..3 {
+        lo[a] -= 0.005;
+        hi[a] += 0.005;
     }
     fn row(pts: &[Point], color: [u8; 3]) -> Vec<Panel<'_>> {
         vec![
