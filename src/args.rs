@@ -35,6 +35,9 @@ pub enum Command {
     /// Scores against the simulator's truth.
     #[command(subcommand)]
     Eval(EvalCommand),
+    /// Predict a frame's semantic occupancy from its four upper RGB views with the occupancy
+    /// network.
+    Predict(PredictArgs),
     /// Train the learned models.
     #[command(subcommand)]
     Train(TrainCommand),
@@ -235,6 +238,9 @@ pub enum EvalCommand {
     /// The dynamics models of a directory on the held-out episodes (paper Tables II–III):
     /// one-step and full-grip rollout EMD, DCD, CD against FPS of the particles.
     Dynamics(EvalDynamicsArgs),
+    /// The occupancy network on held-out frames: per-class IoU against the simulator's oracle
+    /// and against occ_gt.npy; one JSON line.
+    Occnet(EvalOccnetArgs),
 }
 
 /// `clayform train ...`.
@@ -242,6 +248,80 @@ pub enum EvalCommand {
 pub enum TrainCommand {
     /// The learned dynamics (paper Sec. III-C): one variant, by multi-step rollouts.
     Dynamics(TrainDynamicsArgs),
+    /// The occupancy network (paper Sec. III-B): four RGB views → semantic occupancy,
+    /// supervised by occ_gt.npy.
+    Occnet(TrainOccnetArgs),
+}
+
+/// `clayform train occnet --data DIR --out FILE`.
+#[derive(Debug, clap::Args)]
+pub struct TrainOccnetArgs {
+    /// Dataset directory (generated, with `clayform occgt` run on it).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// The network file to write (a checkpoint FILE.ckpt and FILE.loss.png beside it).
+    #[arg(long, default_value = "models/occnet.mpk")]
+    pub out: PathBuf,
+    /// cpu: sized to train on two cores; gpu: wider, closer to the paper's.
+    #[arg(long, default_value = "cpu", value_parser = ["cpu", "gpu"])]
+    pub preset: String,
+    /// Epochs (default: the preset's).
+    #[arg(long)]
+    pub epochs: Option<usize>,
+    /// Adam's peak learning rate (cosine decay to a tenth).
+    #[arg(long, default_value_t = 2e-3)]
+    pub learning_rate: f64,
+    /// Share of the episodes held out for evaluation (the last ones).
+    #[arg(long, default_value_t = 0.25)]
+    pub holdout: f64,
+    /// Colour jitter: brightness, contrast and saturation factors in 1 ± this.
+    #[arg(long, default_value_t = 0.2)]
+    pub jitter: f32,
+    /// Seed of the initialisation, the shuffling and the jitter.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Continue from the checkpoint FILE.ckpt.
+    #[arg(long, conflicts_with = "init")]
+    pub resume: bool,
+    /// Start from this network's weights (fine-tuning, e.g. on real data).
+    #[arg(long, value_name = "FILE")]
+    pub init: Option<PathBuf>,
+}
+
+/// `clayform eval occnet --data DIR --model FILE`.
+#[derive(Debug, clap::Args)]
+pub struct EvalOccnetArgs {
+    /// Dataset directory (with occ_gt.npy: `clayform occgt DIR`).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// The network.
+    #[arg(long, default_value = "models/occnet.mpk")]
+    pub model: PathBuf,
+    /// Score every episode, also those the network was trained on (default: only the held-out
+    /// ones when DIR is its training dataset, every episode otherwise).
+    #[arg(long)]
+    pub all: bool,
+}
+
+/// `clayform predict --data DIR --episode E --frame F --out occ.npy`.
+#[derive(Debug, clap::Args)]
+pub struct PredictArgs {
+    /// Dataset directory.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Episode number.
+    #[arg(long)]
+    pub episode: usize,
+    /// Frame number.
+    #[arg(long)]
+    pub frame: usize,
+    /// Classes (uint8 [100,100,40]); the occupancy probability goes to OUT's stem + .prob.npy
+    /// (float32) and a picture to its stem + .png.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The network.
+    #[arg(long, default_value = "models/occnet.mpk")]
+    pub model: PathBuf,
 }
 
 /// Variant names of the dynamics models.
@@ -314,10 +394,15 @@ pub struct EvalDynamicsArgs {
 pub struct EvalStateArgs {
     /// Dataset directory.
     pub dir: PathBuf,
-    /// occ-gt (FPS of occ_gt.npy's plasticine), crop and patch (RoboCraft), surface (RoboCook);
-    /// oracle (FPS of occ_oracle.npy's plasticine: the floor that voxels and sampling set).
-    #[arg(long, value_parser = ["occ-gt", "crop", "patch", "surface", "oracle"])]
+    /// occ-gt (FPS of occ_gt.npy's plasticine), occ-pred (FPS of the occupancy network's
+    /// plasticine, from the four upper RGB views), crop and patch (RoboCraft), surface
+    /// (RoboCook); oracle (FPS of occ_oracle.npy's plasticine: the floor that voxels and
+    /// sampling set).
+    #[arg(long, value_parser = ["occ-gt", "occ-pred", "crop", "patch", "surface", "oracle"])]
     pub method: String,
+    /// The occupancy network of occ-pred.
+    #[arg(long, default_value = "models/occnet.mpk")]
+    pub model: PathBuf,
     /// DCD temperature α (1/m²); default: the paper's 500 scaled to the scene's object size.
     #[arg(long)]
     pub alpha: Option<f64>,

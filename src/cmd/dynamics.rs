@@ -361,7 +361,7 @@ fn symmetry(seed: u64, epoch: usize, n: usize) -> usize {
 }
 
 /// Training episodes and held-out ones: the last `holdout` share.
-fn split(episodes: &[usize], holdout: f64) -> anyhow::Result<(Vec<usize>, Vec<usize>)> {
+pub(crate) fn split(episodes: &[usize], holdout: f64) -> anyhow::Result<(Vec<usize>, Vec<usize>)> {
     if !(0.0..1.0).contains(&holdout) {
         anyhow::bail!("--holdout {holdout}: must be in [0, 1)");
     }
@@ -562,7 +562,7 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
 }
 
 /// A line plot of the loss per epoch.
-fn write_loss_png(path: &Path, losses: &[f64]) -> anyhow::Result<()> {
+pub(crate) fn write_loss_png(path: &Path, losses: &[f64]) -> anyhow::Result<()> {
     let (w, h, m) = (480u32, 300u32, 30u32);
     let mut img = clayform_geom::io::png::RgbImage {
         width: w,

@@ -7,6 +7,7 @@ mod fps;
 mod goal;
 mod metrics;
 mod occgt;
+mod occnet;
 mod rig;
 mod shape;
 mod sim;
@@ -27,6 +28,9 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Eval(crate::args::EvalCommand::State(a)) => occgt::state(a),
         Command::Eval(crate::args::EvalCommand::Dynamics(a)) => dynamics::eval(a),
         Command::Train(crate::args::TrainCommand::Dynamics(a)) => dynamics::train(a),
+        Command::Train(crate::args::TrainCommand::Occnet(a)) => occnet::train(a),
+        Command::Eval(crate::args::EvalCommand::Occnet(a)) => occnet::eval(a),
+        Command::Predict(a) => occnet::predict(a),
         Command::Goal(a) => goal::run(a),
         Command::Shape(a) => shape::run(a),
         Command::Rig(a) => rig::run(a),

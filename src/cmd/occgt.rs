@@ -375,14 +375,34 @@ pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
     let pb = progress::bar(jobs.len() as u64, "state");
     let method = args.method.as_str();
     // Dense points (crop, patch) or the state itself, per frame.
-    let per_frame: Vec<Vec<clayform_geom::Point>> = jobs
-        .par_iter()
-        .map(|j| {
-            let r = state_of(method, dir, j, &cameras, &upper, &cfg);
-            pb.inc(1);
-            r
-        })
-        .collect::<anyhow::Result<_>>()?;
+    let per_frame: Vec<Vec<clayform_geom::Point>> = if method == "occ-pred" {
+        // One frame at a time: the network uses both cores itself.
+        let net = super::occnet::Predictor::new(dir, &args.model)?;
+        jobs.iter()
+            .map(|j| {
+                let e = parse_episode_name(&j.episode)
+                    .with_context(|| format!("{}: episode `{}`", dir.display(), j.episode))?;
+                let p = net.predict(e, j.frame)?;
+                pb.inc(1);
+                clayform_occgt::state::occupancy_state(
+                    &GridSpec::occupancy(),
+                    &p.classes,
+                    clayform_occgt::state::STATE_POINTS,
+                )
+                .with_context(|| {
+                    format!("{} frame {}: the predicted occupancy", j.episode, j.frame)
+                })
+            })
+            .collect::<anyhow::Result<_>>()?
+    } else {
+        jobs.par_iter()
+            .map(|j| {
+                let r = state_of(method, dir, j, &cameras, &upper, &cfg);
+                pb.inc(1);
+                r
+            })
+            .collect::<anyhow::Result<_>>()?
+    };
     pb.finish_and_clear();
     let states: Vec<Vec<clayform_geom::Point>> = match method {
         "crop" | "patch" => {
@@ -438,6 +458,7 @@ pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
             "dcd": stat(scored.iter().map(|d| d.dcd).collect()),
             "cd": stat(scored.iter().map(|d| d.cd).collect()),
             "cameras": if matches!(method, "occ-gt" | "oracle") { serde_json::Value::Null } else { serde_json::json!(upper) },
+            "model": if method == "occ-pred" { serde_json::json!(args.model) } else { serde_json::Value::Null },
         })
     );
     Ok(())

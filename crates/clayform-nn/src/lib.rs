@@ -11,6 +11,7 @@
 #![warn(missing_docs)]
 
 pub mod backbone;
+pub mod container;
 pub mod error;
 pub mod gnn;
 pub mod losses;

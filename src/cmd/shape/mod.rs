@@ -219,9 +219,7 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
         other => anyhow::bail!("--planner {other}: expected ours or robocraft"),
     };
     let method = match (args.state.as_str(), variant) {
-        ("pred", _) => anyhow::bail!(
-            "--state pred: the occupancy network (four RGB views → occupancy) is not built yet; use --state gt (the RGB-D pipeline) or oracle"
-        ),
+        ("pred", _) => "pred",
         ("oracle", _) => "oracle",
         ("gt", Variant::Robocraft) => "crop",
         ("gt", _) => "gt",
@@ -240,6 +238,16 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
     let mut model: Dynamics = file::load(&model_path, Some(variant), &device)
         .with_context(|| format!("the {} planner's model", args.planner))?
         .model;
+    let occnet = if method == "pred" {
+        let p = args.models.join("occnet.mpk");
+        Some(
+            clayform_perceive::file::load(&p, &Device::flex())
+                .context("--state pred: the occupancy network")?
+                .net,
+        )
+    } else {
+        None
+    };
     // Only the grip is optimised: the network's weights need no gradients.
     model.net = burn::module::Module::no_grad(model.net);
 
@@ -306,6 +314,7 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
         fingers: fm,
         min_gap: spec.generate.min_gap,
         device: &device,
+        occnet: occnet.as_ref(),
     };
     let result = ctx.run(&mut world);
     // The gripper is left open however the run ended.
@@ -386,6 +395,8 @@ struct Loop<'a> {
     fingers: FingerModel,
     min_gap: f64,
     device: &'a Device,
+    /// The occupancy network of `--state pred`.
+    occnet: Option<&'a clayform_perceive::OccNet>,
 }
 
 /// What a run did.
@@ -417,7 +428,7 @@ impl Loop<'_> {
             None => {
                 let reuse = self.method == "gt";
                 let voxels = reuse && self.variant.uses_cnn();
-                let obs = world.observe(capture, "gt", voxels, self.cfg)?;
+                let obs = world.observe(capture, "gt", voxels, self.cfg, None)?;
                 Ok((obs.state.clone(), reuse.then_some(obs)))
             }
         }
@@ -444,7 +455,13 @@ impl Loop<'_> {
             pb.set_message(format!("grip {}: observing", k + 1));
             let obs = match seen.take() {
                 Some(o) => o,
-                None => world.observe(&capture, self.method, variant.uses_cnn(), self.cfg)?,
+                None => world.observe(
+                    &capture,
+                    self.method,
+                    variant.uses_cnn(),
+                    self.cfg,
+                    self.occnet,
+                )?,
             };
             let top = format!("grip{k}_before_top.png");
             write_rgb(&out.join(&top), &obs.top)?;

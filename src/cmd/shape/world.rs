@@ -4,9 +4,12 @@
 
 use anyhow::Context;
 use clayform_dynamics::Voxels;
-use clayform_geom::{GridSpec, Point, farthest_points};
+use clayform_geom::io::png::RgbImage;
+use clayform_geom::{Camera, GridSpec, Point, farthest_points};
 use clayform_occgt::OccGtConfig;
 use clayform_occgt::segment::View;
+use clayform_perceive::OccNet;
+use clayform_perceive::views::Views;
 use clayform_robot::ros::RosRig;
 use clayform_robot::sim::SimWorld;
 use clayform_robot::{CameraFrame, Cameras, Capture, Robot};
@@ -53,14 +56,16 @@ impl World {
     }
 
     /// The object as `method` sees it in `capture` (`oracle`: the simulator's particles; `gt`:
-    /// the RGB-D views → the occupancy pipeline; `crop`: the upper views → RoboCraft's points),
-    /// and the CNN's voxels if `voxels`.
+    /// the RGB-D views → the occupancy pipeline; `pred`: the upper RGB views → the occupancy
+    /// network `occnet`; `crop`: the upper views → RoboCraft's points), and the CNN's voxels if
+    /// `voxels`.
     pub(super) fn observe(
         &self,
         capture: &Capture,
         method: &str,
         voxels: bool,
         cfg: &OccGtConfig,
+        occnet: Option<&OccNet>,
     ) -> anyhow::Result<Observation> {
         let frames = &capture.frames;
         let upper: Vec<usize> = (0..frames.len())
@@ -96,6 +101,24 @@ impl World {
             }
             ("oracle", World::Ros(_)) => {
                 anyhow::bail!(ORACLE_NEEDS_SIM)
+            }
+            ("pred", _) => {
+                let net = occnet.context("--state pred needs the occupancy network")?;
+                let device = burn::tensor::Device::flex();
+                let up: Vec<&CameraFrame> = upper.iter().map(|&c| &frames[c]).collect();
+                let cams: Vec<Camera> = up.iter().map(|f| f.camera.clone()).collect();
+                let images: Vec<&RgbImage> = up.iter().map(|f| &f.rgb).collect();
+                let v = Views::new(&images, &cams, net.config.views, net.config.image)
+                    .context("the occupancy network's views")?;
+                let rig = net.rig(&cams, &device)?;
+                let p = net.predict(&v, &rig, &device)?;
+                let s = clayform_occgt::state::occupancy_state(&spec, &p.classes, K)
+                    .context("the predicted occupancy")?;
+                let grid = voxels.then(|| {
+                    let rgb = colours(&spec, &p.classes, top_camera(capture).expect("checked"));
+                    (p.classes, rgb)
+                });
+                (s, grid)
             }
             ("gt", _) => {
                 let o = occ().context("the occupancy pipeline")?;
@@ -143,9 +166,33 @@ pub(super) fn top_camera(capture: &Capture) -> anyhow::Result<&CameraFrame> {
         .context("no camera looks down at the object (all are below the plane)")
 }
 
+/// Colours of the occupied voxels of `classes` for the CNN: each voxel centre's pixel in the
+/// top view (the network predicts classes, not colours; black where the view misses it).
+fn colours(spec: &GridSpec, classes: &[u8], top: &CameraFrame) -> Vec<u8> {
+    let mut rgb = vec![0u8; classes.len() * 3];
+    let (w, img) = (top.rgb.width as usize, &top.rgb);
+    for (i, &c) in classes.iter().enumerate() {
+        if c == 0 {
+            continue;
+        }
+        let [nx, ny, nz] = spec.dims;
+        let _ = nx;
+        let p = spec.centre([i / (ny * nz), (i / nz) % ny, i % nz]);
+        if let Some(pr) = top.camera.project(&p)
+            && top.camera.in_image(pr.u, pr.v)
+        {
+            let o = (pr.v.round().max(0.0) as usize * w + pr.u.round().max(0.0) as usize) * 3;
+            if o + 3 <= img.data.len() {
+                rgb[i * 3..i * 3 + 3].copy_from_slice(&img.data[o..o + 3]);
+            }
+        }
+    }
+    rgb
+}
+
 /// The RGB-D views of a capture for the occupancy pipeline (the oracle needs none).
 fn views<'a>(frames: &'a [CameraFrame], method: &str) -> anyhow::Result<Vec<View<'a>>> {
-    if method == "oracle" {
+    if method == "oracle" || method == "pred" {
         return Ok(Vec::new());
     }
     frames

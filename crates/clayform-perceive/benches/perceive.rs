@@ -1,0 +1,123 @@
+//! The occupancy network on the flex backend, `cpu` preset: one frame's inference from four
+//! 320 × 240 RGB views (resampling, network, classes and occupancy probability on the host),
+//! its parts, and one training step (forward, the multi-scale loss, backward, Adam).
+
+use burn::optim::AdamConfig;
+use burn::tensor::Device;
+use clayform_geom::camera::Intrinsics;
+use clayform_geom::io::png::RgbImage;
+use clayform_geom::{Camera, Point, Vector};
+use clayform_perceive::OccNet;
+use clayform_perceive::loss::Targets;
+use clayform_perceive::model::OccNetConfig;
+use clayform_perceive::train::train_step;
+use clayform_perceive::views::Views;
+use criterion::{Criterion, criterion_group, criterion_main};
+use rand::{Rng, SeedableRng};
+
+/// The tabletop rig's four upper cameras: one above, three around at 35° elevation.
+fn cameras() -> Vec<Camera> {
+    let k = Intrinsics::from_fov(320, 240, 55f64.to_radians());
+    let mut c = vec![
+        Camera::look_at(
+            k,
+            Point::new(0.0, -0.07, 0.28),
+            Point::origin(),
+            Vector::new(0.0, 1.0, 0.0),
+        )
+        .unwrap(),
+    ];
+    for a in [90.0f64, 210.0, 330.0] {
+        let a = a.to_radians();
+        let eye = Point::new(0.24 * a.cos(), 0.24 * a.sin(), 0.168);
+        c.push(Camera::look_at(k, eye, Point::origin(), Vector::new(0.0, 0.0, 1.0)).unwrap());
+    }
+    c
+}
+
+fn images() -> Vec<RgbImage> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    (0..4)
+        .map(|_| RgbImage {
+            width: 320,
+            height: 240,
+            data: (0..320 * 240 * 3).map(|_| rng.r#gen::<u8>()).collect(),
+        })
+        .collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let cfg = OccNetConfig::preset("cpu").unwrap();
+    let cams = cameras();
+    let imgs = images();
+    let refs: Vec<&RgbImage> = imgs.iter().collect();
+
+    let device = Device::flex();
+    device.seed(0);
+    let net = OccNet::new(cfg.clone(), &device).unwrap();
+    let rig = net.rig(&cams, &device).unwrap();
+    let mut g = c.benchmark_group("occnet");
+    g.sample_size(20);
+    g.bench_function("inference (four 320x240 views -> 100x100x40)", |b| {
+        b.iter(|| {
+            let v = Views::new(&refs, &cams, cfg.views, cfg.image).unwrap();
+            net.predict(&v, &rig, &device).unwrap()
+        })
+    });
+    let views = Views::new(&refs, &cams, cfg.views, cfg.image).unwrap();
+    g.bench_function("resampling the views", |b| {
+        b.iter(|| Views::new(&refs, &cams, cfg.views, cfg.image).unwrap())
+    });
+    g.bench_function("network forward (all scales' logits)", |b| {
+        b.iter(|| {
+            let out = net.forward(&views, &rig, &device);
+            let _ = out.logits.last().unwrap().clone().into_data();
+        })
+    });
+    g.bench_function("reference points of the rig", |b| {
+        b.iter(|| net.rig(&cams, &device).unwrap())
+    });
+
+    let ad = Device::flex().autodiff();
+    ad.seed(0);
+    let mut train_net = Some(OccNet::new(cfg.clone(), &ad).unwrap());
+    let train_rig = train_net.as_ref().unwrap().rig(&cams, &ad).unwrap();
+    let mut labels = vec![0u8; 400_000];
+    for i in 32..68 {
+        for j in 32..68 {
+            labels[(i * 100 + j) * 40 + 4] = 3;
+            for k in 5..15 {
+                labels[(i * 100 + j) * 40 + k] = 1;
+            }
+        }
+    }
+    let mut optim = AdamConfig::new().init();
+    g.sample_size(10);
+    g.bench_function("training step (forward, loss, backward, Adam)", |b| {
+        b.iter(|| {
+            let targets = Targets::new(
+                &labels,
+                cfg.grid,
+                &cfg.factors(),
+                &[1.0, 3.4, 5.1, 3.9],
+                &ad,
+            );
+            let images = views.tensor(None, &ad);
+            let (n, _) = train_step(
+                train_net.take().unwrap(),
+                &mut optim,
+                images,
+                &train_rig,
+                &targets,
+                1e-3,
+                &ad,
+            )
+            .unwrap();
+            train_net = Some(n);
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

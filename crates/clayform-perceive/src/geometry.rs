@@ -1,0 +1,180 @@
+//! Where every voxel query looks: the voxel centres of each scale projected into every camera
+//! (SurroundOcc's reference points), with the mask of the cameras that see them.
+//!
+//! The rig is fixed while a model runs, so this is computed once per rig and reused for every
+//! frame; only the learned offsets around these points change during training.
+
+use burn::tensor::{Device, Tensor, TensorData};
+use clayform_geom::{Camera, GridSpec, Point};
+
+use crate::error::{PerceiveError, Result};
+
+/// One scale's reference points.
+#[derive(Clone, Debug)]
+pub struct ScaleRefs {
+    /// Voxels per axis at this scale.
+    pub dims: [usize; 3],
+    /// Normalised image coordinates of every voxel centre in every view, `[V, Q, 2]` flattened
+    /// (`grid_sample`'s convention, `align_corners = false`); points a view does not see lie
+    /// outside `[-1, 1]`.
+    pub uv: Vec<f32>,
+    /// The same as a tensor `[V, Q, 2]`.
+    pub uv_tensor: Tensor<3>,
+    /// Each view's share of the mean over the views that see the voxel centre: 1/n where the
+    /// view is one of n that see it, else 0; `[V, Q]` flattened.
+    pub mean_weight: Vec<f32>,
+    /// The same as a tensor `[V, Q]`.
+    pub mean_weight_tensor: Tensor<2>,
+}
+
+/// The reference points of every scale for one rig.
+#[derive(Clone, Debug)]
+pub struct Rig {
+    /// One entry per downsampling factor asked for, in that order.
+    pub scales: Vec<ScaleRefs>,
+    /// Views that see each voxel centre at the finest scale asked for (host copy, for reports).
+    pub coverage: Vec<u8>,
+}
+
+/// The cameras as the network sees them: intrinsics scaled to the network's input size.
+pub fn scaled_cameras(cameras: &[Camera], image: [usize; 2]) -> Vec<Camera> {
+    cameras
+        .iter()
+        .map(|c| Camera {
+            intrinsics: c.intrinsics.scaled(image[0] as u32, image[1] as u32),
+            extrinsics: c.extrinsics,
+        })
+        .collect()
+}
+
+impl Rig {
+    /// The reference points of `grid` downsampled by each of `factors`, seen by `cameras` (at
+    /// the network's input size `image` = `[width, height]`). Refuses a camera that sees none
+    /// of the grid: it would only ever add zeros.
+    pub fn new(
+        cameras: &[Camera],
+        image: [usize; 2],
+        grid: &GridSpec,
+        factors: &[usize],
+        device: &Device,
+    ) -> Result<Rig> {
+        let cams = scaled_cameras(cameras, image);
+        let (w, h) = (image[0] as f64, image[1] as f64);
+        let v = cams.len();
+        let mut scales = Vec::with_capacity(factors.len());
+        let mut coverage = Vec::new();
+        for &f in factors {
+            if f == 0 || grid.dims.iter().any(|d| d % f != 0) {
+                return Err(PerceiveError::Input(format!(
+                    "grid {:?} does not divide by {f}",
+                    grid.dims
+                )));
+            }
+            let dims = [grid.dims[0] / f, grid.dims[1] / f, grid.dims[2] / f];
+            let q = dims[0] * dims[1] * dims[2];
+            let edge = grid.voxel * f as f64;
+            let mut uv = vec![-2.0f32; v * q * 2];
+            let mut valid = vec![0.0f32; v * q];
+            let mut count = vec![0u8; q];
+            let mut seen = vec![0usize; v];
+            for i in 0..dims[0] {
+                for j in 0..dims[1] {
+                    for k in 0..dims[2] {
+                        let n = (i * dims[1] + j) * dims[2] + k;
+                        let p = Point::new(
+                            grid.origin.x + (i as f64 + 0.5) * edge,
+                            grid.origin.y + (j as f64 + 0.5) * edge,
+                            grid.origin.z + (k as f64 + 0.5) * edge,
+                        );
+                        for (c, cam) in cams.iter().enumerate() {
+                            let Some(pr) = cam.project(&p) else { continue };
+                            if !cam.in_image(pr.u, pr.v) {
+                                continue;
+                            }
+                            uv[(c * q + n) * 2] = ((2.0 * pr.u + 1.0) / w - 1.0) as f32;
+                            uv[(c * q + n) * 2 + 1] = ((2.0 * pr.v + 1.0) / h - 1.0) as f32;
+                            valid[c * q + n] = 1.0;
+                            count[n] += 1;
+                            seen[c] += 1;
+                        }
+                    }
+                }
+            }
+            if let Some(c) = seen.iter().position(|&s| s == 0) {
+                return Err(PerceiveError::Input(format!(
+                    "camera {c} sees none of the occupancy grid (check its extrinsics)"
+                )));
+            }
+            let mean_weight: Vec<f32> = valid
+                .iter()
+                .enumerate()
+                .map(|(s, &ok)| ok / count[s % q].max(1) as f32)
+                .collect();
+            scales.push(ScaleRefs {
+                dims,
+                uv_tensor: Tensor::from_data(TensorData::new(uv.clone(), [v, q, 2]), device),
+                uv,
+                mean_weight_tensor: Tensor::from_data(
+                    TensorData::new(mean_weight.clone(), [v, q]),
+                    device,
+                ),
+                mean_weight,
+            });
+            coverage = count;
+        }
+        Ok(Rig { scales, coverage })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clayform_geom::camera::Intrinsics;
+    use clayform_geom::{Point, Vector};
+
+    fn top() -> Camera {
+        Camera::look_at(
+            Intrinsics::from_fov(64, 48, 1.0),
+            Point::new(0.0, 0.0, 0.3),
+            Point::new(0.0, 0.0, 0.0),
+            Vector::new(0.0, 1.0, 0.0),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn the_centre_projects_to_the_principal_point() {
+        // A 2 x 2 x 2 grid centred on the optical axis: its centre is not a voxel centre, but
+        // the mean of the eight projections of a symmetric grid is the image centre.
+        let grid = GridSpec::new(Point::new(-0.01, -0.01, -0.01), 0.01, [2, 2, 2]).unwrap();
+        let rig = Rig::new(&[top()], [64, 48], &grid, &[1], &Device::flex()).unwrap();
+        let g = &rig.scales[0].uv;
+        let (mut sx, mut sy) = (0.0, 0.0);
+        for p in g.chunks(2) {
+            sx += p[0];
+            sy += p[1];
+        }
+        assert!((sx / 8.0).abs() < 1e-5 && (sy / 8.0).abs() < 1e-5);
+        assert_eq!(rig.coverage, vec![1; 8]);
+    }
+
+    #[test]
+    fn a_camera_looking_away_is_refused() {
+        let away = Camera::look_at(
+            Intrinsics::from_fov(64, 48, 1.0),
+            Point::new(0.0, 0.0, 0.3),
+            Point::new(0.0, 0.0, 1.0),
+            Vector::new(0.0, 1.0, 0.0),
+        )
+        .unwrap();
+        let err = Rig::new(
+            &[top(), away],
+            [64, 48],
+            &GridSpec::occupancy(),
+            &[4],
+            &Device::flex(),
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("camera 1 sees none"), "{err}");
+    }
+}

@@ -1,0 +1,103 @@
+//! The occupancy prediction network (paper Sec. III-B): the four upper cameras' RGB images →
+//! class logits over the 100 × 100 × 40 grid (empty, plasticine, gripper, plane), SurroundOcc's
+//! structure scaled to train on two CPU cores, supervised by the RGB-D ground-truth pipeline's
+//! `occ_gt.npy`.
+//!
+//! Entry points: [`model::OccNetConfig::preset`], [`OccNet`] (network + configuration; its
+//! [`OccNet::rig`] and [`OccNet::predict`]), [`views::Views`] (images checked, resampled and
+//! normalised), [`loss::total_loss`], [`train::train_step`], [`file::save`] / [`file::load`].
+#![warn(missing_docs)]
+
+pub mod error;
+pub mod file;
+pub mod geometry;
+pub mod loss;
+pub mod model;
+pub mod sampling;
+pub mod train;
+pub mod views;
+
+use burn::tensor::Device;
+use burn::tensor::activation::softmax;
+use clayform_geom::{Camera, GridSpec};
+
+pub use error::{PerceiveError, Result};
+use geometry::Rig;
+use model::{CLASSES, OccNetConfig, OccNetModule, Outputs};
+use views::Views;
+
+/// A network and the configuration it was built from.
+#[derive(Clone, Debug)]
+pub struct OccNet {
+    /// Its shape.
+    pub config: OccNetConfig,
+    /// Its parameters.
+    pub module: OccNetModule,
+}
+
+/// One frame's prediction on the full grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Prediction {
+    /// The most probable class of every voxel (x-major, z fastest).
+    pub classes: Vec<u8>,
+    /// Probability that the voxel is occupied (1 − p(empty)).
+    pub occupancy: Vec<f32>,
+}
+
+impl OccNet {
+    /// A freshly initialised network.
+    pub fn new(config: OccNetConfig, device: &Device) -> Result<OccNet> {
+        let module = OccNetModule::new(&config, device)?;
+        Ok(OccNet { config, module })
+    }
+
+    /// The reference points of `cameras` (the views' cameras, in order) for this network.
+    pub fn rig(&self, cameras: &[Camera], device: &Device) -> Result<Rig> {
+        if cameras.len() != self.config.views {
+            return Err(PerceiveError::Input(format!(
+                "the occupancy network takes {} views, got {} cameras",
+                self.config.views,
+                cameras.len()
+            )));
+        }
+        Rig::new(
+            cameras,
+            self.config.image,
+            &GridSpec::occupancy(),
+            &self.config.query_factors(),
+            device,
+        )
+    }
+
+    /// Logits of every supervised scale.
+    pub fn forward(&self, views: &Views, rig: &Rig, device: &Device) -> Outputs {
+        self.module.forward(views.tensor(None, device), rig)
+    }
+
+    /// The full grid's classes and occupancy probability.
+    pub fn predict(&self, views: &Views, rig: &Rig, device: &Device) -> Result<Prediction> {
+        let out = self.forward(views, rig, device);
+        let logits = out.logits.last().expect("the full grid");
+        let p = softmax(loss::flat(logits), 1);
+        let host: Vec<f32> = p
+            .into_data()
+            .convert::<f32>()
+            .try_to_vec::<f32>()
+            .map_err(|e| PerceiveError::Input(format!("{e:?}")))?;
+        let n = host.len() / CLASSES;
+        let mut classes = vec![0u8; n];
+        let mut occupancy = vec![0f32; n];
+        for v in 0..n {
+            let row = &host[v * CLASSES..(v + 1) * CLASSES];
+            let mut best = 0;
+            for c in 1..CLASSES {
+                if row[c] > row[best] {
+                    best = c;
+                }
+            }
+            classes[v] = best as u8;
+            occupancy[v] = 1.0 - row[0];
+        }
+        Ok(Prediction { classes, occupancy })
+    }
+}

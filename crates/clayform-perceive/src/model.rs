@@ -1,0 +1,518 @@
+//! The occupancy network (paper Sec. III-B, SurroundOcc's structure).
+//!
+//! - A ResNet-style image backbone (a stride-2 stem, then per stage a stride-2 convolution and a
+//!   basic residual block; group norm) shared by the views, and an FPN: levels at strides 2, 4, 8.
+//! - Per 3D scale (coarse to fine) a learned query per voxel. Its centre, projected into every
+//!   view, is the reference point of a deformable spatial cross-attention: learned offsets around
+//!   it on each FPN level it reads, learned softmax weights, bilinear `grid_sample`; the sum is
+//!   averaged over the views that see the point. Then a 3D convolution block.
+//! - A 3D deconvolution decoder: each scale's volume is the deconvolved coarser one plus its own;
+//!   the last deconvolution reaches the full 100 × 100 × 40 grid.
+//! - A class head (empty, plasticine, gripper, plane) at every scale, for per-scale supervision.
+
+use burn::module::{Module, Param};
+use burn::nn::conv::{
+    Conv2d, Conv2dConfig, Conv3d, Conv3dConfig, ConvTranspose3d, ConvTranspose3dConfig,
+};
+use burn::nn::{
+    GroupNorm, GroupNormConfig, Initializer, LayerNorm, LayerNormConfig, Linear, LinearConfig,
+    PaddingConfig2d, PaddingConfig3d,
+};
+use burn::tensor::activation::{relu, softmax};
+use burn::tensor::module::interpolate;
+use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
+use burn::tensor::{Device, Tensor, TensorData};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{PerceiveError, Result};
+use crate::geometry::{Rig, ScaleRefs};
+use crate::sampling::{bilinear_sum, nearest_sum};
+
+/// Semantic classes of the grid (DESIGN.md): empty, plasticine, gripper, operating plane.
+pub const CLASSES: usize = 4;
+
+/// One 3D scale of the network.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScaleConfig {
+    /// Downsampling factor of the grid (4: 25 × 25 × 10 voxels of 8 mm).
+    pub factor: usize,
+    /// Channels of its queries and volume.
+    pub channels: usize,
+    /// FPN levels its attention reads (0: stride 2, 1: stride 4, 2: stride 8).
+    pub levels: Vec<usize>,
+    /// Deformable (learned offsets and weights, bilinear) or reference-point attention (the
+    /// nearest feature pixel of each view's reference point only: what 50 000 queries afford
+    /// on two cores).
+    pub deformable: bool,
+}
+
+/// The network's shape.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OccNetConfig {
+    /// Preset name it was built from.
+    pub preset: String,
+    /// Views (the four upper cameras).
+    pub views: usize,
+    /// Network input `[width, height]`; views are resampled to it.
+    pub image: [usize; 2],
+    /// Backbone channels at strides 2, 4, 8.
+    pub backbone: [usize; 3],
+    /// FPN channels.
+    pub fpn: usize,
+    /// 3D scales, coarse to fine (factors strictly decreasing, each half the previous).
+    pub scales: Vec<ScaleConfig>,
+    /// Channels of the full-resolution volume.
+    pub full: usize,
+    /// Sampling points per FPN level per query.
+    pub points: usize,
+    /// The grid, voxels per axis.
+    pub grid: [usize; 3],
+}
+
+impl OccNetConfig {
+    /// `cpu` (sized to train on two cores) or `gpu` (wider, closer to the paper's).
+    pub fn preset(name: &str) -> Result<OccNetConfig> {
+        let scales = |c: [usize; 2], levels: (Vec<usize>, Vec<usize>)| {
+            vec![
+                ScaleConfig {
+                    factor: 4,
+                    channels: c[0],
+                    levels: levels.0.clone(),
+                    deformable: true,
+                },
+                ScaleConfig {
+                    factor: 2,
+                    channels: c[1],
+                    levels: levels.1.clone(),
+                    deformable: false,
+                },
+            ]
+        };
+        Ok(match name {
+            "cpu" => OccNetConfig {
+                preset: name.into(),
+                views: 4,
+                image: [160, 120],
+                backbone: [16, 32, 64],
+                fpn: 32,
+                scales: scales([32, 16], (vec![1], vec![0])),
+                full: 8,
+                points: 4,
+                grid: [100, 100, 40],
+            },
+            "gpu" => OccNetConfig {
+                preset: name.into(),
+                views: 4,
+                image: [320, 240],
+                backbone: [32, 64, 128],
+                fpn: 64,
+                scales: scales([64, 32], (vec![1, 2], vec![0])),
+                full: 16,
+                points: 8,
+                grid: [100, 100, 40],
+            },
+            other => {
+                return Err(PerceiveError::Input(format!(
+                    "unknown preset `{other}` (cpu, gpu)"
+                )));
+            }
+        })
+    }
+
+    /// Downsampling factors of the supervised outputs, coarse to fine (the last is 1).
+    pub fn factors(&self) -> Vec<usize> {
+        self.scales
+            .iter()
+            .map(|s| s.factor)
+            .chain(std::iter::once(1))
+            .collect()
+    }
+
+    /// Downsampling factors of the scales with queries (the rig's reference points), coarse to
+    /// fine.
+    pub fn query_factors(&self) -> Vec<usize> {
+        self.scales.iter().map(|s| s.factor).collect()
+    }
+
+    /// Checks that the scales halve down to the full grid.
+    pub fn check(&self) -> Result<()> {
+        let f = self.factors();
+        let ok = !self.scales.is_empty()
+            && f.windows(2).all(|w| w[0] == 2 * w[1])
+            && self
+                .scales
+                .iter()
+                .all(|s| !s.levels.is_empty() && s.levels.iter().all(|&l| l < 3) && s.channels > 0)
+            && self.grid.iter().all(|d| d % f[0] == 0)
+            && self.views > 0
+            && self.points > 0
+            && self.image.iter().all(|&d| d % 8 == 0 && d > 0);
+        if ok {
+            Ok(())
+        } else {
+            Err(PerceiveError::Input(format!(
+                "inconsistent occupancy network configuration: {self:?}"
+            )))
+        }
+    }
+}
+
+/// 3 × 3 convolution (stride 1 or 2) → group norm → ReLU.
+#[derive(Module, Debug)]
+pub struct ConvNorm {
+    conv: Conv2d,
+    norm: GroupNorm,
+}
+
+fn groups(c: usize) -> usize {
+    if c % 8 == 0 { 8 } else { 1 }
+}
+
+impl ConvNorm {
+    fn new(c_in: usize, c_out: usize, stride: usize, device: &Device) -> Self {
+        ConvNorm {
+            conv: Conv2dConfig::new([c_in, c_out], [3, 3])
+                .with_stride([stride, stride])
+                .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+                .with_bias(false)
+                .init(device),
+            norm: GroupNormConfig::new(groups(c_out), c_out).init(device),
+        }
+    }
+
+    fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        relu(self.norm.forward(self.conv.forward(x)))
+    }
+}
+
+/// ResNet's basic block: `relu(x + norm(conv(relu(norm(conv(x))))))`.
+#[derive(Module, Debug)]
+pub struct BasicBlock {
+    a: ConvNorm,
+    conv: Conv2d,
+    norm: GroupNorm,
+}
+
+impl BasicBlock {
+    fn new(c: usize, device: &Device) -> Self {
+        BasicBlock {
+            a: ConvNorm::new(c, c, 1, device),
+            conv: Conv2dConfig::new([c, c], [3, 3])
+                .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+                .with_bias(false)
+                .init(device),
+            norm: GroupNormConfig::new(groups(c), c).init(device),
+        }
+    }
+
+    fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        let y = self
+            .norm
+            .forward(self.conv.forward(self.a.forward(x.clone())));
+        relu(x + y)
+    }
+}
+
+/// The image backbone and its feature pyramid.
+#[derive(Module, Debug)]
+pub struct Backbone {
+    stem: ConvNorm,
+    down4: ConvNorm,
+    block4: BasicBlock,
+    down8: ConvNorm,
+    block8: BasicBlock,
+    lateral: Vec<Conv2d>,
+    smooth: Vec<Conv2d>,
+}
+
+fn up2(x: Tensor<4>) -> Tensor<4> {
+    let [_, _, h, w] = x.dims();
+    interpolate(
+        x,
+        InterpolateOptions::new(InterpolateMode::Nearest).with_output_size([2 * h, 2 * w]),
+    )
+}
+
+impl Backbone {
+    fn new(c: &OccNetConfig, device: &Device) -> Self {
+        let [c2, c4, c8] = c.backbone;
+        let lateral = [c2, c4, c8]
+            .iter()
+            .map(|&ci| Conv2dConfig::new([ci, c.fpn], [1, 1]).init(device))
+            .collect();
+        let smooth = (0..3)
+            .map(|_| {
+                Conv2dConfig::new([c.fpn, c.fpn], [3, 3])
+                    .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+                    .init(device)
+            })
+            .collect();
+        Backbone {
+            stem: ConvNorm::new(3, c2, 2, device),
+            down4: ConvNorm::new(c2, c4, 2, device),
+            block4: BasicBlock::new(c4, device),
+            down8: ConvNorm::new(c4, c8, 2, device),
+            block8: BasicBlock::new(c8, device),
+            lateral,
+            smooth,
+        }
+    }
+
+    /// Images `[V, 3, H, W]` → FPN levels `[V, fpn, H/s, W/s]` for s = 2, 4, 8.
+    pub fn forward(&self, images: Tensor<4>) -> Vec<Tensor<4>> {
+        let f2 = self.stem.forward(images);
+        let f4 = self.block4.forward(self.down4.forward(f2.clone()));
+        let f8 = self.block8.forward(self.down8.forward(f4.clone()));
+        let p8 = self.lateral[2].forward(f8);
+        let p4 = self.lateral[1].forward(f4) + up2(p8.clone());
+        let p2 = self.lateral[0].forward(f2) + up2(p4.clone());
+        vec![
+            self.smooth[0].forward(p2),
+            self.smooth[1].forward(p4),
+            self.smooth[2].forward(p8),
+        ]
+    }
+}
+
+/// Deformable spatial cross-attention of one scale's queries into the views, with its
+/// feed-forward block.
+#[derive(Module, Debug)]
+pub struct CrossAttention {
+    value: Vec<Conv2d>,
+    offsets: Linear,
+    weights: Linear,
+    out: Linear,
+    norm1: LayerNorm,
+    ffn1: Linear,
+    ffn2: Linear,
+    norm2: LayerNorm,
+    levels: Vec<usize>,
+    points: usize,
+    deformable: bool,
+}
+
+impl CrossAttention {
+    fn new(s: &ScaleConfig, fpn: usize, points: usize, device: &Device) -> Self {
+        let c = s.channels;
+        let l = s.levels.len();
+        // Offsets start as a ring of `points` points one feature pixel around the reference
+        // point on every level (Deformable DETR's initialisation), the weights uniform.
+        let mut bias = Vec::with_capacity(l * points * 2);
+        for _ in 0..l {
+            for p in 0..points {
+                let a = std::f64::consts::TAU * p as f64 / points as f64;
+                bias.push(a.cos() as f32);
+                bias.push(a.sin() as f32);
+            }
+        }
+        let mut offsets = LinearConfig::new(c, l * points * 2)
+            .with_initializer(Initializer::Zeros)
+            .init(device);
+        offsets.bias = Some(Param::from_tensor(Tensor::from_data(
+            TensorData::new(bias, [l * points * 2]),
+            device,
+        )));
+        CrossAttention {
+            value: s
+                .levels
+                .iter()
+                .map(|_| Conv2dConfig::new([fpn, c], [1, 1]).init(device))
+                .collect(),
+            offsets,
+            weights: LinearConfig::new(c, l * points)
+                .with_initializer(Initializer::Zeros)
+                .init(device),
+            out: LinearConfig::new(c, c).init(device),
+            norm1: LayerNormConfig::new(c).init(device),
+            ffn1: LinearConfig::new(c, 2 * c).init(device),
+            ffn2: LinearConfig::new(2 * c, c).init(device),
+            norm2: LayerNormConfig::new(c).init(device),
+            levels: s.levels.clone(),
+            points,
+            deformable: s.deformable,
+        }
+    }
+
+    /// Queries `[Q, C]` → updated queries `[Q, C]`.
+    fn forward(&self, query: Tensor<2>, fpn: &[Tensor<4>], refs: &ScaleRefs) -> Tensor<2> {
+        let [q, c] = query.dims();
+        let (l, p) = (self.levels.len(), self.points);
+        let device = query.device();
+        let v = refs.mean_weight.len() / q;
+        let mut acc: Option<Tensor<2>> = None;
+        let (off, w) = if self.deformable {
+            (
+                Some(self.offsets.forward(query.clone()).reshape([q, l, p, 2])),
+                Some(softmax(self.weights.forward(query.clone()), 1).reshape([q, l, p])),
+            )
+        } else {
+            (None, None)
+        };
+        for (i, &level) in self.levels.iter().enumerate() {
+            let values = self.value[i].forward(fpn[level].clone());
+            let r = match (&off, &w) {
+                (Some(off), Some(w)) => {
+                    let [_, _, h, wd] = values.dims();
+                    // Reference points in this level's pixels, plus the offsets (in pixels).
+                    let scale = Tensor::<3>::from_data(
+                        TensorData::new(vec![wd as f32 / 2.0, h as f32 / 2.0], [1, 1, 2]),
+                        &device,
+                    );
+                    let at = ((refs.uv_tensor.clone() + 1.0) * scale - 0.5).reshape([v, q, 1, 2]);
+                    let o = off
+                        .clone()
+                        .slice([0..q, i..i + 1, 0..p, 0..2])
+                        .reshape([1, q, p, 2]);
+                    let pos = (at + o).reshape([v, q * p, 2]);
+                    let wl = w.clone().slice([0..q, i..i + 1, 0..p]).reshape([1, q, p]);
+                    let weight = (refs.mean_weight_tensor.clone().reshape([v, q, 1]) * wl)
+                        .reshape([v, q * p]);
+                    bilinear_sum(values, pos, weight)
+                        .reshape([q, p, c])
+                        .sum_dim(1)
+                        .reshape([q, c])
+                }
+                _ => nearest_sum(values, &refs.uv, &refs.mean_weight),
+            };
+            acc = Some(match acc {
+                Some(a) => a + r,
+                None => r,
+            });
+        }
+        let mean = acc.expect("a scale reads at least one level");
+        let x = self.norm1.forward(query + self.out.forward(mean));
+        let y = self.ffn2.forward(relu(self.ffn1.forward(x.clone())));
+        self.norm2.forward(x + y)
+    }
+}
+
+/// 3 × 3 × 3 convolution → group norm → ReLU, with a residual connection.
+#[derive(Module, Debug)]
+pub struct Conv3dBlock {
+    conv: Conv3d,
+    norm: GroupNorm,
+}
+
+impl Conv3dBlock {
+    fn new(c: usize, device: &Device) -> Self {
+        Conv3dBlock {
+            conv: Conv3dConfig::new([c, c], [3, 3, 3])
+                .with_padding(PaddingConfig3d::Explicit(1, 1, 1))
+                .with_bias(false)
+                .init(device),
+            norm: GroupNormConfig::new(groups(c), c).init(device),
+        }
+    }
+
+    fn forward(&self, x: Tensor<5>) -> Tensor<5> {
+        relu(x.clone() + self.norm.forward(self.conv.forward(x)))
+    }
+}
+
+/// One 3D scale: its queries, attention, 3D convolution and class head.
+#[derive(Module, Debug)]
+pub struct Scale {
+    queries: Param<Tensor<2>>,
+    attention: CrossAttention,
+    conv: Conv3dBlock,
+    head: Conv3d,
+}
+
+fn deconv(c_in: usize, c_out: usize, device: &Device) -> ConvTranspose3d {
+    ConvTranspose3dConfig::new([c_in, c_out], [2, 2, 2])
+        .with_stride([2, 2, 2])
+        .init(device)
+}
+
+fn head(c: usize, device: &Device) -> Conv3d {
+    Conv3dConfig::new([c, CLASSES], [1, 1, 1]).init(device)
+}
+
+/// The whole network.
+#[derive(Module, Debug)]
+pub struct OccNetModule {
+    backbone: Backbone,
+    scales: Vec<Scale>,
+    /// Deconvolutions into scales 1.. and into the full grid.
+    ups: Vec<ConvTranspose3d>,
+    full_head: Conv3d,
+}
+
+/// Class logits of every supervised scale, coarse to fine; the last is the full grid.
+#[derive(Clone, Debug)]
+pub struct Outputs {
+    /// `[CLASSES, X, Y, Z]` per scale.
+    pub logits: Vec<Tensor<4>>,
+}
+
+impl OccNetModule {
+    /// A freshly initialised network.
+    pub fn new(c: &OccNetConfig, device: &Device) -> Result<Self> {
+        c.check()?;
+        let scales = c
+            .scales
+            .iter()
+            .map(|s| {
+                let d = [
+                    c.grid[0] / s.factor,
+                    c.grid[1] / s.factor,
+                    c.grid[2] / s.factor,
+                ];
+                Scale {
+                    queries: Initializer::Normal {
+                        mean: 0.0,
+                        std: 1.0,
+                    }
+                    .init([d[0] * d[1] * d[2], s.channels], device),
+                    attention: CrossAttention::new(s, c.fpn, c.points, device),
+                    conv: Conv3dBlock::new(s.channels, device),
+                    head: head(s.channels, device),
+                }
+            })
+            .collect();
+        let mut ups = Vec::new();
+        for w in c.scales.windows(2) {
+            ups.push(deconv(w[0].channels, w[1].channels, device));
+        }
+        ups.push(deconv(
+            c.scales.last().expect("checked").channels,
+            c.full,
+            device,
+        ));
+        Ok(OccNetModule {
+            backbone: Backbone::new(c, device),
+            scales,
+            ups,
+            full_head: head(c.full, device),
+        })
+    }
+
+    /// Images `[V, 3, H, W]` (normalised) seen from `rig` → logits of every scale.
+    pub fn forward(&self, images: Tensor<4>, rig: &Rig) -> Outputs {
+        let fpn = self.backbone.forward(images);
+        let mut logits = Vec::with_capacity(self.scales.len() + 1);
+        let mut volume: Option<Tensor<5>> = None;
+        for (i, s) in self.scales.iter().enumerate() {
+            let refs = &rig.scales[i];
+            let [x, y, z] = refs.dims;
+            let q = s.attention.forward(s.queries.val(), &fpn, refs);
+            let c = q.dims()[1];
+            let own = s.conv.forward(q.transpose().reshape([1, c, x, y, z]));
+            let v = match volume {
+                Some(coarse) => relu(self.ups[i - 1].forward(coarse) + own),
+                None => own,
+            };
+            logits.push(s.head.forward(v.clone()).reshape([CLASSES, x, y, z]));
+            volume = Some(v);
+        }
+        let full = relu(
+            self.ups
+                .last()
+                .expect("one deconvolution per scale")
+                .forward(volume.expect("checked: at least one scale")),
+        );
+        let [_, _, x, y, z] = full.dims();
+        logits.push(self.full_head.forward(full).reshape([CLASSES, x, y, z]));
+        Outputs { logits }
+    }
+}
