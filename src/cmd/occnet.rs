@@ -508,6 +508,9 @@ pub fn predict(args: PredictArgs) -> anyhow::Result<()> {
     let seconds = t0.elapsed().as_secs_f64();
     let prob = args.out.with_extension("prob.npy");
     let png = args.out.with_extension("png");
+    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
+    }
     write_array(&args.out, &GRID, &pred.classes)?;
     write_array(&prob, &GRID, &pred.occupancy)?;
     let oracle = p.ds.frame_dir(args.episode, args.frame).join(OCC_ORACLE);

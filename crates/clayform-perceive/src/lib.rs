@@ -18,7 +18,6 @@ pub mod train;
 pub mod views;
 
 use burn::tensor::Device;
-use burn::tensor::activation::softmax;
 use clayform_geom::{Camera, GridSpec};
 
 pub use error::{PerceiveError, Result};
@@ -74,29 +73,24 @@ impl OccNet {
         self.module.forward(views.tensor(None, device), rig)
     }
 
-    /// The full grid's classes and occupancy probability.
+    /// The full grid's classes and occupancy probability (1 − softmax's p(empty)).
     pub fn predict(&self, views: &Views, rig: &Rig, device: &Device) -> Result<Prediction> {
-        let out = self.forward(views, rig, device);
-        let logits = out.logits.last().expect("the full grid");
-        let p = softmax(loss::flat(logits), 1);
-        let host: Vec<f32> = p
-            .into_data()
-            .convert::<f32>()
-            .try_to_vec::<f32>()
-            .map_err(|e| PerceiveError::Input(format!("{e:?}")))?;
-        let n = host.len() / CLASSES;
+        let logits = self.module.infer(views.tensor(None, device), rig);
+        let n = logits.len() / CLASSES;
         let mut classes = vec![0u8; n];
         let mut occupancy = vec![0f32; n];
         for v in 0..n {
-            let row = &host[v * CLASSES..(v + 1) * CLASSES];
+            let row = &logits[v * CLASSES..(v + 1) * CLASSES];
             let mut best = 0;
             for c in 1..CLASSES {
                 if row[c] > row[best] {
                     best = c;
                 }
             }
+            let top = row[best];
+            let sum: f32 = row.iter().map(|&l| (l - top).exp()).sum();
             classes[v] = best as u8;
-            occupancy[v] = 1.0 - row[0];
+            occupancy[v] = 1.0 - (row[0] - top).exp() / sum;
         }
         Ok(Prediction { classes, occupancy })
     }

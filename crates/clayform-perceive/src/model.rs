@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{PerceiveError, Result};
 use crate::geometry::{Rig, ScaleRefs};
-use crate::sampling::{bilinear_sum, nearest_sum};
+use crate::sampling::{HostFeatures, bilinear_sum, nearest_sum};
 
 /// Semantic classes of the grid (DESIGN.md): empty, plasticine, gripper, operating plane.
 pub const CLASSES: usize = 4;
@@ -165,7 +165,7 @@ pub struct ConvNorm {
 }
 
 fn groups(c: usize) -> usize {
-    if c % 8 == 0 { 8 } else { 1 }
+    if c.is_multiple_of(8) { 8 } else { 1 }
 }
 
 impl ConvNorm {
@@ -334,7 +334,15 @@ impl CrossAttention {
     }
 
     /// Queries `[Q, C]` → updated queries `[Q, C]`.
-    fn forward(&self, query: Tensor<2>, fpn: &[Tensor<4>], refs: &ScaleRefs) -> Tensor<2> {
+    /// With `host`, the samples are gathered on the host (inference: the same values, no
+    /// gradients).
+    fn forward(
+        &self,
+        query: Tensor<2>,
+        fpn: &[Tensor<4>],
+        refs: &ScaleRefs,
+        host: bool,
+    ) -> Tensor<2> {
         let [q, c] = query.dims();
         let (l, p) = (self.levels.len(), self.points);
         let device = query.device();
@@ -367,10 +375,19 @@ impl CrossAttention {
                     let wl = w.clone().slice([0..q, i..i + 1, 0..p]).reshape([1, q, p]);
                     let weight = (refs.mean_weight_tensor.clone().reshape([v, q, 1]) * wl)
                         .reshape([v, q * p]);
-                    bilinear_sum(values, pos, weight)
-                        .reshape([q, p, c])
-                        .sum_dim(1)
-                        .reshape([q, c])
+                    let sampled = if host {
+                        let pos = host_vec(pos);
+                        let weight = host_vec(weight);
+                        let out = HostFeatures::new(values).bilinear_sum(&pos, &weight);
+                        Tensor::<2>::from_data(TensorData::new(out, [q * p, c]), &device)
+                    } else {
+                        bilinear_sum(values, pos, weight)
+                    };
+                    sampled.reshape([q, p, c]).sum_dim(1).reshape([q, c])
+                }
+                _ if host => {
+                    let out = HostFeatures::new(values).nearest_sum(&refs.uv, &refs.mean_weight);
+                    Tensor::<2>::from_data(TensorData::new(out, [q, c]), &device)
                 }
                 _ => nearest_sum(values, &refs.uv, &refs.mean_weight),
             };
@@ -384,6 +401,45 @@ impl CrossAttention {
         let y = self.ffn2.forward(relu(self.ffn1.forward(x.clone())));
         self.norm2.forward(x + y)
     }
+}
+
+fn host_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data()
+        .convert::<f32>()
+        .try_to_vec::<f32>()
+        .expect("a float tensor")
+}
+
+/// A stride-2, size-2 transposed 3D convolution as the matrix product it is: every input
+/// voxel's channels times `[C_in, C_out·8]` give its eight children (flex's general
+/// `conv_transpose3d` takes 26 ms for the 16 → 8 channels into the full grid; this, 5 ms).
+/// Returns the children `[Q, C_out, 8]` (child `a·4 + b·2 + c` at offset (a, b, c)), bias
+/// included.
+fn deconv_children(x: Tensor<5>, layer: &ConvTranspose3d) -> Tensor<3> {
+    let [_, ci, nx, ny, nz] = x.dims();
+    let w = layer.weight.val();
+    let co = w.dims()[1];
+    let q = nx * ny * nz;
+    let y = x
+        .reshape([ci, q])
+        .transpose()
+        .matmul(w.reshape([ci, co * 8]));
+    let y = y.reshape([q, co, 8]);
+    match &layer.bias {
+        Some(b) => y + b.val().reshape([1, co, 1]),
+        None => y,
+    }
+}
+
+/// [`deconv_children`] arranged as the volume `[1, C_out, 2X, 2Y, 2Z]`: equal to
+/// `layer.forward(x)` (test).
+pub fn deconv(x: Tensor<5>, layer: &ConvTranspose3d) -> Tensor<5> {
+    let [_, _, nx, ny, nz] = x.dims();
+    let y = deconv_children(x, layer);
+    let co = y.dims()[1];
+    y.reshape([nx, ny, nz, co, 2, 2, 2])
+        .permute([3, 0, 4, 1, 5, 2, 6])
+        .reshape([1, co, 2 * nx, 2 * ny, 2 * nz])
 }
 
 /// 3 × 3 × 3 convolution → group norm → ReLU, with a residual connection.
@@ -418,7 +474,7 @@ pub struct Scale {
     head: Conv3d,
 }
 
-fn deconv(c_in: usize, c_out: usize, device: &Device) -> ConvTranspose3d {
+fn deconv_layer(c_in: usize, c_out: usize, device: &Device) -> ConvTranspose3d {
     ConvTranspose3dConfig::new([c_in, c_out], [2, 2, 2])
         .with_stride([2, 2, 2])
         .init(device)
@@ -472,9 +528,9 @@ impl OccNetModule {
             .collect();
         let mut ups = Vec::new();
         for w in c.scales.windows(2) {
-            ups.push(deconv(w[0].channels, w[1].channels, device));
+            ups.push(deconv_layer(w[0].channels, w[1].channels, device));
         }
-        ups.push(deconv(
+        ups.push(deconv_layer(
             c.scales.last().expect("checked").channels,
             c.full,
             device,
@@ -487,32 +543,108 @@ impl OccNetModule {
         })
     }
 
-    /// Images `[V, 3, H, W]` (normalised) seen from `rig` → logits of every scale.
-    pub fn forward(&self, images: Tensor<4>, rig: &Rig) -> Outputs {
+    /// The finest scale's volume, and the coarser scales' logits if `heads`.
+    fn volume(
+        &self,
+        images: Tensor<4>,
+        rig: &Rig,
+        host: bool,
+        heads: bool,
+    ) -> (Vec<Tensor<4>>, Tensor<5>) {
         let fpn = self.backbone.forward(images);
         let mut logits = Vec::with_capacity(self.scales.len() + 1);
         let mut volume: Option<Tensor<5>> = None;
         for (i, s) in self.scales.iter().enumerate() {
             let refs = &rig.scales[i];
             let [x, y, z] = refs.dims;
-            let q = s.attention.forward(s.queries.val(), &fpn, refs);
+            let q = s.attention.forward(s.queries.val(), &fpn, refs, host);
             let c = q.dims()[1];
             let own = s.conv.forward(q.transpose().reshape([1, c, x, y, z]));
             let v = match volume {
-                Some(coarse) => relu(self.ups[i - 1].forward(coarse) + own),
+                Some(coarse) => relu(deconv(coarse, &self.ups[i - 1]) + own),
                 None => own,
             };
-            logits.push(s.head.forward(v.clone()).reshape([CLASSES, x, y, z]));
+            if heads {
+                logits.push(s.head.forward(v.clone()).reshape([CLASSES, x, y, z]));
+            }
             volume = Some(v);
         }
-        let full = relu(
-            self.ups
-                .last()
-                .expect("one deconvolution per scale")
-                .forward(volume.expect("checked: at least one scale")),
-        );
+        (logits, volume.expect("checked: at least one scale"))
+    }
+
+    /// Images `[V, 3, H, W]` (normalised) seen from `rig` → logits of every scale.
+    pub fn forward(&self, images: Tensor<4>, rig: &Rig) -> Outputs {
+        let (mut logits, volume) = self.volume(images, rig, false, true);
+        let full = relu(deconv(
+            volume,
+            self.ups.last().expect("one deconvolution per scale"),
+        ));
         let [_, _, x, y, z] = full.dims();
         logits.push(self.full_head.forward(full).reshape([CLASSES, x, y, z]));
         Outputs { logits }
+    }
+
+    /// The full grid's logits only, `[N, CLASSES]` on the host in grid order (x-major, z
+    /// fastest): [`OccNetModule::forward`]'s last output by a faster path for inference —
+    /// samples gathered on the host, no coarse heads, the last deconvolution and the head as
+    /// two matrix products over the children of each voxel of the finest scale.
+    pub fn infer(&self, images: Tensor<4>, rig: &Rig) -> Vec<f32> {
+        let (_, volume) = self.volume(images, rig, true, false);
+        let [_, _, nx, ny, nz] = volume.dims();
+        let children = relu(deconv_children(
+            volume,
+            self.ups.last().expect("one per scale"),
+        ));
+        let [q, co, _] = children.dims();
+        let w = self
+            .full_head
+            .weight
+            .val()
+            .reshape([CLASSES, co])
+            .transpose();
+        let mut l = children.swap_dims(1, 2).reshape([q * 8, co]).matmul(w);
+        if let Some(b) = &self.full_head.bias {
+            l = l + b.val().reshape([1, CLASSES]);
+        }
+        let l = host_vec(l);
+        let (fy, fz) = (2 * ny, 2 * nz);
+        let mut out = vec![0f32; l.len()];
+        for i in 0..nx {
+            for j in 0..ny {
+                for k in 0..nz {
+                    let p = (i * ny + j) * nz + k;
+                    for a in 0..2 {
+                        for b in 0..2 {
+                            for c in 0..2 {
+                                let src = (p * 8 + a * 4 + b * 2 + c) * CLASSES;
+                                let dst =
+                                    (((2 * i + a) * fy + 2 * j + b) * fz + 2 * k + c) * CLASSES;
+                                out[dst..dst + CLASSES].copy_from_slice(&l[src..src + CLASSES]);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::Distribution;
+
+    #[test]
+    fn deconv_is_the_transposed_convolution() {
+        let d = Device::flex();
+        let layer = deconv_layer(3, 2, &d);
+        let x = Tensor::<5>::random([1, 3, 2, 3, 4], Distribution::Default, &d);
+        let a = host_vec(deconv(x.clone(), &layer));
+        let b = host_vec(layer.forward(x));
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-5, "{x} vs {y}");
+        }
     }
 }

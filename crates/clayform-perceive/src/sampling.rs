@@ -10,6 +10,113 @@
 //! operations of the positions, so gradients reach the learned offsets.
 
 use burn::tensor::{Int, Tensor, TensorData};
+use rayon::prelude::*;
+
+/// The four bilinear corners of pixel position `(x, y)` in a `w × h` map, in the order
+/// (x0, y0), (x1, y0), (x0, y1), (x1, y1): each corner's pixel index (`None` outside the
+/// map: zeros padding) and bilinear weight.
+pub fn corners(x: f32, y: f32, w: usize, h: usize) -> [(Option<usize>, f32); 4] {
+    let (x0, y0) = (x.floor(), y.floor());
+    let (fx, fy) = (x - x0, y - y0);
+    let at = |dx: i64, dy: i64| {
+        let (xi, yi) = (x0 as i64 + dx, y0 as i64 + dy);
+        (x.is_finite()
+            && y.is_finite()
+            && xi >= 0
+            && yi >= 0
+            && (xi as usize) < w
+            && (yi as usize) < h)
+            .then(|| yi as usize * w + xi as usize)
+    };
+    [
+        (at(0, 0), (1.0 - fx) * (1.0 - fy)),
+        (at(1, 0), fx * (1.0 - fy)),
+        (at(0, 1), (1.0 - fx) * fy),
+        (at(1, 1), fx * fy),
+    ]
+}
+
+/// The pixel nearest to normalised position `(u, v)` (`grid_sample`'s convention) in a
+/// `w × h` map, if inside it.
+pub fn nearest(u: f32, v: f32, w: usize, h: usize) -> Option<usize> {
+    let x = ((u + 1.0) * w as f32 / 2.0 - 0.5).round();
+    let y = ((v + 1.0) * h as f32 / 2.0 - 0.5).round();
+    (x >= 0.0 && y >= 0.0 && (x as usize) < w && (y as usize) < h)
+        .then(|| y as usize * w + x as usize)
+}
+
+/// Host copy of `[V, C, H, W]` features, channels last: `[V·H·W, C]` flattened.
+pub struct HostFeatures {
+    /// Views, channels, height, width.
+    pub dims: [usize; 4],
+    /// Row `(v·H + y)·W + x` holds that pixel's channels.
+    pub rows: Vec<f32>,
+}
+
+impl HostFeatures {
+    /// From a tensor.
+    pub fn new(features: Tensor<4>) -> HostFeatures {
+        let [v, c, h, w] = features.dims();
+        let rows = features
+            .permute([0, 2, 3, 1])
+            .into_data()
+            .convert::<f32>()
+            .try_to_vec::<f32>()
+            .expect("float features");
+        HostFeatures {
+            dims: [v, c, h, w],
+            rows,
+        }
+    }
+
+    /// [`bilinear_sum`] on the host (inference: no gradients).
+    pub fn bilinear_sum(&self, pos: &[f32], weight: &[f32]) -> Vec<f32> {
+        let [v, c, h, w] = self.dims;
+        let m = weight.len() / v;
+        let mut out = vec![0f32; m * c];
+        out.par_chunks_mut(c).enumerate().for_each(|(i, acc)| {
+            for view in 0..v {
+                let s = view * m + i;
+                let wt = weight[s];
+                if wt == 0.0 {
+                    continue;
+                }
+                for (idx, cw) in corners(pos[2 * s], pos[2 * s + 1], w, h) {
+                    if let Some(p) = idx {
+                        let row = &self.rows[(view * h * w + p) * c..][..c];
+                        let f = wt * cw;
+                        for (a, r) in acc.iter_mut().zip(row) {
+                            *a += f * r;
+                        }
+                    }
+                }
+            }
+        });
+        out
+    }
+
+    /// [`nearest_sum`] on the host.
+    pub fn nearest_sum(&self, uv: &[f32], weight: &[f32]) -> Vec<f32> {
+        let [v, c, h, w] = self.dims;
+        let m = weight.len() / v;
+        let mut out = vec![0f32; m * c];
+        out.par_chunks_mut(c).enumerate().for_each(|(i, acc)| {
+            for view in 0..v {
+                let s = view * m + i;
+                if weight[s] == 0.0 {
+                    continue;
+                }
+                if let Some(p) = nearest(uv[2 * s], uv[2 * s + 1], w, h) {
+                    let row = &self.rows[(view * h * w + p) * c..][..c];
+                    for (a, r) in acc.iter_mut().zip(row) {
+                        *a += weight[s] * r;
+                    }
+                }
+            }
+        });
+        out
+    }
+}
 
 /// `[V, C, H, W]` → `[V·H·W, C]`.
 pub fn rows(features: Tensor<4>) -> Tensor<2> {
@@ -38,14 +145,12 @@ pub fn bilinear_sum(features: Tensor<4>, pos: Tensor<3>, weight: Tensor<2>) -> T
     let mut floor = vec![0f32; 2 * k];
     for s in 0..k {
         let (x, y) = (host[2 * s], host[2 * s + 1]);
-        let (x0, y0) = (x.floor(), y.floor());
-        floor[2 * s] = x0;
-        floor[2 * s + 1] = y0;
+        floor[2 * s] = x.floor();
+        floor[2 * s + 1] = y.floor();
         let view = (s / m) * h * w;
-        for (corner, (dx, dy)) in [(0, 0), (1, 0), (0, 1), (1, 1)].into_iter().enumerate() {
-            let (xi, yi) = (x0 as i64 + dx, y0 as i64 + dy);
-            if x.is_finite() && xi >= 0 && yi >= 0 && (xi as usize) < w && (yi as usize) < h {
-                idx[corner * k + s] = (view + yi as usize * w + xi as usize) as i64;
+        for (corner, (p, _)) in corners(x, y, w, h).into_iter().enumerate() {
+            if let Some(p) = p {
+                idx[corner * k + s] = (view + p) as i64;
                 inside[corner * k + s] = 1.0;
             }
         }
@@ -90,10 +195,8 @@ pub fn nearest_sum(features: Tensor<4>, uv: &[f32], weight: &[f32]) -> Tensor<2>
     let mut idx = vec![0i64; k];
     let mut wts = vec![0f32; k];
     for s in 0..k {
-        let x = ((uv[2 * s] + 1.0) * w as f32 / 2.0 - 0.5).round();
-        let y = ((uv[2 * s + 1] + 1.0) * h as f32 / 2.0 - 0.5).round();
-        if x >= 0.0 && y >= 0.0 && (x as usize) < w && (y as usize) < h {
-            idx[s] = ((s / m) * h * w + y as usize * w + x as usize) as i64;
+        if let Some(p) = nearest(uv[2 * s], uv[2 * s + 1], w, h) {
+            idx[s] = ((s / m) * h * w + p) as i64;
             wts[s] = weight[s];
         }
     }
@@ -173,6 +276,29 @@ mod tests {
             (grad[0] - gx).abs() < 1e-3 && (grad[1] - gy).abs() < 1e-3,
             "{grad:?} vs {gx} {gy}"
         );
+    }
+
+    #[test]
+    fn host_sampling_equals_the_tensor_ops() {
+        let d = Device::flex();
+        let (v, c, h, w, m) = (2, 3, 5, 7, 40);
+        let f = Tensor::<4>::random([v, c, h, w], Distribution::Default, &d);
+        let pos = Tensor::<3>::random([v, m, 2], Distribution::Uniform(-1.5, 8.0), &d);
+        let weight = Tensor::<2>::random([v, m], Distribution::Default, &d);
+        let hp: Vec<f32> = pos.clone().into_data().try_to_vec().unwrap();
+        let hw: Vec<f32> = weight.clone().into_data().try_to_vec().unwrap();
+        let hf = HostFeatures::new(f.clone());
+        let a = hf.bilinear_sum(&hp, &hw);
+        let b = host(bilinear_sum(f.clone(), pos, weight));
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-5, "{x} vs {y}");
+        }
+        let uv: Vec<f32> = hp.iter().map(|p| p / 4.0 - 0.5).collect();
+        let a = hf.nearest_sum(&uv, &hw);
+        let b = host(nearest_sum(f, &uv, &hw));
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-5, "{x} vs {y}");
+        }
     }
 
     #[test]

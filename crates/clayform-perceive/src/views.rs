@@ -75,14 +75,14 @@ fn resample(img: &RgbImage, w: usize, h: usize) -> Vec<u8> {
             for &(y, wy) in yspan {
                 for &(x, wx) in xspan {
                     let p = (y * iw + x) * 3;
-                    for c in 0..3 {
-                        acc[c] += img.data[p + c] as f64 * wx * wy;
+                    for (a, &v) in acc.iter_mut().zip(&img.data[p..p + 3]) {
+                        *a += v as f64 * wx * wy;
                     }
                     total += wx * wy;
                 }
             }
-            for c in 0..3 {
-                out[(c * h + oy) * w + ox] = (acc[c] / total).round().clamp(0.0, 255.0) as u8;
+            for (c, a) in acc.iter().enumerate() {
+                out[(c * h + oy) * w + ox] = (a / total).round().clamp(0.0, 255.0) as u8;
             }
         }
     }
