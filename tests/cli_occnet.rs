@@ -107,7 +107,7 @@ fn train_resume_eval_predict() {
         s(&model),
     ]));
     assert!(read_npy_header(&out).contains("'descr': '|u1'"));
-    assert!(read_npy_header(&out).contains("(100, 100, 40)"));
+    assert!(read_npy_header(&out).contains("(100, 100, 40, )"));
     let prob = out.with_extension("prob.npy");
     assert!(read_npy_header(&prob).contains("'descr': '<f4'"));
     assert!(out.with_extension("png").is_file());
