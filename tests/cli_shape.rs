@@ -59,6 +59,29 @@ fn one_grip_of_the_closed_loop() {
     assert!(shown >= 4, "{html}");
 }
 
+/// The planner's state from the four upper RGB views through the shipped occupancy network.
+#[test]
+fn one_grip_seen_by_the_occupancy_network() {
+    let out = tmp("cli-shape", "pred");
+    let j = ok(&run(&[
+        "shape",
+        "--goal",
+        "X",
+        "--grips",
+        "1",
+        "--state",
+        "pred",
+        "--plan-budget",
+        "1",
+        "--out",
+        s(&out),
+    ]));
+    assert_eq!(j["state"], "pred");
+    assert_eq!(j["per_grip"].as_array().unwrap().len(), 1);
+    assert!(j["final_cd"].as_f64().unwrap().is_finite());
+    assert!(out.join("grip0_before_state.png").is_file());
+}
+
 #[test]
 fn bad_input_is_refused_in_one_line() {
     let out = tmp("cli-shape", "bad");
@@ -73,7 +96,18 @@ fn bad_input_is_refused_in_one_line() {
     };
     refused(&["--goal", "?"], "unknown letter");
     refused(&["--goal", "nothing.txt"], "not a letter or digit");
-    refused(&["--goal", "X", "--state", "pred"], "occupancy network");
+    // --state pred without the occupancy network beside the dynamics model.
+    let models = tmp("cli-shape", "models-without-occnet");
+    std::fs::create_dir_all(&models).unwrap();
+    std::fs::copy(
+        concat!(env!("CARGO_MANIFEST_DIR"), "/models/dyn-ours.mpk"),
+        models.join("dyn-ours.mpk"),
+    )
+    .unwrap();
+    refused(
+        &["--goal", "X", "--state", "pred", "--models", s(&models)],
+        "--state pred: the occupancy network",
+    );
     refused(&["--goal", "X", "--planner", "cem"], "--planner cem");
     refused(
         &["--goal", "X", "--models", "no/such/dir"],
