@@ -11,6 +11,7 @@ mod occnet;
 mod rig;
 mod shape;
 mod sim;
+mod training;
 
 use crate::args::Command;
 

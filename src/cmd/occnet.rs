@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use burn::optim::AdamConfig;
-use burn::tensor::{Bytes, Device};
+use burn::tensor::Device;
 use clayform_data::layout::*;
 use clayform_data::manifest::sha256_hex;
 use clayform_data::sheet::occupancy_views;
@@ -24,8 +24,11 @@ use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rayon::prelude::*;
 
-use super::dynamics::{split, write_loss_png};
 use super::occgt::load_manifest;
+use super::training::{
+    checkpoint_path, command_line, loss_png_path, optimizer_state, resumed_optimizer, split,
+    write_loss_png,
+};
 use crate::args::{EvalOccnetArgs, PredictArgs, TrainOccnetArgs};
 use crate::progress;
 
@@ -133,19 +136,6 @@ impl Dataset {
     }
 }
 
-fn checkpoint_path(out: &Path) -> PathBuf {
-    let mut s = out.as_os_str().to_owned();
-    s.push(".ckpt");
-    PathBuf::from(s)
-}
-
-fn command_line() -> String {
-    std::iter::once("clayform".to_string())
-        .chain(std::env::args().skip(1))
-        .collect::<Vec<_>>()
-        .join(" ")
-}
-
 /// `clayform train occnet`.
 pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
     let ds = open(&args.data)?;
@@ -167,14 +157,7 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
                 args.holdout
             );
         }
-        let optim = AdamConfig::new().init();
-        let optim = match l.optimizer {
-            Some(b) => optim
-                .from_bytes(b)
-                .map_err(|e| anyhow::anyhow!("{}: optimizer state: {e:?}", ckpt.display()))?,
-            None => optim,
-        };
-        (l.net, optim, l.training)
+        (l.net, resumed_optimizer(&ckpt, l.optimizer)?, l.training)
     } else {
         device.seed(args.seed);
         let net = match &args.init {
@@ -248,7 +231,7 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
         cfg.image[1],
         record.class_weights
     );
-    let png = args.out.with_extension("loss.png");
+    let png = loss_png_path(&args.out);
     let t0 = Instant::now();
     let base = record.seconds;
     let total_steps = epochs * data.len();
@@ -280,9 +263,7 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
         record.loss_history.push(mean);
         record.epochs_done = epoch + 1;
         record.seconds = base + t0.elapsed().as_secs_f64();
-        let state: Bytes = optim
-            .into_bytes()
-            .map_err(|e| anyhow::anyhow!("optimizer state: {e:?}"))?;
+        let state = optimizer_state(&optim)?;
         file::save(&ckpt, &net, &record, Some(&state))?;
         write_loss_png(&png, &record.loss_history)?;
         eprintln!(

@@ -4,10 +4,10 @@
 
 use burn::optim::AdamConfig;
 use burn::tensor::Device;
-use clayform_geom::camera::Intrinsics;
+use clayform_geom::Camera;
 use clayform_geom::io::png::RgbImage;
-use clayform_geom::{Camera, Point, Vector};
 use clayform_perceive::OccNet;
+use clayform_perceive::geometry::tabletop_like_cameras;
 use clayform_perceive::loss::Targets;
 use clayform_perceive::model::OccNetConfig;
 use clayform_perceive::train::train_step;
@@ -17,22 +17,7 @@ use rand::{Rng, SeedableRng};
 
 /// The tabletop rig's four upper cameras: one above, three around at 35° elevation.
 fn cameras() -> Vec<Camera> {
-    let k = Intrinsics::from_fov(320, 240, 55f64.to_radians());
-    let mut c = vec![
-        Camera::look_at(
-            k,
-            Point::new(0.0, -0.07, 0.28),
-            Point::origin(),
-            Vector::new(0.0, 1.0, 0.0),
-        )
-        .unwrap(),
-    ];
-    for a in [90.0f64, 210.0, 330.0] {
-        let a = a.to_radians();
-        let eye = Point::new(0.24 * a.cos(), 0.24 * a.sin(), 0.168);
-        c.push(Camera::look_at(k, eye, Point::origin(), Vector::new(0.0, 0.0, 1.0)).unwrap());
-    }
-    c
+    tabletop_like_cameras(320, 240)
 }
 
 fn images() -> Vec<RgbImage> {

@@ -126,6 +126,30 @@ impl Rig {
     }
 }
 
+/// A rig like the tabletop scene's four upper cameras at `width × height` (one above, three
+/// around at 35° elevation, 55° horizontal field of view): for tests and benchmarks that need
+/// cameras without a scene file.
+pub fn tabletop_like_cameras(width: u32, height: u32) -> Vec<Camera> {
+    use clayform_geom::Vector;
+    use clayform_geom::camera::Intrinsics;
+    let k = Intrinsics::from_fov(width, height, 55f64.to_radians());
+    let look = |eye: Point, up: Vector| {
+        Camera::look_at(k, eye, Point::origin(), up).expect("a camera looking at the origin")
+    };
+    let mut c = vec![look(
+        Point::new(0.0, -0.07, 0.28),
+        Vector::new(0.0, 1.0, 0.0),
+    )];
+    for a in [90.0f64, 210.0, 330.0] {
+        let a = a.to_radians();
+        c.push(look(
+            Point::new(0.24 * a.cos(), 0.24 * a.sin(), 0.168),
+            Vector::new(0.0, 0.0, 1.0),
+        ));
+    }
+    c
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -69,22 +69,25 @@ impl HostFeatures {
         }
     }
 
-    /// [`bilinear_sum`] on the host (inference: no gradients).
-    pub fn bilinear_sum(&self, pos: &[f32], weight: &[f32]) -> Vec<f32> {
+    /// Σ over views and `taps(view sample, map size)`'s (pixel, weight) pairs of
+    /// `weight · tap weight · row`, for each of the `weight.len() / V` outputs.
+    fn gather<T>(&self, weight: &[f32], taps: impl Fn(usize) -> T + Sync) -> Vec<f32>
+    where
+        T: IntoIterator<Item = (Option<usize>, f32)>,
+    {
         let [v, c, h, w] = self.dims;
         let m = weight.len() / v;
         let mut out = vec![0f32; m * c];
         out.par_chunks_mut(c).enumerate().for_each(|(i, acc)| {
             for view in 0..v {
                 let s = view * m + i;
-                let wt = weight[s];
-                if wt == 0.0 {
+                if weight[s] == 0.0 {
                     continue;
                 }
-                for (idx, cw) in corners(pos[2 * s], pos[2 * s + 1], w, h) {
-                    if let Some(p) = idx {
+                for (p, tw) in taps(s) {
+                    if let Some(p) = p {
                         let row = &self.rows[(view * h * w + p) * c..][..c];
-                        let f = wt * cw;
+                        let f = weight[s] * tw;
                         for (a, r) in acc.iter_mut().zip(row) {
                             *a += f * r;
                         }
@@ -95,26 +98,16 @@ impl HostFeatures {
         out
     }
 
+    /// [`bilinear_sum`] on the host (inference: no gradients).
+    pub fn bilinear_sum(&self, pos: &[f32], weight: &[f32]) -> Vec<f32> {
+        let [_, _, h, w] = self.dims;
+        self.gather(weight, |s| corners(pos[2 * s], pos[2 * s + 1], w, h))
+    }
+
     /// [`nearest_sum`] on the host.
     pub fn nearest_sum(&self, uv: &[f32], weight: &[f32]) -> Vec<f32> {
-        let [v, c, h, w] = self.dims;
-        let m = weight.len() / v;
-        let mut out = vec![0f32; m * c];
-        out.par_chunks_mut(c).enumerate().for_each(|(i, acc)| {
-            for view in 0..v {
-                let s = view * m + i;
-                if weight[s] == 0.0 {
-                    continue;
-                }
-                if let Some(p) = nearest(uv[2 * s], uv[2 * s + 1], w, h) {
-                    let row = &self.rows[(view * h * w + p) * c..][..c];
-                    for (a, r) in acc.iter_mut().zip(row) {
-                        *a += weight[s] * r;
-                    }
-                }
-            }
-        });
-        out
+        let [_, _, h, w] = self.dims;
+        self.gather(weight, |s| [(nearest(uv[2 * s], uv[2 * s + 1], w, h), 1.0)])
     }
 }
 
