@@ -125,7 +125,11 @@ pub fn load(path: &Path, device: &Device) -> Result<Loaded> {
         .try_load_record(record)
         .map_err(|e| bad(format!("the network does not fit its configuration: {e:?}")))?;
     Ok(Loaded {
-        net: OccNet { config, module },
+        net: OccNet {
+            config,
+            module,
+            class_weights: training.class_weights,
+        },
         training,
         optimizer: c
             .section("optimizer")

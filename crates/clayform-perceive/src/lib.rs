@@ -32,6 +32,10 @@ pub struct OccNet {
     pub config: OccNetConfig,
     /// Its parameters.
     pub module: OccNetModule,
+    /// The cross-entropy weights it was trained with. Weighted cross-entropy is minimised by
+    /// q_c ∝ w_c·p_c, so [`OccNet::predict`] divides them out (subtracts ln w_c from the
+    /// logits) to recover the classes' probabilities; ones for a fresh network.
+    pub class_weights: [f32; CLASSES],
 }
 
 /// One frame's prediction on the full grid.
@@ -47,7 +51,11 @@ impl OccNet {
     /// A freshly initialised network.
     pub fn new(config: OccNetConfig, device: &Device) -> Result<OccNet> {
         let module = OccNetModule::new(&config, device)?;
-        Ok(OccNet { config, module })
+        Ok(OccNet {
+            config,
+            module,
+            class_weights: [1.0; CLASSES],
+        })
     }
 
     /// The reference points of `cameras` (the views' cameras, in order) for this network.
@@ -73,9 +81,16 @@ impl OccNet {
         self.module.forward(views.tensor(None, device), rig)
     }
 
-    /// The full grid's classes and occupancy probability (1 − softmax's p(empty)).
+    /// The full grid's classes and occupancy probability (1 − p(empty)), the training's class
+    /// weights divided out.
     pub fn predict(&self, views: &Views, rig: &Rig, device: &Device) -> Result<Prediction> {
-        let logits = self.module.infer(views.tensor(None, device), rig);
+        let mut logits = self.module.infer(views.tensor(None, device), rig);
+        let prior: Vec<f32> = self.class_weights.iter().map(|w| w.ln()).collect();
+        for row in logits.chunks_mut(CLASSES) {
+            for (l, p) in row.iter_mut().zip(&prior) {
+                *l -= p;
+            }
+        }
         let n = logits.len() / CLASSES;
         let mut classes = vec![0u8; n];
         let mut occupancy = vec![0f32; n];
