@@ -400,6 +400,8 @@ pub fn eval(args: EvalOccnetArgs) -> anyhow::Result<()> {
     let mut vs_oracle = Vec::new();
     let mut vs_gt = Vec::new();
     let mut worst: Option<(f64, usize, usize, Vec<u8>)> = None;
+    // Plasticine IoU of the frames where the fingers are in the grid (pressing in, mostly).
+    let mut with_fingers = Vec::new();
     for &(e, f) in &frames {
         let views = ds.views(e, f, &cams, &net.config)?;
         let p = net.predict(&views, &rig, &device)?;
@@ -407,6 +409,9 @@ pub fn eval(args: EvalOccnetArgs) -> anyhow::Result<()> {
         let gt = ds.grid(e, f, OCC_GT)?;
         let s = score(&p.classes, &oracle);
         let iou = s.plasticine.unwrap_or(1.0);
+        if oracle.contains(&2) {
+            with_fingers.push(iou);
+        }
         if worst.as_ref().is_none_or(|w| iou < w.0) {
             worst = Some((iou, e, f, p.classes.clone()));
         }
@@ -422,9 +427,11 @@ pub fn eval(args: EvalOccnetArgs) -> anyhow::Result<()> {
         let gt = ds.grid(*e, *f, OCC_GT)?;
         write_rgb(&png, &picture(&[&oracle, &gt, classes]))?;
         eprintln!(
-            "eval occnet: {} frames of {} episodes in {seconds:.0} s; the worst frame (plasticine IoU {iou:.3}, episode {e} frame {f}) in {}: oracle, occ_gt, predicted (top, front, side)",
+            "eval occnet: {} frames of {} episodes in {seconds:.0} s; plasticine IoU vs the oracle {:.3} on the {} frames with the fingers in the grid; the worst frame (plasticine IoU {iou:.3}, episode {e} frame {f}) in {}: oracle, occ_gt, predicted (top, front, side)",
             frames.len(),
             episodes.len(),
+            with_fingers.iter().sum::<f64>() / with_fingers.len().max(1) as f64,
+            with_fingers.len(),
             png.display()
         );
     }
