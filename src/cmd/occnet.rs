@@ -122,8 +122,7 @@ impl Dataset {
             .map(|&c| read_rgb(&fdir.join(rgb_name(c))))
             .collect::<Result<Vec<_>, _>>()?;
         let refs: Vec<&RgbImage> = images.iter().collect();
-        let cameras: Vec<Camera> = cams.iter().map(|&c| self.cameras[c].clone()).collect();
-        Views::new(&refs, &cameras, cfg.views, cfg.image)
+        Views::new(&refs, &self.view_cameras(cams), cfg.views, cfg.image)
             .with_context(|| fdir.display().to_string())
     }
 
@@ -373,9 +372,8 @@ fn iou_json(scores: &[FrameScores]) -> serde_json::Value {
 
 /// `clayform eval occnet`.
 pub fn eval(args: EvalOccnetArgs) -> anyhow::Result<()> {
-    let ds = open(&args.data)?;
-    let device = Device::flex();
-    let (loaded, cams) = load_for(&ds, &args.model, &device)?;
+    let p = Predictor::new(&args.data, &args.model)?;
+    let (ds, loaded) = (&p.ds, &p.loaded);
     let same = loaded.training.dataset_sha256 == ds.sha256;
     let episodes: Vec<usize> = if same && !args.all {
         ds.episodes
@@ -393,8 +391,6 @@ pub fn eval(args: EvalOccnetArgs) -> anyhow::Result<()> {
         );
     }
     let frames = ds.labelled(&episodes)?;
-    let net = &loaded.net;
-    let rig = net.rig(&ds.view_cameras(&cams), &device)?;
     let pb = progress::bar(frames.len() as u64, "eval occnet");
     let t0 = Instant::now();
     let mut vs_oracle = Vec::new();
@@ -403,20 +399,19 @@ pub fn eval(args: EvalOccnetArgs) -> anyhow::Result<()> {
     // Plasticine IoU of the frames where the fingers are in the grid (pressing in, mostly).
     let mut with_fingers = Vec::new();
     for &(e, f) in &frames {
-        let views = ds.views(e, f, &cams, &net.config)?;
-        let p = net.predict(&views, &rig, &device)?;
+        let pred = p.predict(e, f)?;
         let oracle = ds.grid(e, f, OCC_ORACLE)?;
         let gt = ds.grid(e, f, OCC_GT)?;
-        let s = score(&p.classes, &oracle);
+        let s = score(&pred.classes, &oracle);
         let iou = s.plasticine.unwrap_or(1.0);
         if oracle.contains(&2) {
             with_fingers.push(iou);
         }
         if worst.as_ref().is_none_or(|w| iou < w.0) {
-            worst = Some((iou, e, f, p.classes.clone()));
+            worst = Some((iou, e, f, pred.classes.clone()));
         }
         vs_oracle.push(s);
-        vs_gt.push(score(&p.classes, &gt));
+        vs_gt.push(score(&pred.classes, &gt));
         pb.inc(1);
     }
     pb.finish_and_clear();
