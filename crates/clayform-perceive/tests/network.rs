@@ -112,3 +112,15 @@ fn files_round_trip_and_refuse_others() {
     assert!(e.contains("takes 4 views, got 3 cameras"), "{e}");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn presets_build_and_unknown_ones_are_refused() {
+    let d = Device::flex();
+    for p in ["cpu", "gpu"] {
+        let c = OccNetConfig::preset(p).unwrap();
+        assert_eq!(c.factors(), vec![4, 2, 1]);
+        OccNet::new(c, &d).unwrap();
+    }
+    let e = OccNetConfig::preset("tpu").unwrap_err().to_string();
+    assert!(e.contains("unknown preset `tpu`"), "{e}");
+}
