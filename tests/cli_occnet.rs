@@ -213,8 +213,9 @@ fn shipped_network_sees_the_plasticine() {
     assert_eq!(e["frames"], 10);
     let p = e["vs_oracle"]["plasticine_iou"].as_f64().unwrap();
     let plane = e["vs_oracle"]["plane_iou"].as_f64().unwrap();
-    assert!(p > 0.5, "plasticine IoU {p}");
-    assert!(plane > 0.9, "plane IoU {plane}");
+    // The acceptance level of issue #7 (0.70); on its own held-out episodes it scores 0.89.
+    assert!(p > 0.7, "plasticine IoU {p}: {e}");
+    assert!(plane > 0.95, "plane IoU {plane}: {e}");
 }
 
 fn copy_dir(from: &Path, to: &Path) {
