@@ -1,10 +1,11 @@
 //! Why the attention samples by row gathers (`clayform_perceive::sampling`): burn's
-//! `grid_sample_2d` against `bilinear_sum` on one frame's worth of samples (four views, a
-//! 60 × 80 feature map of 16 channels, 50 000 points × 8), forward, and forward + backward.
+//! `grid_sample_2d` against `bilinear_sum` on 1.6 M samples (four views, a 60 × 80 feature map
+//! of 16 channels, 50 000 points × 8), forward, and forward + backward; and the host gather
+//! that inference uses.
 
 use burn::tensor::ops::{GridSampleOptions, GridSamplePaddingMode, InterpolateMode};
 use burn::tensor::{Device, Distribution, Tensor, TensorData};
-use clayform_perceive::sampling::bilinear_sum;
+use clayform_perceive::sampling::{HostFeatures, bilinear_sum};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn bench(c: &mut Criterion) {
@@ -54,6 +55,18 @@ fn bench(c: &mut Criterion) {
                 }
             })
         });
+        if !autodiff {
+            let hp: Vec<f32> = pos
+                .clone()
+                .into_data()
+                .convert::<f32>()
+                .try_to_vec()
+                .unwrap();
+            let hw = vec![1f32; v * m];
+            g.bench_function("host gather (inference), forward", |b| {
+                b.iter(|| HostFeatures::new(f.clone()).bilinear_sum(&hp, &hw))
+            });
+        }
     }
     g.finish();
 }

@@ -1,9 +1,9 @@
 //! Sampling image features at projected points, as row gathers.
 //!
-//! burn's `grid_sample_2d` computes the same bilinear samples (test: equal to it), but on the
-//! CPU backend it runs a channel at a time, and under autodiff it is decomposed into gathers over
-//! `[N, C, H·W]`: 241 ms for the 1.6 M samples × 16 channels of one frame's attention here
-//! (`cargo bench -p clayform-perceive --bench ops`). Gathering channels-last rows instead
+//! burn's `grid_sample_2d` computes the same bilinear samples (test: equal to it), but under
+//! autodiff on the CPU backend it is decomposed into gathers over `[N, C, H·W]`: 3.0 s forward +
+//! backward for one frame's 1.6 M samples × 16 channels here, against 0.63 s for the row gathers
+//! below (`cargo bench -p clayform-perceive --bench ops`). Gathering channels-last rows
 //! (`select` on `[V·H·W, C]`, whose gradient is a row scatter-add) does all four corners of
 //! every sample in one operation. The corner indices and the in-image mask are integers,
 //! computed on the host from the (detached) positions; the bilinear weights stay tensor
