@@ -19,6 +19,7 @@ pub mod views;
 
 use burn::tensor::Device;
 use clayform_geom::{Camera, GridSpec};
+use rayon::prelude::*;
 
 pub use error::{PerceiveError, Result};
 use geometry::Rig;
@@ -86,27 +87,27 @@ impl OccNet {
     pub fn predict(&self, views: &Views, rig: &Rig, device: &Device) -> Result<Prediction> {
         let mut logits = self.module.infer(views.tensor(None, device), rig);
         let prior: Vec<f32> = self.class_weights.iter().map(|w| w.ln()).collect();
-        for row in logits.chunks_mut(CLASSES) {
-            for (l, p) in row.iter_mut().zip(&prior) {
-                *l -= p;
-            }
-        }
         let n = logits.len() / CLASSES;
         let mut classes = vec![0u8; n];
         let mut occupancy = vec![0f32; n];
-        for v in 0..n {
-            let row = &logits[v * CLASSES..(v + 1) * CLASSES];
-            let mut best = 0;
-            for c in 1..CLASSES {
-                if row[c] > row[best] {
-                    best = c;
+        logits
+            .par_chunks_mut(CLASSES)
+            .zip(classes.par_iter_mut().zip(occupancy.par_iter_mut()))
+            .for_each(|(row, (class, occ))| {
+                for (l, p) in row.iter_mut().zip(&prior) {
+                    *l -= p;
                 }
-            }
-            let top = row[best];
-            let sum: f32 = row.iter().map(|&l| (l - top).exp()).sum();
-            classes[v] = best as u8;
-            occupancy[v] = 1.0 - (row[0] - top).exp() / sum;
-        }
+                let mut best = 0;
+                for c in 1..CLASSES {
+                    if row[c] > row[best] {
+                        best = c;
+                    }
+                }
+                let top = row[best];
+                let sum: f32 = row.iter().map(|&l| (l - top).exp()).sum();
+                *class = best as u8;
+                *occ = 1.0 - (row[0] - top).exp() / sum;
+            });
         Ok(Prediction { classes, occupancy })
     }
 }

@@ -27,6 +27,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{PerceiveError, Result};
 use crate::geometry::{Rig, ScaleRefs};
 use crate::sampling::{HostFeatures, bilinear_sum, nearest_sum};
+use rayon::prelude::*;
 
 /// Semantic classes of the grid (DESIGN.md): empty, plasticine, gripper, operating plane.
 pub const CLASSES: usize = 4;
@@ -591,41 +592,44 @@ impl OccNetModule {
     pub fn infer(&self, images: Tensor<4>, rig: &Rig) -> Vec<f32> {
         let (_, volume) = self.volume(images, rig, true, false);
         let [_, _, nx, ny, nz] = volume.dims();
-        let children = relu(deconv_children(
+        // The children's channels on the host `[Q, C, 8]`, then the 1 × 1 × 1 head for each
+        // full-grid voxel, written straight to its place in the grid (one x slab per task).
+        let children = host_vec(relu(deconv_children(
             volume,
             self.ups.last().expect("one per scale"),
-        ));
-        let [q, co, _] = children.dims();
-        let w = self
-            .full_head
-            .weight
-            .val()
-            .reshape([CLASSES, co])
-            .transpose();
-        let mut l = children.swap_dims(1, 2).reshape([q * 8, co]).matmul(w);
-        if let Some(b) = &self.full_head.bias {
-            l = l + b.val().reshape([1, CLASSES]);
-        }
-        let l = host_vec(l);
+        )));
+        let w = host_vec(self.full_head.weight.val()); // [CLASSES, C, 1, 1, 1]
+        let co = w.len() / CLASSES;
+        let bias = match &self.full_head.bias {
+            Some(b) => host_vec(b.val()),
+            None => vec![0.0; CLASSES],
+        };
         let (fy, fz) = (2 * ny, 2 * nz);
-        let mut out = vec![0f32; l.len()];
-        for i in 0..nx {
-            for j in 0..ny {
-                for k in 0..nz {
-                    let p = (i * ny + j) * nz + k;
-                    for a in 0..2 {
+        let mut out = vec![0f32; 8 * nx * ny * nz * CLASSES];
+        out.par_chunks_mut(fy * fz * CLASSES)
+            .enumerate()
+            .for_each(|(x, slab)| {
+                let (i, a) = (x / 2, x % 2);
+                for j in 0..ny {
+                    for k in 0..nz {
+                        let p = (i * ny + j) * nz + k;
+                        let ch = &children[p * co * 8..(p + 1) * co * 8];
                         for b in 0..2 {
                             for c in 0..2 {
-                                let src = (p * 8 + a * 4 + b * 2 + c) * CLASSES;
-                                let dst =
-                                    (((2 * i + a) * fy + 2 * j + b) * fz + 2 * k + c) * CLASSES;
-                                out[dst..dst + CLASSES].copy_from_slice(&l[src..src + CLASSES]);
+                                let child = a * 4 + b * 2 + c;
+                                let dst = ((2 * j + b) * fz + 2 * k + c) * CLASSES;
+                                for (l, o) in slab[dst..dst + CLASSES].iter_mut().enumerate() {
+                                    let mut v = bias[l];
+                                    for q in 0..co {
+                                        v += w[l * co + q] * ch[q * 8 + child];
+                                    }
+                                    *o = v;
+                                }
                             }
                         }
                     }
                 }
-            }
-        }
+            });
         out
     }
 }

@@ -11,6 +11,14 @@ use clayform_perceive::loss::{Targets, flat, total_loss};
 use clayform_perceive::model::{CLASSES, OccNetConfig};
 use clayform_perceive::train::train_step;
 
+/// The tests share one flex device, its random generator and burn's autodiff graph: each holds
+/// this for its whole run, so that its seeded draws are its own (as in the dynamics tests).
+static DEVICE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn lock() -> std::sync::MutexGuard<'static, ()> {
+    DEVICE.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn cameras() -> Vec<Camera> {
     tabletop_like_cameras(160, 120)
 }
@@ -21,6 +29,7 @@ fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
 
 #[test]
 fn inference_equals_the_training_graph() {
+    let _device = lock();
     let d = Device::flex();
     d.seed(3);
     let net = OccNet::new(OccNetConfig::preset("cpu").unwrap(), &d).unwrap();
@@ -45,6 +54,7 @@ fn inference_equals_the_training_graph() {
 
 #[test]
 fn a_training_step_lowers_the_loss_of_its_frame() {
+    let _device = lock();
     let d = Device::flex().autodiff();
     d.seed(5);
     let cfg = OccNetConfig::preset("cpu").unwrap();
@@ -79,6 +89,7 @@ fn a_training_step_lowers_the_loss_of_its_frame() {
 
 #[test]
 fn files_round_trip_and_refuse_others() {
+    let _device = lock();
     let d = Device::flex();
     d.seed(1);
     let net = OccNet::new(OccNetConfig::preset("cpu").unwrap(), &d).unwrap();
@@ -115,6 +126,7 @@ fn files_round_trip_and_refuse_others() {
 
 #[test]
 fn presets_build_and_unknown_ones_are_refused() {
+    let _device = lock();
     let d = Device::flex();
     for p in ["cpu", "gpu"] {
         let c = OccNetConfig::preset(p).unwrap();
