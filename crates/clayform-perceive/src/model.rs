@@ -587,8 +587,8 @@ impl OccNetModule {
 
     /// The full grid's logits only, `[N, CLASSES]` on the host in grid order (x-major, z
     /// fastest): [`OccNetModule::forward`]'s last output by a faster path for inference —
-    /// samples gathered on the host, no coarse heads, the last deconvolution and the head as
-    /// two matrix products over the children of each voxel of the finest scale.
+    /// samples gathered on the host, no coarse heads, the last deconvolution as one matrix
+    /// product over the finest scale's voxels and the head over their children on the host.
     pub fn infer(&self, images: Tensor<4>, rig: &Rig) -> Vec<f32> {
         let (_, volume) = self.volume(images, rig, true, false);
         let [_, _, nx, ny, nz] = volume.dims();
