@@ -5,6 +5,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use clayform_geom::Camera;
 use clayform_geom::io::png::RgbImage;
 use rand::Rng;
+use rayon::prelude::*;
 
 use crate::error::{PerceiveError, Result};
 
@@ -48,6 +49,29 @@ fn resample(img: &RgbImage, w: usize, h: usize) -> Vec<u8> {
     let (iw, ih) = (img.width as usize, img.height as usize);
     let (sx, sy) = (iw as f64 / w as f64, ih as f64 / h as f64);
     let mut out = vec![0u8; 3 * w * h];
+    if iw % w == 0 && ih % h == 0 {
+        // Whole blocks (a camera at a multiple of the network's size): the same means, without
+        // the fractional footprints.
+        let (kx, ky) = (iw / w, ih / h);
+        let n = (kx * ky) as f64;
+        for oy in 0..h {
+            for ox in 0..w {
+                let mut acc = [0u32; 3];
+                for y in oy * ky..(oy + 1) * ky {
+                    let row = &img.data[(y * iw + ox * kx) * 3..(y * iw + (ox + 1) * kx) * 3];
+                    for px in row.chunks_exact(3) {
+                        for (a, &v) in acc.iter_mut().zip(px) {
+                            *a += v as u32;
+                        }
+                    }
+                }
+                for (c, a) in acc.iter().enumerate() {
+                    out[(c * h + oy) * w + ox] = (*a as f64 / n).round().clamp(0.0, 255.0) as u8;
+                }
+            }
+        }
+        return out;
+    }
     // Overlap of [a, a + s) with [i, i + 1).
     let spans = |n: usize, s: f64, limit: usize| -> Vec<Vec<(usize, f64)>> {
         (0..n)
@@ -105,7 +129,6 @@ impl Views {
                 cameras.len()
             )));
         }
-        let mut data = Vec::with_capacity(views * 3 * size[0] * size[1]);
         for (i, (img, cam)) in images.iter().zip(cameras).enumerate() {
             let k = &cam.intrinsics;
             if img.width != k.width || img.height != k.height {
@@ -130,8 +153,11 @@ impl Views {
                     img.width, img.height, size[0], size[1], size[0], size[1]
                 )));
             }
-            data.extend(resample(img, size[0], size[1]));
         }
+        let data = images
+            .par_iter()
+            .flat_map_iter(|img| resample(img, size[0], size[1]))
+            .collect();
         Ok(Views {
             size,
             count: views,
@@ -202,6 +228,27 @@ mod tests {
         let img = image(4, 2, |x, y| [(10 * x + 100 * y) as u8, 0, 255]);
         let v = Views::new(&[&img], &[cam(4, 2)], 1, [2, 1]).unwrap();
         assert_eq!(v.data, vec![55, 75, 0, 0, 255, 255]);
+    }
+
+    #[test]
+    fn whole_blocks_equal_fractional_footprints() {
+        // 12x9 → 4x3: whole 3x3 blocks, each output the block's mean.
+        let img = image(12, 9, |x, y| {
+            [(x * 20 + y) as u8, (y * 25) as u8, (x * y) as u8]
+        });
+        let fast = resample(&img, 4, 3);
+        for (oy, ox, c) in [(0, 0, 0), (2, 3, 1), (1, 2, 2)] {
+            let mut sum = 0.0;
+            for y in oy * 3..oy * 3 + 3 {
+                for x in ox * 3..ox * 3 + 3 {
+                    sum += img.data[(y * 12 + x) * 3 + c] as f64;
+                }
+            }
+            assert_eq!(fast[(c * 3 + oy) * 4 + ox], (sum / 9.0).round() as u8);
+        }
+        // A non-integer factor goes through the footprints: 3 → 2 columns, 1 row.
+        let strip = image(3, 2, |x, _| [(x * 90) as u8, 0, 0]);
+        assert_eq!(resample(&strip, 2, 1)[..2], [30, 150]);
     }
 
     #[test]
