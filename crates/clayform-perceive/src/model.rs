@@ -3,9 +3,11 @@
 //! - A ResNet-style image backbone (a stride-2 stem, then per stage a stride-2 convolution and a
 //!   basic residual block; group norm) shared by the views, and an FPN: levels at strides 2, 4, 8.
 //! - Per 3D scale (coarse to fine) a learned query per voxel. Its centre, projected into every
-//!   view, is the reference point of a deformable spatial cross-attention: learned offsets around
-//!   it on each FPN level it reads, learned softmax weights, bilinear `grid_sample`; the sum is
-//!   averaged over the views that see the point. Then a 3D convolution block.
+//!   view, is the reference point of a spatial cross-attention averaged over the views that see
+//!   the point: deformable (learned offsets around it on each FPN level it reads, learned
+//!   softmax weights, bilinear samples — `grid_sample`'s, by row gathers) or, where 50 000
+//!   queries make that too dear for two cores, the reference point's nearest feature pixel.
+//!   Then a residual feed-forward block and a 3D convolution block.
 //! - A 3D deconvolution decoder: each scale's volume is the deconvolved coarser one plus its own;
 //!   the last deconvolution reaches the full 100 × 100 × 40 grid.
 //! - A class head (empty, plasticine, gripper, plane) at every scale, for per-scale supervision.

@@ -171,12 +171,11 @@ pub(super) fn top_camera(capture: &Capture) -> anyhow::Result<&CameraFrame> {
 fn colours(spec: &GridSpec, classes: &[u8], top: &CameraFrame) -> Vec<u8> {
     let mut rgb = vec![0u8; classes.len() * 3];
     let (w, img) = (top.rgb.width as usize, &top.rgb);
+    let [_, ny, nz] = spec.dims;
     for (i, &c) in classes.iter().enumerate() {
         if c == 0 {
             continue;
         }
-        let [nx, ny, nz] = spec.dims;
-        let _ = nx;
         let p = spec.centre([i / (ny * nz), (i / nz) % ny, i % nz]);
         if let Some(pr) = top.camera.project(&p)
             && top.camera.in_image(pr.u, pr.v)
