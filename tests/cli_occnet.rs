@@ -24,6 +24,13 @@ fn dataset() -> PathBuf {
     .clone()
 }
 
+/// `clayform eval occnet --data D --model M [extra]`'s JSON line.
+fn eval(d: &Path, model: &str, extra: &[&str]) -> serde_json::Value {
+    let mut a = vec!["eval", "occnet", "--data", s(d), "--model", model];
+    a.extend_from_slice(extra);
+    ok(&run(&a))
+}
+
 fn read_npy_header(p: &Path) -> String {
     let b = std::fs::read(p).unwrap();
     String::from_utf8_lossy(&b[..128.min(b.len())]).into_owned()
@@ -59,14 +66,7 @@ fn train_resume_eval_predict() {
     assert_eq!(second["loss"][0], first["loss"][0]);
 
     // Held-out frames only: episode 1's five labelled frames.
-    let e = ok(&run(&[
-        "eval",
-        "occnet",
-        "--data",
-        s(&d),
-        "--model",
-        s(&model),
-    ]));
+    let e = eval(&d, s(&model), &[]);
     assert_eq!(e["frames"], 5);
     for side in ["vs_oracle", "vs_gt"] {
         for k in [
@@ -81,15 +81,7 @@ fn train_resume_eval_predict() {
         }
     }
     assert!(d.join("eval_occnet.png").is_file());
-    let all = ok(&run(&[
-        "eval",
-        "occnet",
-        "--data",
-        s(&d),
-        "--model",
-        s(&model),
-        "--all",
-    ]));
+    let all = eval(&d, s(&model), &["--all"]);
     assert_eq!(all["frames"], 10);
 
     let out = tmp("occ.npy");
@@ -202,14 +194,11 @@ fn bad_input_is_refused_in_one_line() {
 #[test]
 fn shipped_network_sees_the_plasticine() {
     let d = dataset();
-    let e = ok(&run(&[
-        "eval",
-        "occnet",
-        "--data",
-        s(&d),
-        "--model",
+    let e = eval(
+        &d,
         concat!(env!("CARGO_MANIFEST_DIR"), "/models/occnet.mpk"),
-    ]));
+        &[],
+    );
     assert_eq!(e["frames"], 10);
     let p = e["vs_oracle"]["plasticine_iou"].as_f64().unwrap();
     let plane = e["vs_oracle"]["plane_iou"].as_f64().unwrap();

@@ -108,21 +108,16 @@ impl Dataset {
         Ok(out)
     }
 
-    /// The network's views of one frame (the cameras `cams`).
-    fn views(
-        &self,
-        e: usize,
-        f: usize,
-        cams: &[usize],
-        cfg: &OccNetConfig,
-    ) -> anyhow::Result<Views> {
+    /// The network's views of one frame: the cameras above the plane.
+    fn views(&self, e: usize, f: usize, cfg: &OccNetConfig) -> anyhow::Result<Views> {
         let fdir = self.frame_dir(e, f);
-        let images = cams
+        let images = self
+            .upper
             .iter()
             .map(|&c| read_rgb(&fdir.join(rgb_name(c))))
             .collect::<Result<Vec<_>, _>>()?;
         let refs: Vec<&RgbImage> = images.iter().collect();
-        Views::new(&refs, &self.view_cameras(cams), cfg.views, cfg.image)
+        Views::new(&refs, &self.upper_cameras(), cfg.views, cfg.image)
             .with_context(|| fdir.display().to_string())
     }
 
@@ -130,8 +125,25 @@ impl Dataset {
         Ok(read_array_shaped::<u8>(&self.frame_dir(e, f).join(name), &SHAPE)?.data)
     }
 
-    fn view_cameras(&self, cams: &[usize]) -> Vec<Camera> {
-        cams.iter().map(|&c| self.cameras[c].clone()).collect()
+    /// The cameras of the network's views.
+    fn upper_cameras(&self) -> Vec<Camera> {
+        self.upper
+            .iter()
+            .map(|&c| self.cameras[c].clone())
+            .collect()
+    }
+
+    /// Refuses a network (`who`) that takes another number of views than this dataset has
+    /// cameras above the plane.
+    fn check_views(&self, views: usize, who: &str) -> anyhow::Result<()> {
+        if self.upper.len() != views {
+            anyhow::bail!(
+                "{}: {} cameras above the plane; {who} takes {views} views",
+                self.dir.display(),
+                self.upper.len()
+            );
+        }
+        Ok(())
     }
 }
 
@@ -185,20 +197,13 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
     };
     record.epochs = epochs;
     let cfg = net.config.clone();
-    if ds.upper.len() != cfg.views {
-        anyhow::bail!(
-            "{}: {} cameras above the plane; the network takes {} views",
-            ds.dir.display(),
-            ds.upper.len(),
-            cfg.views
-        );
-    }
+    ds.check_views(cfg.views, "the network")?;
     // Every training frame in memory: the views at the network's size and the labels.
     let pb = progress::bar(frames.len() as u64, "loading frames");
     let data = frames
         .par_iter()
         .map(|&(e, f)| {
-            let v = ds.views(e, f, &ds.upper, &cfg)?;
+            let v = ds.views(e, f, &cfg)?;
             let l = ds.grid(e, f, OCC_GT)?;
             pb.inc(1);
             Ok((v, l))
@@ -216,7 +221,7 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
         }
         record.class_weights = class_weights(&counts);
     }
-    let rig = net.rig(&ds.view_cameras(&ds.upper), &device)?;
+    let rig = net.rig(&ds.upper_cameras(), &device)?;
     let factors = cfg.factors();
     eprintln!(
         "train occnet: {} preset on {} ({} frames of {} training episodes, {} held out), views {:?} at {}x{}, {epochs} epochs, class weights {:?}",
@@ -250,7 +255,7 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
             let images = views.tensor(Some(&jitter), &device);
             let targets = Targets::new(labels, GRID, &factors, &record.class_weights, &device);
             let lr = learning_rate(record.learning_rate, epoch * data.len() + n, total_steps);
-            let (m, l) = train_step(net, &mut optim, images, &rig, &targets, lr, &device)
+            let (m, l) = train_step(net, &mut optim, images, &rig, &targets, lr)
                 .with_context(|| format!("episode {} frame {}", frames[i].0, frames[i].1))?;
             net = m;
             sum += l;
@@ -290,26 +295,6 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
             "held_out": held, "loss_png": png})
     );
     Ok(())
-}
-
-/// Loads a network for inference and the dataset cameras it reads.
-fn load_for(
-    ds: &Dataset,
-    model: &Path,
-    device: &Device,
-) -> anyhow::Result<(file::Loaded, Vec<usize>)> {
-    let loaded = file::load(model, device)?;
-    let cams = ds.upper.clone();
-    if cams.len() != loaded.net.config.views {
-        anyhow::bail!(
-            "{}: {} cameras above the plane; {} takes {} views",
-            ds.dir.display(),
-            cams.len(),
-            model.display(),
-            loaded.net.config.views
-        );
-    }
-    Ok((loaded, cams))
 }
 
 /// A picture: rows of images side by side, on grey.
@@ -445,7 +430,6 @@ pub fn eval(args: EvalOccnetArgs) -> anyhow::Result<()> {
 pub(crate) struct Predictor {
     loaded: file::Loaded,
     rig: clayform_perceive::geometry::Rig,
-    cams: Vec<usize>,
     ds: Dataset,
     device: Device,
 }
@@ -454,12 +438,12 @@ impl Predictor {
     pub(crate) fn new(dir: &Path, model: &Path) -> anyhow::Result<Predictor> {
         let ds = open(dir)?;
         let device = Device::flex();
-        let (loaded, cams) = load_for(&ds, model, &device)?;
-        let rig = loaded.net.rig(&ds.view_cameras(&cams), &device)?;
+        let loaded = file::load(model, &device)?;
+        ds.check_views(loaded.net.config.views, &model.display().to_string())?;
+        let rig = loaded.net.rig(&ds.upper_cameras(), &device)?;
         Ok(Predictor {
             loaded,
             rig,
-            cams,
             ds,
             device,
         })
@@ -467,7 +451,7 @@ impl Predictor {
 
     pub(crate) fn predict(&self, e: usize, f: usize) -> anyhow::Result<Prediction> {
         let net = &self.loaded.net;
-        let views = self.ds.views(e, f, &self.cams, &net.config)?;
+        let views = self.ds.views(e, f, &net.config)?;
         Ok(net.predict(&views, &self.rig, &self.device)?)
     }
 }

@@ -95,7 +95,6 @@ fn bench(c: &mut Criterion) {
                 &train_rig,
                 &targets,
                 1e-3,
-                &ad,
             )
             .unwrap();
             train_net = Some(n);

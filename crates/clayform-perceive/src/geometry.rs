@@ -32,8 +32,6 @@ pub struct ScaleRefs {
 pub struct Rig {
     /// One entry per downsampling factor asked for, in that order.
     pub scales: Vec<ScaleRefs>,
-    /// Views that see each voxel centre at the finest scale asked for (host copy, for reports).
-    pub coverage: Vec<u8>,
 }
 
 /// The cameras as the network sees them: intrinsics scaled to the network's input size.
@@ -62,7 +60,6 @@ impl Rig {
         let (w, h) = (image[0] as f64, image[1] as f64);
         let v = cams.len();
         let mut scales = Vec::with_capacity(factors.len());
-        let mut coverage = Vec::new();
         for &f in factors {
             if f == 0 || grid.dims.iter().any(|d| d % f != 0) {
                 return Err(PerceiveError::Input(format!(
@@ -120,9 +117,8 @@ impl Rig {
                 ),
                 mean_weight,
             });
-            coverage = count;
         }
-        Ok(Rig { scales, coverage })
+        Ok(Rig { scales })
     }
 }
 
@@ -179,7 +175,8 @@ mod tests {
             sy += p[1];
         }
         assert!((sx / 8.0).abs() < 1e-5 && (sy / 8.0).abs() < 1e-5);
-        assert_eq!(rig.coverage, vec![1; 8]);
+        // The one view sees every voxel centre: each one's whole mean.
+        assert_eq!(rig.scales[0].mean_weight, vec![1.0; 8]);
     }
 
     #[test]

@@ -351,18 +351,17 @@ impl CrossAttention {
         let device = query.device();
         let v = refs.mean_weight.len() / q;
         let mut acc: Option<Tensor<2>> = None;
-        let (off, w) = if self.deformable {
+        // Offsets `[Q, L, P, 2]` and weights `[Q, L, P]`, for a deformable attention.
+        let deform = self.deformable.then(|| {
             (
-                Some(self.offsets.forward(query.clone()).reshape([q, l, p, 2])),
-                Some(softmax(self.weights.forward(query.clone()), 1).reshape([q, l, p])),
+                self.offsets.forward(query.clone()).reshape([q, l, p, 2]),
+                softmax(self.weights.forward(query.clone()), 1).reshape([q, l, p]),
             )
-        } else {
-            (None, None)
-        };
+        });
         for (i, &level) in self.levels.iter().enumerate() {
             let values = self.value[i].forward(fpn[level].clone());
-            let r = match (&off, &w) {
-                (Some(off), Some(w)) => {
+            let r = match &deform {
+                Some((off, w)) => {
                     let [_, _, h, wd] = values.dims();
                     // Reference points in this level's pixels, plus the offsets (in pixels).
                     let scale = Tensor::<3>::from_data(
@@ -388,11 +387,11 @@ impl CrossAttention {
                     };
                     sampled.reshape([q, p, c]).sum_dim(1).reshape([q, c])
                 }
-                _ if host => {
+                None if host => {
                     let out = HostFeatures::new(values).nearest_sum(&refs.uv, &refs.mean_weight);
                     Tensor::<2>::from_data(TensorData::new(out, [q, c]), &device)
                 }
-                _ => nearest_sum(values, &refs.uv, &refs.mean_weight),
+                None => nearest_sum(values, &refs.uv, &refs.mean_weight),
             };
             acc = Some(match acc {
                 Some(a) => a + r,

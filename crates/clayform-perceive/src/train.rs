@@ -1,7 +1,7 @@
 //! One training step, the learning-rate schedule and the class weights.
 
 use burn::optim::{GradientsParams, ModuleOptimizer};
-use burn::tensor::{Device, Tensor};
+use burn::tensor::Tensor;
 
 use crate::OccNet;
 use crate::error::{PerceiveError, Result};
@@ -38,7 +38,6 @@ pub fn train_step(
     rig: &Rig,
     targets: &Targets,
     lr: f64,
-    _device: &Device,
 ) -> Result<(OccNet, f64)> {
     let out = net.module.forward(images, rig);
     let (loss, _) = total_loss(&out, targets);

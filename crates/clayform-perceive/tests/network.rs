@@ -76,7 +76,7 @@ fn a_training_step_lowers_the_loss_of_its_frame() {
     let mut optim = AdamConfig::new().init();
     let mut losses = Vec::new();
     for _ in 0..6 {
-        let (n, l) = train_step(net, &mut optim, images.clone(), &rig, &targets, 2e-3, &d).unwrap();
+        let (n, l) = train_step(net, &mut optim, images.clone(), &rig, &targets, 2e-3).unwrap();
         net = n;
         losses.push(l);
     }
