@@ -453,13 +453,20 @@ pub struct GoalArgs {
     /// Scene whose object's volume the goal holds.
     #[arg(long, default_value = "tabletop")]
     pub scene: String,
-    /// The goal's longer side (m); default: the size at which it is as tall as the object
-    /// (stamps: the object's footprint side).
+    /// The goal's longer side (m); default: a letter's or a stamp's the object's footprint
+    /// side, a word's or a PNG's the size at which it is as tall as the object.
     #[arg(long)]
     pub size: Option<f64>,
-    /// Extrusion height (m) instead of a size: the size follows from the volume.
-    #[arg(long, conflicts_with = "size")]
+    /// Extrusion height (m); default: a letter 1.5 × the object's height (its strokes as thick
+    /// as the volume needs), a word or a PNG the object's. Without --size (or --stroke) the
+    /// size of a word or a PNG follows from the volume.
+    #[arg(long)]
     pub height: Option<f64>,
+    /// A letter's or a word's stroke width in glyph cells (1: the font's own); default: a
+    /// letter's follows from its size and height, a word's is 1. Any two of --size, --height
+    /// and --stroke fix the third.
+    #[arg(long)]
+    pub stroke: Option<f64>,
     /// Centre on the plane (m).
     #[arg(long, value_delimiter = ',', num_args = 2, value_name = "X,Y", default_values_t = [0.0, 0.0])]
     pub centre: Vec<f64>,
@@ -471,8 +478,9 @@ pub struct GoalArgs {
 /// `clayform shape`.
 #[derive(Debug, clap::Args)]
 pub struct ShapeArgs {
-    /// The goal: a letter or digit (A–Z, 0–9), a goal .npy from `clayform goal`, a
-    /// silhouette .png, or a closed mesh .ply/.obj.
+    /// The goal: a letter or digit (A–Z, 0–9, as `clayform goal --letter` draws it),
+    /// `stamp:H1/H2` (a two-layer stamp; metrics.json then measures the layers), a goal .npy
+    /// from `clayform goal`, a silhouette .png, or a closed mesh .ply/.obj.
     #[arg(long)]
     pub goal: String,
     /// Scene: a TOML file, or a built-in name; its object is the starting shape.
@@ -481,6 +489,11 @@ pub struct ShapeArgs {
     /// Most grips.
     #[arg(long, default_value_t = 8)]
     pub grips: usize,
+    /// Grips made even where the model expects them not to help (the paper's initialization
+    /// ablation scores the first grip: `--grips 1 --min-grips 1`); past them a grip is made
+    /// only if the best plan beats not gripping.
+    #[arg(long, default_value_t = 0)]
+    pub min_grips: usize,
     /// What the planner sees: pred (RGB → occupancy network), gt (the RGB-D pipeline), oracle
     /// (the simulator's particles).
     #[arg(long, default_value = "gt")]
@@ -533,7 +546,7 @@ pub struct RigArgs {
     pub out: PathBuf,
 }
 
-fn parse_ratio(s: &str) -> Result<f64, String> {
+pub(crate) fn parse_ratio(s: &str) -> Result<f64, String> {
     let bad = || format!("`{s}`: expected H1/H2, e.g. 1/2 or 0.5");
     let v = match s.split_once('/') {
         Some((a, b)) => {

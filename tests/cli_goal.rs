@@ -9,18 +9,30 @@ fn goals_hold_the_object_volume() {
     let out = tmp("cli-goal", "x.npy");
     let j = ok(&run(&["goal", "--letter", "X", "--out", s(&out)]));
     assert_eq!(j["points"], 300);
-    // The tabletop slab: 70 × 70 × 25 mm; by default the letter is as tall as the slab.
+    // The tabletop slab: 70 × 70 × 25 mm; by default the letter is as wide as the slab and
+    // 1.5 times as tall (37.5 mm), its strokes as thick as that takes (to the sub-cell grid).
     let v = j["volume"].as_f64().unwrap();
     assert!((v - 0.07 * 0.07 * 0.025).abs() < 1e-9, "{j}");
-    assert!((j["height"].as_f64().unwrap() - 0.025).abs() < 1e-9, "{j}");
+    assert!((j["size"].as_f64().unwrap() - 0.07).abs() < 1e-9, "{j}");
+    assert!(
+        (j["height"].as_f64().unwrap() / 0.0375 - 1.0).abs() < 0.03,
+        "{j}"
+    );
     let pts = clayform_geom::io::npy::read_points(&out).unwrap();
     assert_eq!(pts.len(), 300);
+    let (lo, hi) = clayform_geom::math::bounds(&pts);
+    assert!(
+        hi[1] - lo[1] > 0.065 && hi[1] - lo[1] <= 0.07,
+        "{lo:?} {hi:?}"
+    );
     assert!(out.with_extension("png").is_file());
-    // A fixed height gives the size that holds the volume.
+    // The font's own strokes and a fixed height give the size that holds the volume.
     let j = ok(&run(&[
         "goal",
         "--letter",
         "X",
+        "--stroke",
+        "1",
         "--height",
         "0.015",
         "--out",
@@ -28,6 +40,20 @@ fn goals_hold_the_object_volume() {
     ]));
     let h = j["height"].as_f64().unwrap();
     assert!((h - 0.015).abs() < 1e-9, "{j}");
+    let err = one_line_error(&run(&[
+        "goal",
+        "--letter",
+        "X",
+        "--stroke",
+        "2",
+        "--height",
+        "0.03",
+        "--size",
+        "0.07",
+        "--out",
+        s(&out),
+    ]));
+    assert!(err.contains("give at most two"), "{err}");
     let stamp = tmp("cli-goal", "stamp.npy");
     let j = ok(&run(&["goal", "--stamp", "1/2", "--out", s(&stamp)]));
     assert!((j["size"].as_f64().unwrap() - 0.07).abs() < 1e-9, "{j}");
@@ -48,6 +74,8 @@ fn goals_hold_the_object_volume() {
         "goal",
         "--letter",
         "T",
+        "--stroke",
+        "1",
         "--height",
         "0.001",
         "--out",
@@ -67,6 +95,31 @@ fn goals_hold_the_object_volume() {
     .unwrap();
     let err = one_line_error(&run(&["goal", "--png", s(&black), "--out", s(&out)]));
     assert!(err.contains("black.png") && err.contains("empty"), "{err}");
+    let err = one_line_error(&run(&[
+        "goal",
+        "--png",
+        s(&black),
+        "--stroke",
+        "2",
+        "--out",
+        s(&out),
+    ]));
+    assert!(
+        err.contains("--stroke applies to --letter and --text"),
+        "{err}"
+    );
+    // `--out black.npy` would put its preview over the silhouette: refused, the PNG untouched.
+    let before = std::fs::read(&black).unwrap();
+    let err = one_line_error(&run(&[
+        "goal",
+        "--png",
+        s(&black),
+        "--out",
+        s(&black.with_extension("npy")),
+    ]));
+    assert!(err.contains("would overwrite the silhouette"), "{err}");
+    assert_eq!(std::fs::read(&black).unwrap(), before);
+    assert!(!black.with_extension("npy").exists());
 }
 
 #[test]
@@ -132,7 +185,7 @@ fn mesh_goals() {
         "--out",
         s(&out),
     ]));
-    assert!(err.contains("--size and --height do not apply"), "{err}");
+    assert!(err.contains("--size, --height and --stroke do not apply"), "{err}");
     let err = one_line_error(&run(&["shape", "--goal", s(&open), "--out", s(&out)]));
     assert!(err.contains("not closed"), "{err}");
 }

@@ -139,6 +139,8 @@ fn shape_cmd(master: &str, rig: &Path, out: &Path) -> Command {
         "X",
         "--grips",
         "1",
+        "--min-grips",
+        "1",
         "--plan-budget",
         "1",
         "--starts",

@@ -14,6 +14,8 @@ fn one_grip_of_the_closed_loop() {
         "T",
         "--grips",
         "1",
+        "--min-grips",
+        "1",
         "--state",
         "oracle",
         "--plan-budget",
@@ -69,6 +71,8 @@ fn one_grip_seen_by_the_occupancy_network() {
         "X",
         "--grips",
         "1",
+        "--min-grips",
+        "1",
         "--state",
         "pred",
         "--plan-budget",
@@ -80,6 +84,37 @@ fn one_grip_seen_by_the_occupancy_network() {
     assert_eq!(j["per_grip"].as_array().unwrap().len(), 1);
     assert!(j["final_cd"].as_f64().unwrap().is_finite());
     assert!(out.join("grip0_before_state.png").is_file());
+}
+
+/// A stamp goal: metrics.json measures the two layers before and after, on the particles.
+#[test]
+fn a_stamp_goal_measures_its_layers() {
+    let out = tmp("cli-shape", "stamp");
+    let j = ok(&run(&[
+        "shape",
+        "--goal",
+        "stamp:1/2",
+        "--grips",
+        "1",
+        "--min-grips",
+        "1",
+        "--state",
+        "oracle",
+        "--plan-budget",
+        "1",
+        "--out",
+        s(&out),
+    ]));
+    assert_eq!(j["goal"], "stamp 0.5");
+    let st = &j["stamp"];
+    // The slab before: 25 mm tall (less its sag), flat: no upper layer to speak of.
+    let (h1, h2) = (
+        st["initial"]["h1"].as_f64().unwrap(),
+        st["initial"]["h2"].as_f64().unwrap(),
+    );
+    assert!((0.022..0.026).contains(&h1) && h2.abs() < 0.0015, "{st}");
+    assert_eq!(st["final"]["goal_ratio"], 0.5);
+    assert!(st["final"]["h1"].as_f64().unwrap() > 0.01, "{st}");
 }
 
 #[test]
@@ -96,6 +131,7 @@ fn bad_input_is_refused_in_one_line() {
     };
     refused(&["--goal", "?"], "unknown letter");
     refused(&["--goal", "nothing.txt"], "not a letter or digit");
+    refused(&["--goal", "stamp:flat"], "expected H1/H2");
     // --state pred without the occupancy network beside the dynamics model.
     let models = tmp("cli-shape", "models-without-occnet");
     std::fs::create_dir_all(&models).unwrap();

@@ -4,7 +4,7 @@ use anyhow::Context;
 use clayform_geom::io::npy::write_points_f32;
 use clayform_geom::io::png::read_rgb;
 use clayform_geom::io::read_mesh;
-use clayform_plan::goal::{Goal, Placement, Silhouette, extruded, stamp};
+use clayform_plan::goal::{Goal, MAX_STROKE, Placement, Silhouette, extruded, stamp, stroke_for};
 
 use crate::args::GoalArgs;
 use crate::preview::{Panel, write_panels};
@@ -26,23 +26,47 @@ pub(crate) enum Shape {
     Mesh(std::path::PathBuf),
 }
 
+/// How large a goal is asked to be; what is not given follows from the object.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Dims {
+    /// The longer side on the plane (m).
+    pub size: Option<f64>,
+    /// Extrusion height (m).
+    pub height: Option<f64>,
+    /// A letter's stroke width in glyph cells (1: the font's own).
+    pub stroke: Option<f64>,
+}
+
+/// How much taller than the object a letter stands by default: a gripper squeezes material in
+/// and up, so a letter it can pinch out of the object fits the object's footprint and is
+/// taller than it.
+const LETTER_RISE: f64 = 1.5;
+
 /// The goal of `shape` holding the volume of `scene`'s object, `k` points: its name, the goal
 /// and its size across.
+///
+/// A letter is as wide as the object's footprint (the side of a square of its area) and
+/// [`LETTER_RISE`] times as tall, its strokes as thick as that takes (then taller, up to
+/// [`MAX_HEIGHT`], where even the widest strokes do not hold the volume). Any two of `--size`,
+/// `--height` and `--stroke` fix the third. A word keeps the font's strokes and the object's
+/// height (no word fits a slab's footprint); a PNG is drawn as given, as tall as the object by
+/// default; a stamp is as wide as the object; a mesh is scaled by the volume alone.
 pub(crate) fn make(
     scene: &clayform_sim::Scene,
     shape: &Shape,
-    size: Option<f64>,
-    height: Option<f64>,
+    dims: Dims,
     centre: [f64; 2],
     k: usize,
 ) -> anyhow::Result<(String, Goal, f64)> {
     let object = &scene.object.shape;
     let volume = object.area() * object.height();
+    let footprint = object.area().sqrt();
+    let given = |what: &str| anyhow::anyhow!("{what}: --stroke applies to --letter and --text");
     if let Shape::Mesh(p) = shape {
         // The volume fixes a mesh's scale: there is no size or height to choose.
-        if size.is_some() || height.is_some() {
+        if dims.size.is_some() || dims.height.is_some() || dims.stroke.is_some() {
             anyhow::bail!(
-                "--mesh {}: a mesh is scaled to the object's volume; --size and --height do not apply",
+                "--mesh {}: a mesh is scaled to the object's volume; --size, --height and --stroke do not apply",
                 p.display()
             );
         }
@@ -57,26 +81,52 @@ pub(crate) fn make(
         return Ok((format!("mesh {}", p.display()), goal, size));
     }
     let (name, sil) = match shape {
-        Shape::Letter(c) => (format!("letter {c}"), Some(Silhouette::letter(*c)?)),
-        Shape::Text(t) => (format!("text {t}"), Some(Silhouette::text(t)?)),
+        Shape::Letter(c) => {
+            let name = format!("letter {c}");
+            let glyph = Silhouette::letter(*c)?;
+            let sil = bold_letter(&glyph, dims, footprint, object.height(), volume)
+                .with_context(|| name.clone())?;
+            (name, Some(sil))
+        }
+        Shape::Text(t) => {
+            let name = format!("text {t}");
+            let glyphs = Silhouette::text(t)?;
+            let sil = match dims.stroke {
+                Some(w) => glyphs.bold(w).with_context(|| name.clone())?,
+                None => glyphs,
+            };
+            (name, Some(sil))
+        }
         Shape::Png(p) => {
+            if dims.stroke.is_some() {
+                return Err(given(&format!("--png {}", p.display())));
+            }
             let img = read_rgb(p)?;
             (
                 format!("png {}", p.display()),
                 Some(Silhouette::from_image(&img).with_context(|| p.display().to_string())?),
             )
         }
-        Shape::Stamp(r) => (format!("stamp {r}"), None),
+        Shape::Stamp(r) => {
+            if dims.stroke.is_some() {
+                return Err(given(&format!("--stamp {r}")));
+            }
+            (format!("stamp {r}"), None)
+        }
         Shape::Mesh(_) => unreachable!("handled above"),
     };
-    let size = match (&sil, size, height) {
-        (_, Some(s), _) => s,
-        // The size at which the extrusion is `h` tall: filled·(size/side)²·h = volume.
-        (Some(s), None, h) => {
-            let h = h.unwrap_or(object.height());
-            s.width.max(s.height) as f64 * (volume / (h * s.filled() as f64)).sqrt()
+    // A letter is as wide as the object unless its stroke and height fix its size.
+    let letter =
+        matches!(shape, Shape::Letter(_)) && !(dims.stroke.is_some() && dims.height.is_some());
+    let size = match (&sil, dims.size) {
+        (_, Some(s)) => s,
+        (None, None) => footprint,
+        (Some(_), None) if letter => footprint,
+        // The size at which the extrusion is `h` tall: area(size) · h = volume, area ∝ size².
+        (Some(s), None) => {
+            let h = dims.height.unwrap_or(object.height());
+            (volume / (h * s.area(1.0))).sqrt()
         }
-        (None, None, _) => object.area().sqrt(),
     };
     if !(size > 0.0 && size <= MAX_SIZE) {
         anyhow::bail!(
@@ -99,6 +149,42 @@ pub(crate) fn make(
     Ok((name, goal, size))
 }
 
+/// A letter's glyph with the strokes `dims` asks for, or that hold `volume` at its size and
+/// height (defaults: `footprint` across, [`LETTER_RISE`] × `height` tall, then as tall as the
+/// widest strokes need, up to [`MAX_HEIGHT`]). With a stroke and a height but no size, the
+/// size follows later (in [`make`]), as for any silhouette.
+fn bold_letter(
+    glyph: &Silhouette,
+    dims: Dims,
+    footprint: f64,
+    height: f64,
+    volume: f64,
+) -> anyhow::Result<Silhouette> {
+    let stroke = match (dims.stroke, dims.size, dims.height) {
+        (Some(_), Some(_), Some(_)) => anyhow::bail!(
+            "--size, --height and --stroke: give at most two (the object's volume fixes the third)"
+        ),
+        (Some(w), _, _) => w,
+        (None, s, Some(h)) => stroke_for(glyph, s.unwrap_or(footprint), h, volume)?,
+        (None, s, None) => {
+            let size = s.unwrap_or(footprint);
+            // Too little room at the usual height: as tall as the widest strokes need.
+            let thick = volume / glyph.bold(MAX_STROKE)?.area(size);
+            let h = (LETTER_RISE * height).max(thick.min(MAX_HEIGHT));
+            stroke_for(glyph, size, h, volume)?
+        }
+    };
+    Ok(glyph.bold(stroke)?)
+}
+
+/// Whether `a` and `b` name one existing file (a path that does not exist names none).
+fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
 /// Runs `clayform goal`.
 pub fn run(args: GoalArgs) -> anyhow::Result<()> {
     let (scene, _) = scenes::load(&args.scene)?;
@@ -115,14 +201,28 @@ pub fn run(args: GoalArgs) -> anyhow::Result<()> {
     } else {
         Shape::Stamp(args.stamp.expect("clap: one shape"))
     };
-    let (name, goal, size) = make(&scene, &shape, args.size, args.height, centre, args.points)?;
+    let preview = args.out.with_extension("png");
+    if let Shape::Png(p) = &shape
+        && same_file(p, &preview)
+    {
+        anyhow::bail!(
+            "--out {}: its preview {} would overwrite the silhouette it is made from (give --out another name)",
+            args.out.display(),
+            preview.display()
+        );
+    }
+    let dims = Dims {
+        size: args.size,
+        height: args.height,
+        stroke: args.stroke,
+    };
+    let (name, goal, size) = make(&scene, &shape, dims, centre, args.points)?;
     let tmp = args.out.with_extension("partial");
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
     }
     write_points_f32(&tmp, &goal.points)?;
     std::fs::rename(&tmp, &args.out).with_context(|| args.out.display().to_string())?;
-    let preview = args.out.with_extension("png");
     let h = size / 2.0 + 0.005;
     write_panels(
         &preview,

@@ -124,6 +124,76 @@ impl Silhouette {
         Ok(s)
     }
 
+    /// This silhouette with strokes `stroke` cells wide (1: unchanged), drawn on a grid
+    /// [`BOLD_RES`] times finer and cropped to its filled cells: every filled cell grows by a
+    /// disk of radius (stroke − 1)/2 cells, so that a diagonal of cells touching at their
+    /// corners becomes one solid band.
+    pub fn bold(&self, stroke: f64) -> Result<Silhouette> {
+        if !(stroke.is_finite() && stroke >= 1.0) {
+            return Err(PlanError::Input(format!(
+                "stroke {stroke}: must be at least 1 (the font's own width)"
+            )));
+        }
+        let res = BOLD_RES as f64;
+        let r = (stroke - 1.0) / 2.0 * res;
+        let pad = ((stroke - 1.0) / 2.0).ceil() as usize;
+        let (w, h) = (
+            (self.width + 2 * pad) * BOLD_RES,
+            (self.height + 2 * pad) * BOLD_RES,
+        );
+        let mut cells = vec![false; w * h];
+        for row in 0..self.height {
+            for col in 0..self.width {
+                if !self.at(col, row) {
+                    continue;
+                }
+                let (x0, y0) = (
+                    ((col + pad) * BOLD_RES) as f64,
+                    ((row + pad) * BOLD_RES) as f64,
+                );
+                let span = |a: f64, n: usize| {
+                    ((a - r).floor().max(0.0) as usize)..((a + res + r).ceil() as usize).min(n)
+                };
+                for j in span(y0, h) {
+                    for i in span(x0, w) {
+                        let (x, y) = (i as f64 + 0.5, j as f64 + 0.5);
+                        let dx = (x0 - x).max(x - x0 - res).max(0.0);
+                        let dy = (y0 - y).max(y - y0 - res).max(0.0);
+                        if dx * dx + dy * dy <= r * r {
+                            cells[j * w + i] = true;
+                        }
+                    }
+                }
+            }
+        }
+        let rows: Vec<usize> = (0..h)
+            .filter(|&j| cells[j * w..(j + 1) * w].contains(&true))
+            .collect();
+        let cols: Vec<usize> = (0..w)
+            .filter(|&i| (0..h).any(|j| cells[j * w + i]))
+            .collect();
+        let (Some(&r0), Some(&r1), Some(&c0), Some(&c1)) =
+            (rows.first(), rows.last(), cols.first(), cols.last())
+        else {
+            return Err(PlanError::Input("the silhouette is empty".into()));
+        };
+        let (cw, ch) = (c1 - c0 + 1, r1 - r0 + 1);
+        Ok(Silhouette {
+            width: cw,
+            height: ch,
+            cells: (r0..=r1)
+                .flat_map(|j| (c0..=c1).map(move |i| (j, i)))
+                .map(|(j, i)| cells[j * w + i])
+                .collect(),
+        })
+    }
+
+    /// The area this silhouette covers when its longer side is `size` long (m²).
+    pub fn area(&self, size: f64) -> f64 {
+        let cell = size / self.width.max(self.height) as f64;
+        self.filled() as f64 * cell * cell
+    }
+
     /// Filled cells.
     pub fn filled(&self) -> usize {
         self.cells.iter().filter(|&&c| c).count()
@@ -157,6 +227,51 @@ pub struct Goal {
 
 /// Lattice spacing of the dense sample the goal points are drawn from (m).
 const LATTICE: f64 = 0.001;
+
+/// Sub-cells per glyph cell of a [`Silhouette::bold`] silhouette.
+pub const BOLD_RES: usize = 8;
+
+/// The widest stroke [`stroke_for`] draws (glyph cells): past it a letter is a blob.
+pub const MAX_STROKE: f64 = 4.0;
+
+/// The stroke width (glyph cells, 1 to [`MAX_STROKE`]) at which `sil`, its longer side `size`
+/// long, holds `volume` extruded to `height`: a letter a gripper can pinch out of the object
+/// fits its footprint and stands taller than it (pinches squeeze material in and up; they
+/// never spread it), so it is the strokes that must take up the volume. Bisection: the area
+/// grows with the stroke.
+pub fn stroke_for(sil: &Silhouette, size: f64, height: f64, volume: f64) -> Result<f64> {
+    let want = volume / height;
+    let area = |w: f64| sil.bold(w).map(|b| b.area(size));
+    let (thin, thick) = (area(1.0)?, area(MAX_STROKE)?);
+    if want < thin {
+        return Err(PlanError::Input(format!(
+            "the goal is far larger than the object ({:.1} cm³): {:.0} mm across and {:.1} mm tall, even the font's own strokes hold {:.1} cm³; make it smaller or lower",
+            volume * 1e6,
+            size * 1e3,
+            height * 1e3,
+            thin * height * 1e6
+        )));
+    }
+    if want > thick {
+        return Err(PlanError::Input(format!(
+            "the goal is too small for the object ({:.1} cm³): {:.0} mm across and {:.1} mm tall, even {MAX_STROKE}-cell strokes hold only {:.1} cm³; make it larger or taller",
+            volume * 1e6,
+            size * 1e3,
+            height * 1e3,
+            thick * height * 1e6
+        )));
+    }
+    let (mut lo, mut hi) = (1.0, MAX_STROKE);
+    for _ in 0..30 {
+        let mid = 0.5 * (lo + hi);
+        if area(mid)? < want {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Ok(hi)
+}
 
 /// The silhouette extruded from z = 0 to the height at which it holds `volume` (m³), sampled
 /// to `k` points.
@@ -268,6 +383,75 @@ pub fn stamp(place: Placement, ratio: f64, volume: f64, k: usize) -> Result<Goal
         points,
         height: h1 + h2,
     })
+}
+
+/// The two layers of a stamp as a state shows them: the lower layer's height `h1` and the
+/// upper one's `h2` above it (m), measured against the stamp goal's own layout.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StampHeights {
+    /// The lower layer: the median column top over the goal's lower square outside its upper
+    /// one, above the plane.
+    pub h1: f64,
+    /// The upper layer: the median column top over the goal's upper square, less `h1`.
+    pub h2: f64,
+}
+
+impl StampHeights {
+    /// H1/H2; `None` while there is no upper layer (`h2` ≤ 0: a flat slab).
+    pub fn ratio(&self) -> Option<f64> {
+        (self.h2 > 0.0).then(|| self.h1 / self.h2)
+    }
+}
+
+/// Column width of [`stamp_heights`] (m): the simulator's grid cell, so that a column of
+/// particles always holds some.
+const COLUMN: f64 = 0.003;
+
+/// The layer heights of `points` (a dense sample of the object: particles or voxel centres)
+/// over the layout of [`stamp`] placed at `place` (its `size` the lower square's side), the
+/// plane at `floor`. A column's top is its highest point; each layer's height is the median
+/// over its columns, so that a few stray points or a dent do not move it. Errors when either
+/// region holds no points.
+pub fn stamp_heights(points: &[Point], place: &Placement, floor: f64) -> Result<StampHeights> {
+    let half = place.size / 2.0;
+    let n = (place.size / COLUMN).ceil() as usize;
+    let mut tops = vec![f64::NEG_INFINITY; n * n];
+    for p in points {
+        let (u, v) = (
+            (p.x - place.centre[0] + half) / COLUMN,
+            (p.y - place.centre[1] + half) / COLUMN,
+        );
+        if u < 0.0 || v < 0.0 || u >= n as f64 || v >= n as f64 {
+            continue;
+        }
+        let t = &mut tops[v as usize * n + u as usize];
+        *t = t.max(p.z - floor);
+    }
+    let (mut lower, mut upper) = (Vec::new(), Vec::new());
+    for (i, &t) in tops.iter().enumerate() {
+        if t == f64::NEG_INFINITY {
+            continue;
+        }
+        let c = |j: usize| ((j as f64 + 0.5) * COLUMN - half).abs();
+        let (dx, dy) = (c(i % n), c(i / n));
+        if dx.max(dy) < half / 2.0 {
+            upper.push(t);
+        } else {
+            lower.push(t);
+        }
+    }
+    let median = |mut v: Vec<f64>, what: &str| -> Result<f64> {
+        if v.is_empty() {
+            return Err(PlanError::Input(format!(
+                "stamp heights: no points over the stamp's {what} layer"
+            )));
+        }
+        v.sort_by(f64::total_cmp);
+        Ok(v[v.len() / 2])
+    };
+    let h1 = median(lower, "lower")?;
+    let top = median(upper, "upper")?;
+    Ok(StampHeights { h1, h2: top - h1 })
 }
 
 /// A closed triangle mesh as a goal: scaled uniformly to hold `volume`, standing on the plane
@@ -406,6 +590,119 @@ pub fn mesh(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bold_strokes_grow_the_glyph_and_keep_it_at_stroke_one() {
+        let x = Silhouette::letter('X').unwrap();
+        // Stroke 1 is the glyph itself, each cell BOLD_RES × BOLD_RES sub-cells.
+        let b = x.bold(1.0).unwrap();
+        assert_eq!((b.width, b.height), (5 * BOLD_RES, 7 * BOLD_RES));
+        assert_eq!(b.filled(), x.filled() * BOLD_RES * BOLD_RES);
+        for r in 0..b.height {
+            for c in 0..b.width {
+                assert_eq!(b.at(c, r), x.at(c / BOLD_RES, r / BOLD_RES));
+            }
+        }
+        // A single cell at stroke 3 is a 1 × 1 square grown by a disk of radius 1: area
+        // 1 + 4 + π cells (the sub-cell grid's error is under 2 %), 3 cells across.
+        let dot = Silhouette {
+            width: 1,
+            height: 1,
+            cells: vec![true],
+        };
+        let d = dot.bold(3.0).unwrap();
+        assert_eq!((d.width, d.height), (3 * BOLD_RES, 3 * BOLD_RES));
+        let cells = d.filled() as f64 / (BOLD_RES * BOLD_RES) as f64;
+        assert!(
+            (cells - (5.0 + std::f64::consts::PI)).abs() < 0.16,
+            "{cells}"
+        );
+        // The stroke that holds a volume: the area it gives matches, the letter's longer side
+        // stays `size`.
+        let (size, h, v) = (0.07, 0.0375, 0.07 * 0.07 * 0.025);
+        // (T needs more than MAX_STROKE at this height: its default goal stands taller.)
+        for c in ['X', 'K', 'A', 'M'] {
+            let sil = Silhouette::letter(c).unwrap();
+            let w = stroke_for(&sil, size, h, v).unwrap();
+            assert!(w > 1.0 && w < MAX_STROKE, "{c}: {w}");
+            let area = sil.bold(w).unwrap().area(size);
+            assert!((area * h / v - 1.0).abs() < 0.03, "{c}: {area}");
+        }
+        let sil = Silhouette::letter('T').unwrap();
+        assert!(
+            stroke_for(&sil, 0.03, h, v)
+                .unwrap_err()
+                .to_string()
+                .contains("too small")
+        );
+        assert!(
+            stroke_for(&sil, 0.19, h, v)
+                .unwrap_err()
+                .to_string()
+                .contains("far larger")
+        );
+        assert!(sil.bold(0.5).is_err());
+    }
+
+    #[test]
+    fn stamp_heights_read_back_the_stamps_layers() {
+        let place = Placement {
+            size: 0.07,
+            centre: [0.01, -0.02],
+            max_height: 0.06,
+        };
+        let volume = 0.07 * 0.07 * 0.025;
+        for ratio in [0.5, 1.0, 2.0] {
+            // The stamp's layers as `stamp` computes them: its tallest point is their sum.
+            let goal = stamp(place, ratio, volume, 2000).unwrap();
+            let h2 = volume / (0.07 * 0.07 * ratio + 0.07 * 0.07 / 4.0);
+            let h1 = ratio * h2;
+            let top = goal.points.iter().map(|p| p.z).fold(f64::MIN, f64::max);
+            assert!((top - (h1 + h2)).abs() < 0.001, "{ratio}: {top}");
+            // Columns every 1 mm over the layout, each a few points up to its layer's top:
+            // measured exactly.
+            let mut pts = Vec::new();
+            for i in 0..70 {
+                for j in 0..70 {
+                    let (dx, dy) = (i as f64 * 0.001 - 0.0345, j as f64 * 0.001 - 0.0345);
+                    let t = if dx.abs().max(dy.abs()) < 0.0175 {
+                        h1 + h2
+                    } else {
+                        h1
+                    };
+                    for f in [0.0, 0.5, 1.0] {
+                        pts.push(Point::new(
+                            place.centre[0] + dx,
+                            place.centre[1] + dy,
+                            0.004 + f * t,
+                        ));
+                    }
+                }
+            }
+            let m = stamp_heights(&pts, &place, 0.004).unwrap();
+            assert!(
+                (m.h1 - h1).abs() < 1e-12 && (m.h2 - h2).abs() < 1e-12,
+                "{ratio}: {m:?}"
+            );
+            assert!((m.ratio().unwrap() - ratio).abs() < 1e-9, "{ratio}: {m:?}");
+        }
+        // A flat slab has no upper layer; nothing over the stamp is an error.
+        let slab: Vec<Point> = (0..30)
+            .flat_map(|i| (0..30).map(move |j| (i, j)))
+            .map(|(i, j)| Point::new(i as f64 * 0.002 - 0.03, j as f64 * 0.002 - 0.03, 0.025))
+            .collect();
+        let flat = Placement {
+            centre: [0.0, 0.0],
+            ..place
+        };
+        let m = stamp_heights(&slab, &flat, 0.0).unwrap();
+        assert_eq!((m.h1, m.h2, m.ratio()), (0.025, 0.0, None));
+        let away = Placement {
+            centre: [1.0, 1.0],
+            ..place
+        };
+        assert!(stamp_heights(&slab, &away, 0.0).is_err());
+    }
 
     /// An axis-aligned box as 12 outward-wound triangles (`flip`: wound inward).
     fn cuboid(lo: [f64; 3], hi: [f64; 3], base: u32, flip: bool) -> (Vec<Point>, Vec<[u32; 3]>) {

@@ -18,6 +18,7 @@ use clayform_geom::io::png::write_rgb;
 use clayform_geom::metrics::{DcdParams, LossWeights, SetDistances, distances};
 use clayform_geom::{GridSpec, Point, farthest_points};
 use clayform_occgt::OccGtConfig;
+use clayform_plan::goal::{Placement, stamp_heights};
 use clayform_plan::init::{InitParams, shape_based};
 use clayform_plan::mpc::{
     Bounds, Cem, GripParams, PlanOptions, Problem, Timing, cem, plan, refine,
@@ -31,9 +32,10 @@ use clayform_sim::{Grip, Scene, Simulator};
 use rand::{Rng, SeedableRng};
 use serde_json::json;
 
-use super::goal::{Shape, make};
+use super::goal::{Dims, Shape, make};
 use super::occgt::scaled_alpha;
 use crate::args::ShapeArgs;
+use crate::args::parse_ratio;
 use crate::{progress, scenes};
 
 mod report;
@@ -49,12 +51,38 @@ const K: usize = 300;
 const ORACLE_NEEDS_SIM: &str =
     "--state oracle needs the simulator's particles: use --state gt with --robot ros";
 
-/// The goal of `spec`: a letter or digit, or a file (`.npy` points, `.png` silhouette, `.ply` /
-/// `.obj` mesh).
-fn resolve_goal(spec: &str, scene: &Scene) -> anyhow::Result<(String, Vec<Point>)> {
+/// A stamp goal's height ratio and where its layers are.
+struct StampLayout {
+    ratio: f64,
+    place: Placement,
+}
+
+/// The goal of `spec`: a letter or digit, `stamp:H1/H2` (a two-layer stamp; with its layout,
+/// to measure the layers against), or a file (`.npy` points, `.png` silhouette, `.ply` / `.obj`
+/// mesh).
+fn resolve_goal(
+    spec: &str,
+    scene: &Scene,
+) -> anyhow::Result<(String, Vec<Point>, Option<StampLayout>)> {
+    if let Some(r) = spec.strip_prefix("stamp:") {
+        let ratio = parse_ratio(r).map_err(|e| anyhow::anyhow!("--goal {spec}: {e}"))?;
+        let (name, goal, size) = make(scene, &Shape::Stamp(ratio), Dims::default(), [0.0; 2], K)?;
+        let place = Placement {
+            size,
+            centre: [0.0; 2],
+            max_height: f64::INFINITY,
+        };
+        return Ok((name, goal.points, Some(StampLayout { ratio, place })));
+    }
+    let (name, points) = resolve_shape(spec, scene)?;
+    Ok((name, points, None))
+}
+
+/// The goal of a letter, digit or file `spec`.
+fn resolve_shape(spec: &str, scene: &Scene) -> anyhow::Result<(String, Vec<Point>)> {
     let mut chars = spec.chars();
     if let (Some(c), None) = (chars.next(), chars.next()) {
-        let (name, goal, _) = make(scene, &Shape::Letter(c), None, None, [0.0, 0.0], K)?;
+        let (name, goal, _) = make(scene, &Shape::Letter(c), Dims::default(), [0.0, 0.0], K)?;
         return Ok((name, goal.points));
     }
     let path = Path::new(spec);
@@ -67,16 +95,27 @@ fn resolve_goal(spec: &str, scene: &Scene) -> anyhow::Result<(String, Vec<Point>
             Ok((spec.to_string(), farthest_points(&p, K)?))
         }
         Some("png") => {
-            let (name, goal, _) = make(scene, &Shape::Png(path.into()), None, None, [0.0, 0.0], K)?;
+            let (name, goal, _) = make(
+                scene,
+                &Shape::Png(path.into()),
+                Dims::default(),
+                [0.0, 0.0],
+                K,
+            )?;
             Ok((name, goal.points))
         }
         Some("ply" | "obj") => {
-            let (name, goal, _) =
-                make(scene, &Shape::Mesh(path.into()), None, None, [0.0, 0.0], K)?;
+            let (name, goal, _) = make(
+                scene,
+                &Shape::Mesh(path.into()),
+                Dims::default(),
+                [0.0, 0.0],
+                K,
+            )?;
             Ok((name, goal.points))
         }
         _ => anyhow::bail!(
-            "--goal {spec}: not a letter or digit (A–Z, 0–9), a goal .npy (from `clayform goal`), a silhouette .png or a mesh .ply/.obj"
+            "--goal {spec}: not a letter or digit (A–Z, 0–9), stamp:H1/H2, a goal .npy (from `clayform goal`), a silhouette .png or a mesh .ply/.obj"
         ),
     }
 }
@@ -212,7 +251,7 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
     let spec = DatasetSpec::new(text.clone(), &path, args.seed, 1, None, true)?;
     let scene = spec.scene.clone();
     let cfg = OccGtConfig::from_toml(&text, &path)?;
-    let (goal_name, goal) = resolve_goal(&args.goal, &scene)?;
+    let (goal_name, goal, stamp) = resolve_goal(&args.goal, &scene)?;
     let variant = match args.planner.as_str() {
         "ours" => Variant::Ours,
         "robocraft" => Variant::Robocraft,
@@ -316,6 +355,19 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
         device: &device,
         occnet: occnet.as_ref(),
     };
+    // The layers of a stamp goal, measured on the simulator's particles (a real rig: on the
+    // observed state, after the run only).
+    let layers = |points: &[Point]| -> anyhow::Result<serde_json::Value> {
+        let Some(StampLayout { ratio, place }) = &stamp else {
+            return Ok(serde_json::Value::Null);
+        };
+        let m = stamp_heights(points, place, scene.floor_z())?;
+        Ok(json!({"goal_ratio": ratio, "h1": m.h1, "h2": m.h2, "ratio": m.ratio()}))
+    };
+    let initial_layers = match world.particles() {
+        Some(p) => layers(&p)?,
+        None => serde_json::Value::Null,
+    };
     let result = ctx.run(&mut world);
     // The gripper is left open however the run ended.
     let opened = world.robot().open();
@@ -338,7 +390,8 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
             "the observed state (RGB-D occupancy pipeline)"
         }
     };
-    let metrics = json!({
+    let final_layers = layers(&world.particles().unwrap_or_else(|| run.final_state.clone()))?;
+    let mut metrics = json!({
         "goal": goal_name,
         "final_emd": last.emd.unwrap_or(f64::NAN),
         "final_cd": last.cd,
@@ -357,16 +410,24 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
         "stopped": run.stop_reason,
         "seconds": run.seconds,
     });
+    if stamp.is_some() {
+        metrics["stamp"] = json!({"initial": initial_layers, "final": final_layers});
+    }
     write_report(&args.out, &goal_name, &metrics, &run.pictures)?;
     let mpath = args.out.join("metrics.json");
     let tmp = mpath.with_extension("partial");
     std::fs::write(&tmp, serde_json::to_string_pretty(&metrics)?)
         .with_context(|| tmp.display().to_string())?;
     std::fs::rename(&tmp, &mpath).with_context(|| mpath.display().to_string())?;
-    let mean_plan =
-        run.records.iter().map(|r| r.plan_seconds).sum::<f64>() / run.records.len().max(1) as f64;
+    let planning = match run.records.len() {
+        0 => "no grip made".to_string(),
+        n => format!(
+            "planning {:.1} s a grip",
+            run.records.iter().map(|r| r.plan_seconds).sum::<f64>() / n as f64
+        ),
+    };
     eprintln!(
-        "shape {goal_name}: {} grips ({}); CD {:.2} → {:.2} mm, EMD {:.2} → {:.2} mm; planning {mean_plan:.1} s a grip; wrote {} and {}",
+        "shape {goal_name}: {} grips ({}); CD {:.2} → {:.2} mm, EMD {:.2} → {:.2} mm; {planning}; wrote {} and {}",
         run.records.len(),
         run.stop_reason,
         initial.cd * 1e3,
@@ -376,6 +437,17 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
         mpath.display(),
         args.out.join("report.html").display()
     );
+    if let Some(f) = metrics.get("stamp").map(|s| &s["final"]) {
+        eprintln!(
+            "stamp layers: H1 {:.1} mm, H2 {:.1} mm, H1/H2 {} (goal {})",
+            f["h1"].as_f64().unwrap_or(f64::NAN) * 1e3,
+            f["h2"].as_f64().unwrap_or(f64::NAN) * 1e3,
+            f["ratio"]
+                .as_f64()
+                .map_or("— (no upper layer)".to_string(), |r| format!("{r:.2}")),
+            f["goal_ratio"]
+        );
+    }
     println!("{}", serde_json::to_string(&metrics)?);
     Ok(())
 }
@@ -522,10 +594,11 @@ impl Loop<'_> {
                 }
             };
             let plan_seconds = t0.elapsed().as_secs_f64();
-            // The first grip is always made (shaping was asked for); a later one only if the
-            // model says it helps.
+            // A grip is made only if the model says it helps, the first one too (unless
+            // --min-grips asks for it): a grip the model expects to move the object away from
+            // the goal cannot be taken back.
             let helps = planned.loss.is_finite() && planned.loss < planned.rest_loss;
-            if !helps && k > 0 {
+            if !helps && k >= args.min_grips {
                 stop_reason = format!(
                     "grip {}: the best plan ({:.5}) does not improve on not gripping ({:.5})",
                     k + 1,
