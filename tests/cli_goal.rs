@@ -54,6 +54,28 @@ fn goals_hold_the_object_volume() {
         s(&out),
     ]));
     assert!(err.contains("give at most two"), "{err}");
+    let err = one_line_error(&run(&[
+        "goal",
+        "--text",
+        "TK",
+        "--height",
+        "0.03",
+        "--size",
+        "0.07",
+        "--out",
+        s(&out),
+    ]));
+    assert!(err.contains("give one"), "{err}");
+    let err = one_line_error(&run(&[
+        "goal",
+        "--stamp",
+        "1/2",
+        "--height",
+        "0.03",
+        "--out",
+        s(&out),
+    ]));
+    assert!(err.contains("not --height"), "{err}");
     let stamp = tmp("cli-goal", "stamp.npy");
     let j = ok(&run(&["goal", "--stamp", "1/2", "--out", s(&stamp)]));
     assert!((j["size"].as_f64().unwrap() - 0.07).abs() < 1e-9, "{j}");
@@ -185,7 +207,10 @@ fn mesh_goals() {
         "--out",
         s(&out),
     ]));
-    assert!(err.contains("--size, --height and --stroke do not apply"), "{err}");
+    assert!(
+        err.contains("--size, --height and --stroke do not apply"),
+        "{err}"
+    );
     let err = one_line_error(&run(&["shape", "--goal", s(&open), "--out", s(&out)]));
     assert!(err.contains("not closed"), "{err}");
 }

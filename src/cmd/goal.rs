@@ -115,6 +115,17 @@ pub(crate) fn make(
         }
         Shape::Mesh(_) => unreachable!("handled above"),
     };
+    match shape {
+        Shape::Stamp(_) if dims.height.is_some() => anyhow::bail!(
+            "{name}: a stamp's heights follow from its ratio and the object's volume; give --size, not --height"
+        ),
+        Shape::Text(_) | Shape::Png(_) if dims.size.is_some() && dims.height.is_some() => {
+            anyhow::bail!(
+                "{name}: --size and --height: give one (the object's volume fixes the other)"
+            )
+        }
+        _ => {}
+    }
     // A letter is as wide as the object unless its stroke and height fix its size.
     let letter =
         matches!(shape, Shape::Letter(_)) && !(dims.stroke.is_some() && dims.height.is_some());

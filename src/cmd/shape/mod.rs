@@ -80,10 +80,12 @@ fn resolve_goal(
 
 /// The goal of a letter, digit or file `spec`.
 fn resolve_shape(spec: &str, scene: &Scene) -> anyhow::Result<(String, Vec<Point>)> {
+    let drawn = |shape: Shape| {
+        make(scene, &shape, Dims::default(), [0.0, 0.0], K).map(|(name, g, _)| (name, g.points))
+    };
     let mut chars = spec.chars();
     if let (Some(c), None) = (chars.next(), chars.next()) {
-        let (name, goal, _) = make(scene, &Shape::Letter(c), Dims::default(), [0.0, 0.0], K)?;
-        return Ok((name, goal.points));
+        return drawn(Shape::Letter(c));
     }
     let path = Path::new(spec);
     match path.extension().and_then(|e| e.to_str()) {
@@ -94,26 +96,8 @@ fn resolve_shape(spec: &str, scene: &Scene) -> anyhow::Result<(String, Vec<Point
             }
             Ok((spec.to_string(), farthest_points(&p, K)?))
         }
-        Some("png") => {
-            let (name, goal, _) = make(
-                scene,
-                &Shape::Png(path.into()),
-                Dims::default(),
-                [0.0, 0.0],
-                K,
-            )?;
-            Ok((name, goal.points))
-        }
-        Some("ply" | "obj") => {
-            let (name, goal, _) = make(
-                scene,
-                &Shape::Mesh(path.into()),
-                Dims::default(),
-                [0.0, 0.0],
-                K,
-            )?;
-            Ok((name, goal.points))
-        }
+        Some("png") => drawn(Shape::Png(path.into())),
+        Some("ply" | "obj") => drawn(Shape::Mesh(path.into())),
         _ => anyhow::bail!(
             "--goal {spec}: not a letter or digit (A–Z, 0–9), stamp:H1/H2, a goal .npy (from `clayform goal`), a silhouette .png or a mesh .ply/.obj"
         ),
@@ -356,18 +340,20 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
         occnet: occnet.as_ref(),
     };
     // The layers of a stamp goal, measured on the simulator's particles (a real rig: on the
-    // observed state, after the run only).
-    let layers = |points: &[Point]| -> anyhow::Result<serde_json::Value> {
+    // observed state, after the run only). An object that left the stamp's square is said so
+    // in the file rather than losing the run's results.
+    let layers = |points: &[Point]| -> serde_json::Value {
         let Some(StampLayout { ratio, place }) = &stamp else {
-            return Ok(serde_json::Value::Null);
+            return serde_json::Value::Null;
         };
-        let m = stamp_heights(points, place, scene.floor_z())?;
-        Ok(json!({"goal_ratio": ratio, "h1": m.h1, "h2": m.h2, "ratio": m.ratio()}))
+        match stamp_heights(points, place, scene.floor_z()) {
+            Ok(m) => json!({"goal_ratio": ratio, "h1": m.h1, "h2": m.h2, "ratio": m.ratio()}),
+            Err(e) => json!({"goal_ratio": ratio, "error": e.to_string()}),
+        }
     };
-    let initial_layers = match world.particles() {
-        Some(p) => layers(&p)?,
-        None => serde_json::Value::Null,
-    };
+    let initial_layers = world
+        .particles()
+        .map_or(serde_json::Value::Null, |p| layers(&p));
     let result = ctx.run(&mut world);
     // The gripper is left open however the run ended.
     let opened = world.robot().open();
@@ -390,7 +376,7 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
             "the observed state (RGB-D occupancy pipeline)"
         }
     };
-    let final_layers = layers(&world.particles().unwrap_or_else(|| run.final_state.clone()))?;
+    let final_layers = layers(&world.particles().unwrap_or_else(|| run.final_state.clone()));
     let mut metrics = json!({
         "goal": goal_name,
         "final_emd": last.emd.unwrap_or(f64::NAN),
