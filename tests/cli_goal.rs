@@ -7,6 +7,7 @@ use common::{ok, one_line_error, run, s, tmp};
 #[test]
 fn goals_hold_the_object_volume() {
     let out = tmp("cli-goal", "x.npy");
+    let refused = |args: &[&str], want: &str| common::refused("goal", args, &out, want);
     let j = ok(&run(&["goal", "--letter", "X", "--out", s(&out)]));
     assert_eq!(j["points"], 300);
     // The tabletop slab: 70 × 70 × 25 mm; by default the letter is as wide as the slab and
@@ -40,70 +41,30 @@ fn goals_hold_the_object_volume() {
     ]));
     let h = j["height"].as_f64().unwrap();
     assert!((h - 0.015).abs() < 1e-9, "{j}");
-    let err = one_line_error(&run(&[
-        "goal",
-        "--letter",
-        "X",
-        "--stroke",
-        "2",
-        "--height",
-        "0.03",
-        "--size",
-        "0.07",
-        "--out",
-        s(&out),
-    ]));
-    assert!(err.contains("give at most two"), "{err}");
-    let err = one_line_error(&run(&[
-        "goal",
-        "--text",
-        "TK",
-        "--height",
-        "0.03",
-        "--size",
-        "0.07",
-        "--out",
-        s(&out),
-    ]));
-    assert!(err.contains("give one"), "{err}");
-    let err = one_line_error(&run(&[
-        "goal",
-        "--stamp",
-        "1/2",
-        "--height",
-        "0.03",
-        "--out",
-        s(&out),
-    ]));
-    assert!(err.contains("not --height"), "{err}");
+    refused(
+        &[
+            "--letter", "X", "--stroke", "2", "--height", "0.03", "--size", "0.07",
+        ],
+        "give at most two",
+    );
+    refused(
+        &["--text", "TK", "--height", "0.03", "--size", "0.07"],
+        "give one",
+    );
+    refused(&["--stamp", "1/2", "--height", "0.03"], "not --height");
     let stamp = tmp("cli-goal", "stamp.npy");
     let j = ok(&run(&["goal", "--stamp", "1/2", "--out", s(&stamp)]));
     assert!((j["size"].as_f64().unwrap() - 0.07).abs() < 1e-9, "{j}");
 
-    let err = one_line_error(&run(&["goal", "--letter", "?", "--out", s(&out)]));
-    assert!(err.contains("unknown letter `?`"), "{err}");
-    let err = one_line_error(&run(&[
-        "goal",
-        "--letter",
-        "T",
-        "--size",
-        "0.03",
-        "--out",
-        s(&out),
-    ]));
-    assert!(err.contains("too small for the object"), "{err}");
-    let err = one_line_error(&run(&[
-        "goal",
-        "--letter",
-        "T",
-        "--stroke",
-        "1",
-        "--height",
-        "0.001",
-        "--out",
-        s(&out),
-    ]));
-    assert!(err.contains("does not fit"), "{err}");
+    refused(&["--letter", "?"], "unknown letter `?`");
+    refused(
+        &["--letter", "T", "--size", "0.03"],
+        "too small for the object",
+    );
+    refused(
+        &["--letter", "T", "--stroke", "1", "--height", "0.001"],
+        "does not fit",
+    );
     // An all-black PNG has no silhouette.
     let black = tmp("cli-goal", "black.png");
     clayform_geom::io::png::write_rgb(
@@ -117,18 +78,9 @@ fn goals_hold_the_object_volume() {
     .unwrap();
     let err = one_line_error(&run(&["goal", "--png", s(&black), "--out", s(&out)]));
     assert!(err.contains("black.png") && err.contains("empty"), "{err}");
-    let err = one_line_error(&run(&[
-        "goal",
-        "--png",
-        s(&black),
-        "--stroke",
-        "2",
-        "--out",
-        s(&out),
-    ]));
-    assert!(
-        err.contains("--stroke applies to --letter and --text"),
-        "{err}"
+    refused(
+        &["--png", s(&black), "--stroke", "2"],
+        "--stroke applies to --letter and --text",
     );
     // `--out black.npy` would put its preview over the silhouette: refused, the PNG untouched.
     let before = std::fs::read(&black).unwrap();

@@ -3,7 +3,7 @@
 //! one line.
 
 mod common;
-use common::{ok, one_line_error, run, s, tmp};
+use common::{ok, run, s, tmp};
 
 #[test]
 fn one_grip_of_the_closed_loop() {
@@ -120,15 +120,7 @@ fn a_stamp_goal_measures_its_layers() {
 #[test]
 fn bad_input_is_refused_in_one_line() {
     let out = tmp("cli-shape", "bad");
-    // `clayform shape ARGS --out DIR` fails with one line containing `want`.
-    let refused = |args: &[&str], want: &str| {
-        let all: Vec<&str> = std::iter::once("shape")
-            .chain(args.iter().copied())
-            .chain(["--out", s(&out)])
-            .collect();
-        let err = one_line_error(&run(&all));
-        assert!(err.contains(want), "{err}");
-    };
+    let refused = |args: &[&str], want: &str| common::refused("shape", args, &out, want);
     refused(&["--goal", "?"], "unknown letter");
     refused(&["--goal", "nothing.txt"], "not a letter or digit");
     refused(&["--goal", "stamp:flat"], "expected H1/H2");

@@ -54,6 +54,16 @@ pub fn one_line_error(out: &Output) -> String {
     err
 }
 
+/// Asserts that `clayform CMD ARGS --out OUT` fails with one line containing `want`.
+pub fn refused(cmd: &str, args: &[&str], out: &Path, want: &str) {
+    let all: Vec<&str> = std::iter::once(cmd)
+        .chain(args.iter().copied())
+        .chain(["--out", s(out)])
+        .collect();
+    let err = one_line_error(&run(&all));
+    assert!(err.contains(want), "{err}");
+}
+
 /// A fresh dataset in `dir` of `episodes` one-grip episodes of the tabletop scene, 160 × 120
 /// views, seed 4 (the scene file goes beside it as `one-grip.toml`).
 pub fn one_grip_dataset(dir: &Path, episodes: usize) {
