@@ -5,24 +5,30 @@
 mod common;
 use common::{ok, run, s, tmp};
 
-#[test]
-fn one_grip_of_the_closed_loop() {
-    let out = tmp("cli-shape", "t");
-    let j = ok(&run(&[
+/// `clayform shape --goal GOAL --state STATE` for one grip, made whatever the model expects
+/// of it, with a 1 s planning budget, into `out`: its JSON line.
+fn one_grip(goal: &str, state: &str, out: &std::path::Path) -> serde_json::Value {
+    ok(&run(&[
         "shape",
         "--goal",
-        "T",
+        goal,
         "--grips",
         "1",
         "--min-grips",
         "1",
         "--state",
-        "oracle",
+        state,
         "--plan-budget",
         "1",
         "--out",
-        s(&out),
-    ]));
+        s(out),
+    ]))
+}
+
+#[test]
+fn one_grip_of_the_closed_loop() {
+    let out = tmp("cli-shape", "t");
+    let j = one_grip("T", "oracle", &out);
     assert_eq!(j["goal"], "letter T");
     let per = j["per_grip"].as_array().unwrap();
     assert_eq!(per.len(), 1);
@@ -65,21 +71,7 @@ fn one_grip_of_the_closed_loop() {
 #[test]
 fn one_grip_seen_by_the_occupancy_network() {
     let out = tmp("cli-shape", "pred");
-    let j = ok(&run(&[
-        "shape",
-        "--goal",
-        "X",
-        "--grips",
-        "1",
-        "--min-grips",
-        "1",
-        "--state",
-        "pred",
-        "--plan-budget",
-        "1",
-        "--out",
-        s(&out),
-    ]));
+    let j = one_grip("X", "pred", &out);
     assert_eq!(j["state"], "pred");
     assert_eq!(j["per_grip"].as_array().unwrap().len(), 1);
     assert!(j["final_cd"].as_f64().unwrap().is_finite());
@@ -90,21 +82,7 @@ fn one_grip_seen_by_the_occupancy_network() {
 #[test]
 fn a_stamp_goal_measures_its_layers() {
     let out = tmp("cli-shape", "stamp");
-    let j = ok(&run(&[
-        "shape",
-        "--goal",
-        "stamp:1/2",
-        "--grips",
-        "1",
-        "--min-grips",
-        "1",
-        "--state",
-        "oracle",
-        "--plan-budget",
-        "1",
-        "--out",
-        s(&out),
-    ]));
+    let j = one_grip("stamp:1/2", "oracle", &out);
     assert_eq!(j["goal"], "stamp 0.5");
     let st = &j["stamp"];
     // The slab before: 25 mm tall (less its sag), flat: no upper layer to speak of.
