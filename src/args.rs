@@ -367,6 +367,10 @@ pub struct TrainDynamicsArgs {
     /// Shuffling and initialisation seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Learning-rate schedule (default: the preset's): constant, or cosine (down to a
+    /// twentieth at the last epoch).
+    #[arg(long, value_parser = ["constant", "cosine"])]
+    pub schedule: Option<String>,
 }
 
 /// `clayform eval dynamics --data DIR --models DIR`.

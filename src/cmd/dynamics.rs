@@ -16,7 +16,8 @@ use clayform_dynamics::file::{self, TrainingRecord};
 use clayform_dynamics::sequence::{before_first, step_frames};
 use clayform_dynamics::states::{ADVECT_NEIGHBOURS, advect, correspond, finger_nodes};
 use clayform_dynamics::train::{
-    Evaluation, TrainOptions, epoch_samples, evaluate, evaluate_static, train_step,
+    Evaluation, TrainOptions, epoch_samples, evaluate, evaluate_predictions, evaluate_static,
+    train_step,
 };
 use clayform_dynamics::{Dynamics, DynamicsConfig, GripSequence, StateMethod, Variant, Voxels};
 use clayform_geom::io::npy::{read_array_shaped, read_points, write_points_f32};
@@ -40,6 +41,7 @@ struct Preset {
     epochs: usize,
     learning_rate: f64,
     horizon: usize,
+    schedule: &'static str,
 }
 
 fn preset(name: &str) -> Preset {
@@ -50,15 +52,17 @@ fn preset(name: &str) -> Preset {
             epochs: 24,
             learning_rate: 1e-3,
             horizon: 1,
+            schedule: "cosine",
         },
         // Two cores: a narrower network (the rollout step then fits the 5 ms budget). Both
         // train one step at a time: whole-grip unrolls (`--horizon 8`) cost eight times as
         // much and scored no better (docs/RESULTS.md).
         _ => Preset {
             width: 64,
-            epochs: 30,
+            epochs: 80,
             learning_rate: 1e-3,
             horizon: 1,
+            schedule: "cosine",
         },
     }
 }
@@ -418,6 +422,7 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
             .name()
             .to_string(),
             augment: true,
+            schedule: args.schedule.clone().unwrap_or_else(|| p.schedule.into()),
         };
         (
             Dynamics::new(
@@ -471,6 +476,10 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
     let base = record.seconds;
     let png = loss_png_path(&args.out);
     for epoch in record.epochs_done..epochs {
+        let opts = TrainOptions {
+            learning_rate: record.learning_rate_at(epoch),
+            ..opts
+        };
         let samples = epoch_samples(&seqs, opts.horizon, opts.seed, epoch);
         let pb = progress::bar(
             samples.len() as u64,
@@ -572,7 +581,7 @@ pub fn eval(args: EvalDynamicsArgs) -> anyhow::Result<()> {
     let mut rows: BTreeMap<&str, Evaluation> = BTreeMap::new();
     let mut order = Vec::new();
     // No motion, from each state representation in use: what the models must beat.
-    let mut references: Vec<(&str, Evaluation)> = Vec::new();
+    let mut references: Vec<(String, Evaluation)> = Vec::new();
     let mut picture: Vec<(Variant, Vec<Point>, Vec<Point>)> = Vec::new();
     for (v, l) in &models {
         let m = &l.model;
@@ -598,7 +607,13 @@ pub fn eval(args: EvalDynamicsArgs) -> anyhow::Result<()> {
         order.push(*v);
         let method = v.state_method().name();
         if !references.iter().any(|(m, _)| *m == method) {
-            references.push((method, evaluate_static(&seqs, dcd)?));
+            references.push((format!("static-{method}"), evaluate_static(&seqs, dcd)?));
+            if v.state_method() == StateMethod::Occupancy {
+                references.push((
+                    format!("material-{method}"),
+                    material_motion(&ds, &seqs, dcd)?,
+                ));
+            }
         }
     }
     let png = ds.dir.join("eval_dynamics.png");
@@ -623,7 +638,7 @@ pub fn eval(args: EvalDynamicsArgs) -> anyhow::Result<()> {
             .collect();
         let reference: serde_json::Map<String, serde_json::Value> = references
             .iter()
-            .map(|(m, e)| (format!("static-{m}"), scored(e)))
+            .map(|(m, e)| (m.clone(), scored(e)))
             .collect();
         println!(
             "{}",
@@ -656,8 +671,14 @@ pub fn eval(args: EvalDynamicsArgs) -> anyhow::Result<()> {
             let model = if v.uses_cnn() { "3D CNN + GNN" } else { "GNN" };
             line(v.name(), v.state_method().name(), model, &rows[v.name()]);
         }
-        for (m, e) in &references {
-            line(&format!("static-{m}"), m, "no motion", e);
+        for (name, e) in &references {
+            let (kind, states) = name.split_once('-').expect("named KIND-STATES");
+            let model = if kind == "static" {
+                "no motion"
+            } else {
+                "the particles' motion"
+            };
+            line(name, states, model, e);
         }
     }
     eprintln!(
@@ -668,6 +689,54 @@ pub fn eval(args: EvalDynamicsArgs) -> anyhow::Result<()> {
         png.display()
     );
     Ok(())
+}
+
+/// The scores of moving `seqs`' observed states exactly as the simulator's particles moved
+/// (`states::advect`): what a perfect model would score from these states, the ceiling that
+/// sampling 300 points sets. One step from every step's state; the grip from its first.
+fn material_motion(
+    ds: &Dataset,
+    seqs: &[GripSequence],
+    dcd: DcdParams,
+) -> anyhow::Result<Evaluation> {
+    type Moved = (Vec<Vec<Point>>, Vec<Point>);
+    let moved: Vec<Moved> = seqs
+        .par_iter()
+        .map(|seq| -> anyhow::Result<Moved> {
+            let particles: Vec<Vec<Point>> = seq
+                .frames
+                .iter()
+                .map(|&f| read_points(&ds.frame_dir(seq.episode, f).join(PARTICLES)))
+                .collect::<Result<_, _>>()?;
+            let one = (0..seq.steps())
+                .map(|j| {
+                    advect(
+                        &seq.states[j],
+                        &particles[j],
+                        &[&particles[j + 1]],
+                        ADVECT_NEIGHBOURS,
+                    )
+                    .map(|mut v| v.remove(0))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            let later: Vec<&[Point]> = particles[1..].iter().map(|p| &p[..]).collect();
+            let whole = advect(&seq.states[0], &particles[0], &later, ADVECT_NEIGHBOURS)?
+                .pop()
+                .expect("a grip has steps");
+            Ok((one, whole))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let at = |seq: &GripSequence| {
+        seqs.iter()
+            .position(|s| s.episode == seq.episode && s.grip == seq.grip)
+            .expect("one of seqs")
+    };
+    Ok(evaluate_predictions(
+        seqs,
+        dcd,
+        |seq, j| Ok(moved[at(seq)].0[j].clone()),
+        |seq| Ok(moved[at(seq)].1.clone()),
+    )?)
 }
 
 /// Per variant: the truth at the end of the first held-out grip and its rollout, from above

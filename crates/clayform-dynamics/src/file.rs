@@ -62,6 +62,31 @@ pub struct TrainingRecord {
     /// mirrors).
     #[serde(default)]
     pub augment: bool,
+    /// The learning rate over the epochs: `constant`, or `cosine` (from `learning_rate` down
+    /// to a twentieth of it at the last epoch; see [`TrainingRecord::learning_rate_at`]).
+    #[serde(default = "constant")]
+    pub schedule: String,
+}
+
+fn constant() -> String {
+    "constant".into()
+}
+
+impl TrainingRecord {
+    /// Adam's learning rate in `epoch` (0-based) of `epochs`, by the record's schedule. A
+    /// cosine decay lets one-sample steps settle: at a constant 1e-3 the loss of consecutive
+    /// epochs scatters by a tenth of its fall.
+    pub fn learning_rate_at(&self, epoch: usize) -> f64 {
+        match self.schedule.as_str() {
+            "cosine" if self.epochs > 1 => {
+                let t = epoch.min(self.epochs - 1) as f64 / (self.epochs - 1) as f64;
+                let floor = 0.05;
+                self.learning_rate
+                    * (floor + (1.0 - floor) * 0.5 * (1.0 + (std::f64::consts::PI * t).cos()))
+            }
+            _ => self.learning_rate,
+        }
+    }
 }
 
 fn observed() -> String {
@@ -168,4 +193,34 @@ pub fn load(path: &Path, expect: Option<Variant>, device: &Device) -> Result<Loa
             .section("optimizer")
             .map(|b| Bytes::from_bytes_vec(b.to_vec())),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cosine_schedule_falls_from_the_rate_to_a_twentieth() {
+        let r = TrainingRecord {
+            learning_rate: 1e-3,
+            epochs: 11,
+            schedule: "cosine".into(),
+            ..TrainingRecord::default()
+        };
+        let at = |e| r.learning_rate_at(e);
+        assert!((at(0) - 1e-3).abs() < 1e-15);
+        assert!((at(10) - 5e-5).abs() < 1e-15);
+        // Halfway, the cosine is at its mean.
+        assert!((at(5) - 0.5 * (1e-3 + 5e-5)).abs() < 1e-15);
+        assert!((1..11).all(|e| at(e) < at(e - 1)));
+        // Epochs past the last (`--resume --epochs` with a smaller count) stay at the floor.
+        assert!((at(20) - 5e-5).abs() < 1e-15);
+        // Files written before schedules existed train at a constant rate.
+        let old = TrainingRecord {
+            learning_rate: 1e-3,
+            epochs: 11,
+            ..TrainingRecord::default()
+        };
+        assert_eq!(old.learning_rate_at(7), 1e-3);
+    }
 }

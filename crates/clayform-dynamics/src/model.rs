@@ -15,7 +15,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use clayform_geom::metrics::LossWeights;
 use clayform_geom::{GridSpec, Point};
 use clayform_nn::backbone::{SparseBackbone, WIDTHS, voxel_set_abstraction};
-use clayform_nn::gnn::{Graph, PropNet, PropNetConfig, Relation, indices};
+use clayform_nn::gnn::{Graph, Mlp, PropNet, PropNetConfig, Relation, indices};
 use clayform_nn::losses::to_points;
 use serde::{Deserialize, Serialize};
 
@@ -174,6 +174,14 @@ pub struct DynamicsConfig {
     /// end is pushed out to its surface. 0 (files without it): no such step.
     #[serde(default)]
     pub finger_capsule: f64,
+    /// Whether a graph-level head predicts a planar rigid motion of the whole object (a
+    /// slide in x, y and a turn about the vertical through its centroid) that every object
+    /// node takes before its own displacement (files without it: no). Measured on the
+    /// tabletop grips: an off-centre grip slides and turns the slab by up to 2.6 mm and 1.5°
+    /// a step, the larger part of what a step moves, and a motion that per-node outputs of a
+    /// radius graph did not learn (docs/RESULTS.md).
+    #[serde(default)]
+    pub rigid: bool,
 }
 
 fn all_finger_nodes() -> usize {
@@ -216,6 +224,7 @@ impl DynamicsConfig {
             // particles), more than they deform it: every node must hear of both fingers.
             global: true,
             finger_capsule: 0.0075,
+            rigid: true,
         }
     }
 
@@ -237,9 +246,11 @@ const EDGE_FEATURES: usize = 6;
 const POSITION_UNIT: f64 = 0.05;
 /// Displacements in units of 2 mm (a step moves nodes a few units at most).
 const MOTION_UNIT: f64 = 0.002;
+/// The rigid head's largest turn in one step (rad): twice the largest measured (1.5°).
+const MAX_TURN: f64 = 0.05;
 
-/// The non-empty voxels of one occupancy frame, the CNN's input: features x, y, z (grid
-/// fractions), r, g, b (0–1) and class (0–1).
+/// The plasticine and gripper voxels of one occupancy frame, the CNN's input: features x, y,
+/// z (grid fractions), r, g, b (0–1) and class (0–1).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Voxels {
     /// Grid indices.
@@ -252,6 +263,9 @@ pub struct Voxels {
 
 /// Input features per voxel.
 pub const VOXEL_FEATURES: usize = 7;
+/// The occupancy class of the plane (empty 0, plasticine 1, gripper 2, plane 3), whose voxels
+/// the CNN does not take.
+const PLANE: u8 = 3;
 
 impl Voxels {
     /// From a class grid and its colours (`[.., 3]` per voxel, or none: grey).
@@ -262,7 +276,9 @@ impl Voxels {
             ..Voxels::default()
         };
         for (l, &c) in classes.iter().enumerate() {
-            if c == 0 {
+            // The plane is the same layer under every object, a third of the occupied voxels
+            // and of the CNN's work, and tells a node nothing its height does not.
+            if c == 0 || c == PLANE {
                 continue;
             }
             let [i, j, k] = spec.unlinear(l);
@@ -321,6 +337,7 @@ impl Voxels {
 pub struct DynamicsNet {
     backbone: Option<SparseBackbone>,
     propnet: PropNet,
+    rigid: Option<Mlp>,
 }
 
 /// A dynamics model: its configuration and its networks.
@@ -373,6 +390,22 @@ pub fn push_out_of_fingers(
     out
 }
 
+/// The displacement `[K, 3]` of every node of `nodes` (`[K, 3]`) under a planar rigid motion
+/// of the whole object: a turn by `turn` (`[1, 1]`, rad, counter-clockwise seen from above)
+/// about the vertical through the nodes' centroid, then a slide by `slide` (`[1, 2]`, x and
+/// y). Heights stay. Differentiable in all three.
+pub fn planar_motion(nodes: &Tensor<2>, slide: Tensor<2>, turn: Tensor<2>) -> Tensor<2> {
+    let [k, _] = nodes.dims();
+    let (cos, sin) = (turn.clone().cos().expand([k, 1]), turn.sin().expand([k, 1]));
+    let xy = nodes.clone().slice([0..k, 0..2]);
+    let rel = xy.clone() - xy.mean_dim(0);
+    let (rx, ry) = (rel.clone().slice([0..k, 0..1]), rel.slice([0..k, 1..2]));
+    let dx = cos.clone() * rx.clone() - sin.clone() * ry.clone() - rx.clone();
+    let dy = sin * rx + cos * ry.clone() - ry;
+    let planar = Tensor::cat(vec![dx, dy], 1) + slide.expand([k, 2]);
+    Tensor::cat(vec![planar, Tensor::zeros([k, 1], &nodes.device())], 1)
+}
+
 /// `[N, 3]` tensor of points.
 pub fn points_tensor(points: &[Point], device: &Device) -> Tensor<2> {
     let v: Vec<f32> = points
@@ -402,6 +435,10 @@ impl Dynamics {
                 device,
             )
             .zero_output(),
+            // Starts at "no rigid motion", as the per-node predictor starts at no motion.
+            rigid: config
+                .rigid
+                .then(|| Mlp::new(&[config.width, config.width, 3], device).zero_last()),
         };
         Dynamics { config, net }
     }
@@ -587,9 +624,20 @@ impl Dynamics {
             let rel = Tensor::<2>::from_data(TensorData::new(rel, [e, 2]), &device);
             Tensor::cat(vec![offset, length, rel], 1)
         };
-        let out = self.net.propnet.forward_split(nodes, tail, edges, &graph);
+        let h = self.net.propnet.forward_states(nodes, tail, edges, &graph);
+        let out = self.net.propnet.predict(h.clone());
         let motion = tanh(out.slice([0..k, 0..3])).mul_scalar(c.max_motion as f32);
-        let next = now + motion;
+        let mut next = now.clone() + motion;
+        if let Some(head) = &self.net.rigid {
+            let width = h.dims()[1];
+            let o = tanh(head.forward(h.slice([0..k, 0..width]).mean_dim(0))); // [1, 3]
+            let slide = o
+                .clone()
+                .slice([0..1, 0..2])
+                .mul_scalar(c.max_motion as f32);
+            let turn = o.slice([0..1, 2..3]).mul_scalar(MAX_TURN as f32);
+            next = next + planar_motion(&now, slide, turn);
+        }
         Ok(if c.finger_capsule > 0.0 {
             push_out_of_fingers(next, fingers.1, c.finger_nodes, c.finger_capsule)
         } else {

@@ -249,23 +249,40 @@ pub fn evaluate(
 /// [`evaluate`]: the floor that the state representation alone sets, and what a model must
 /// beat to have learnt any dynamics.
 pub fn evaluate_static(seqs: &[GripSequence], dcd: DcdParams) -> Result<Evaluation> {
-    let mut one = Vec::new();
-    let mut whole = Vec::new();
+    evaluate_predictions(
+        seqs,
+        dcd,
+        |seq, j| Ok(seq.states[j].clone()),
+        |seq| Ok(seq.states[0].clone()),
+    )
+}
+
+/// Scores predictions made outside a model against the same truth as [`evaluate`]: `one(seq,
+/// j)` is the state predicted for step `j + 1` from step `j`'s, `whole(seq)` the grip's last
+/// state predicted from its first.
+pub fn evaluate_predictions(
+    seqs: &[GripSequence],
+    dcd: DcdParams,
+    one: impl Fn(&GripSequence, usize) -> Result<Vec<Point>>,
+    whole: impl Fn(&GripSequence) -> Result<Vec<Point>>,
+) -> Result<Evaluation> {
+    let mut ones = Vec::new();
+    let mut wholes = Vec::new();
     for seq in seqs {
         has_truth(seq)?;
         for j in 0..seq.steps() {
-            one.push(distances(&seq.states[j], &seq.truth[j + 1], dcd)?);
+            ones.push(distances(&one(seq, j)?, &seq.truth[j + 1], dcd)?);
         }
-        whole.push(distances(
-            &seq.states[0],
+        wholes.push(distances(
+            &whole(seq)?,
             seq.truth.last().expect("checked"),
             dcd,
         )?);
     }
     Ok(Evaluation {
-        one_step: Scores::of(&one),
-        rollout: Scores::of(&whole),
-        one_step_count: one.len(),
-        rollouts: whole.len(),
+        one_step: Scores::of(&ones),
+        rollout: Scores::of(&wholes),
+        one_step_count: ones.len(),
+        rollouts: wholes.len(),
     })
 }

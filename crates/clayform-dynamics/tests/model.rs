@@ -210,7 +210,9 @@ fn voxel_features_feed_the_cnn_variant() {
     let _serial = serial();
     let device = Device::flex();
     let v = voxels();
-    assert_eq!(v.len(), 400 * 6);
+    // The plasticine's 400 × 5; the plane's layer is not the CNN's input.
+    assert_eq!(v.len(), 400 * 5);
+    assert!(v.coords.iter().all(|c| c[2] >= 5));
     // Features of a plasticine voxel: grid fractions, grey, class 1/3.
     let at = v.coords.iter().position(|c| *c == [40, 40, 5]).unwrap();
     let f = &v.features[7 * at..7 * at + 7];
@@ -354,4 +356,42 @@ fn nodes_inside_a_finger_are_pushed_to_its_surface() {
     let g = out.slice([0..1, 0..1]).sum().backward();
     let gf: Vec<f32> = f.grad(&g).unwrap().into_data().try_to_vec().unwrap();
     assert!((gf[0] - 1.0).abs() < 1e-4, "{gf:?}");
+}
+
+#[test]
+fn the_rigid_head_moves_the_object_as_one_body() {
+    use clayform_dynamics::model::planar_motion;
+    let device = Device::flex();
+    let nodes = slab(50, 4);
+    let t = points_tensor(&nodes, &device);
+    let (sx, sy, turn) = (0.003f32, -0.002f32, 0.04f32);
+    let slide =
+        Tensor::<2>::from_data(burn::tensor::TensorData::new(vec![sx, sy], [1, 2]), &device);
+    let angle = Tensor::<2>::from_data(burn::tensor::TensorData::new(vec![turn], [1, 1]), &device);
+    let moved = to_points(&(t.clone() + planar_motion(&t, slide, angle))).unwrap();
+    let centroid =
+        |p: &[Point]| p.iter().map(|q| q.coords).sum::<nalgebra::Vector3<f64>>() / p.len() as f64;
+    let (c0, c1) = (centroid(&nodes), centroid(&moved));
+    // The centroid slides by exactly the slide; heights stay.
+    assert!((c1.x - c0.x - sx as f64).abs() < 1e-6 && (c1.y - c0.y - sy as f64).abs() < 1e-6);
+    assert!(
+        nodes
+            .iter()
+            .zip(&moved)
+            .all(|(a, b)| (a.z - b.z).abs() < 1e-7)
+    );
+    // Every node turns by the same angle about the centroid, so distances are kept.
+    for (a, b) in nodes.iter().zip(&moved) {
+        let (u, v) = (a.coords - c0, b.coords - c1);
+        if u.xy().norm() > 1e-3 {
+            let got = (u.x * v.y - u.y * v.x).atan2(u.x * v.x + u.y * v.y);
+            assert!((got - turn as f64).abs() < 1e-4, "turned {got}");
+        }
+    }
+    for i in 0..nodes.len() {
+        for j in 0..i {
+            let (d0, d1) = ((nodes[i] - nodes[j]).norm(), (moved[i] - moved[j]).norm());
+            assert!((d0 - d1).abs() < 1e-6);
+        }
+    }
 }

@@ -13,7 +13,7 @@ use burn::nn::Initializer;
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Int, Tensor, TensorData};
 
-use crate::sparse::{Coord, Rulebook, sparse_conv};
+use crate::sparse::{Coord, CoordMap, Rulebook, sparse_conv};
 
 /// One sparse convolution's weights `[27, C_in, C_out]` and bias.
 #[derive(Module, Debug)]
@@ -127,7 +127,7 @@ pub fn voxel_set_abstraction(levels: &[Level], nodes: &[[f64; 3]]) -> Tensor<2> 
     let mut parts = Vec::new();
     for (l, level) in levels.iter().enumerate().skip(1) {
         let scale = (1usize << l) as f64;
-        let at: std::collections::HashMap<Coord, usize> = level
+        let at: CoordMap<usize> = level
             .coords
             .iter()
             .enumerate()

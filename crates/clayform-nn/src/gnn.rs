@@ -299,12 +299,24 @@ impl PropNet {
         edges: Tensor<2>,
         graph: &Graph,
     ) -> Tensor<2> {
+        self.predict(self.forward_states(nodes, tail, edges, graph))
+    }
+
+    /// The nodes' states `[V, width]` after the propagation rounds, before the predictor:
+    /// what a graph-level head pools ([`PropNet::forward_split`] is `predict` of them).
+    pub fn forward_states(
+        &self,
+        nodes: Tensor<2>,
+        tail: Option<Tensor<2>>,
+        edges: Tensor<2>,
+        graph: &Graph,
+    ) -> Tensor<2> {
         let device = nodes.device();
         let [v, _] = nodes.dims();
         let node_code = self.node_encoder.forward_split(nodes, tail);
         let mut h = node_code.clone();
         if graph.is_empty() {
-            return self.predictor.forward(h);
+            return h;
         }
         let edge_term = self.edge_term(edges);
         let (s, r) = (
@@ -346,6 +358,11 @@ impl PropNet {
             // Residual: each round refines the nodes' state.
             h = h + self.node_propagator.forward(Tensor::cat(input, 1));
         }
+        h
+    }
+
+    /// The per-node outputs `[V, out]` of states from [`PropNet::forward_states`].
+    pub fn predict(&self, h: Tensor<2>) -> Tensor<2> {
         self.predictor.forward(h)
     }
 

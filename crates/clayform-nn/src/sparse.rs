@@ -10,8 +10,9 @@
 //! window holds an active input.
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
-use burn::tensor::{Device, IndexingUpdateOp, Int, Tensor, TensorData};
+use burn::tensor::{Device, Int, Tensor, TensorData};
 
 /// Integer voxel coordinates `[x, y, z]`.
 pub type Coord = [i32; 3];
@@ -27,7 +28,42 @@ pub struct Rulebook {
     pub pairs: Vec<(Vec<i64>, Vec<i64>)>,
 }
 
-fn index(coords: &[Coord]) -> HashMap<Coord, usize> {
+/// A hash map keyed by voxel coordinates. std's SipHash, made to resist adversarial keys,
+/// was a tenth of a training step of the CNN variants (rulebooks are rebuilt for every
+/// sample); grid coordinates need only a fast mix.
+pub type CoordMap<V> = HashMap<Coord, V, BuildHasherDefault<CoordHasher>>;
+
+/// The hasher of [`CoordMap`]: a multiply–rotate mix of the coordinates' bytes (FxHash's).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct CoordHasher(u64);
+
+impl CoordHasher {
+    fn add(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x517c_c1b7_2722_0a95);
+    }
+}
+
+impl Hasher for CoordHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        let mut chunks = bytes.chunks_exact(4);
+        for c in &mut chunks {
+            self.add(u32::from_le_bytes([c[0], c[1], c[2], c[3]]) as u64);
+        }
+        for &b in chunks.remainder() {
+            self.add(b as u64);
+        }
+    }
+
+    fn write_usize(&mut self, v: usize) {
+        self.add(v as u64);
+    }
+
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+fn index(coords: &[Coord]) -> CoordMap<usize> {
     coords.iter().enumerate().map(|(i, &c)| (c, i)).collect()
 }
 
@@ -135,21 +171,23 @@ pub fn sparse_conv(
         rules.pairs.len()
     );
     let n_out = rules.out_coords.len();
-    let mut out = Tensor::<2>::zeros([n_out, c_out], &device);
+    let [n_in, c_in] = x.dims();
+    // im2col: row o of the gathered matrix holds, offset by offset, the input rows that
+    // output o sees (a zero row where the neighbour is inactive), so the whole convolution is
+    // one gather and one `[N, k³·C_in] × [k³·C_in, C_out]` product. Per-offset gathers
+    // scatter-added into the output (the rulebook's own order) cost 27 passes over the
+    // output and as many in the backward pass: 2.7 times slower in training.
+    let mut table = vec![n_in as i64; n_out * k3];
     for (slot, (ins, outs)) in rules.pairs.iter().enumerate() {
-        if ins.is_empty() {
-            continue;
+        for (&i, &o) in ins.iter().zip(outs) {
+            table[o as usize * k3 + slot] = i;
         }
-        let [_, c_in, _] = weight.dims();
-        let w = weight.clone().narrow(0, slot, 1).reshape([c_in, c_out]);
-        let gathered = x.clone().select(0, ints(ins, &device));
-        out = out.select_assign(
-            0,
-            ints(outs, &device),
-            gathered.matmul(w),
-            IndexingUpdateOp::Add,
-        );
     }
+    let padded = Tensor::cat(vec![x.clone(), Tensor::<2>::zeros([1, c_in], &device)], 0);
+    let cols = padded
+        .select(0, ints(&table, &device))
+        .reshape([n_out, k3 * c_in]);
+    let out = cols.matmul(weight.clone().reshape([k3 * c_in, c_out]));
     match bias {
         Some(b) => out + b.clone().unsqueeze_dim::<2>(0).expand([n_out, c_out]),
         None => out,
