@@ -56,10 +56,13 @@ fn preset(name: &str) -> Preset {
         },
         // Two cores: a narrower network (the rollout step then fits the 5 ms budget). Both
         // train one step at a time: whole-grip unrolls (`--horizon 8`) cost eight times as
-        // much and scored no better (docs/RESULTS.md).
+        // much and scored no better (docs/RESULTS.md). An epoch is one sample of every
+        // training grip, and the loss sits on a plateau for the first ~60 epochs: 30 epochs
+        // at a constant rate (the earlier preset) and 80 down a cosine never left it; 150
+        // did (no-cnn's loss −33 %, held-out whole-grip EMD 4.98 → 4.77 mm).
         _ => Preset {
             width: 64,
-            epochs: 80,
+            epochs: 150,
             learning_rate: 1e-3,
             horizon: 1,
             schedule: "cosine",

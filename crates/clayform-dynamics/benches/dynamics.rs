@@ -133,17 +133,31 @@ fn bench(c: &mut Criterion) {
             .len()
         })
     });
-    let model = Dynamics::new(DynamicsConfig::new(Variant::Ours, 64), &device);
     let v = voxels();
-    g.bench_function(format!("CNN + VSA features ({} voxels)", v.len()), |b| {
-        b.iter(|| {
-            model
-                .voxel_features(&v, &objects, &spec, &device)
-                .unwrap()
-                .unwrap()
-                .into_data()
-        })
-    });
+    // New models leave the plane's voxels out; files from before keep them.
+    for cnn_plane in [true, false] {
+        let model = Dynamics::new(
+            DynamicsConfig {
+                cnn_plane,
+                ..DynamicsConfig::new(Variant::Ours, 64)
+            },
+            &device,
+        );
+        let used = if cnn_plane {
+            v.len()
+        } else {
+            v.without(3).len()
+        };
+        g.bench_function(format!("CNN + VSA features ({used} voxels)"), |b| {
+            b.iter(|| {
+                model
+                    .voxel_features(&v, &objects, &spec, &device)
+                    .unwrap()
+                    .unwrap()
+                    .into_data()
+            })
+        });
+    }
 
     let ad = Device::flex().autodiff();
     let seq = GripSequence {

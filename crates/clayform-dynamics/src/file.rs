@@ -73,9 +73,8 @@ fn constant() -> String {
 }
 
 impl TrainingRecord {
-    /// Adam's learning rate in `epoch` (0-based) of `epochs`, by the record's schedule. A
-    /// cosine decay lets one-sample steps settle: at a constant 1e-3 the loss of consecutive
-    /// epochs scatters by a tenth of its fall.
+    /// Adam's learning rate in `epoch` (0-based) of `epochs`, by the record's schedule. (150
+    /// epochs down the cosine lowered `no-cnn`'s loss by a third; docs/RESULTS.md.)
     pub fn learning_rate_at(&self, epoch: usize) -> f64 {
         match self.schedule.as_str() {
             "cosine" if self.epochs > 1 => {

@@ -182,6 +182,15 @@ pub struct DynamicsConfig {
     /// radius graph did not learn (docs/RESULTS.md).
     #[serde(default)]
     pub rigid: bool,
+    /// Whether the CNN takes the plane's voxels too (files without it: yes). The plane is the
+    /// same layer under every object, a third of the occupied voxels and of the CNN's work,
+    /// and tells a node nothing its height does not.
+    #[serde(default = "yes")]
+    pub cnn_plane: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn all_finger_nodes() -> usize {
@@ -225,6 +234,7 @@ impl DynamicsConfig {
             global: true,
             finger_capsule: 0.0075,
             rigid: true,
+            cnn_plane: false,
         }
     }
 
@@ -249,8 +259,8 @@ const MOTION_UNIT: f64 = 0.002;
 /// The rigid head's largest turn in one step (rad): twice the largest measured (1.5°).
 const MAX_TURN: f64 = 0.05;
 
-/// The plasticine and gripper voxels of one occupancy frame, the CNN's input: features x, y,
-/// z (grid fractions), r, g, b (0–1) and class (0–1).
+/// The non-empty voxels of one occupancy frame, the CNN's input: features x, y, z (grid
+/// fractions), r, g, b (0–1) and class (0–1).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Voxels {
     /// Grid indices.
@@ -263,8 +273,7 @@ pub struct Voxels {
 
 /// Input features per voxel.
 pub const VOXEL_FEATURES: usize = 7;
-/// The occupancy class of the plane (empty 0, plasticine 1, gripper 2, plane 3), whose voxels
-/// the CNN does not take.
+/// The occupancy class of the plane (empty 0, plasticine 1, gripper 2, plane 3).
 const PLANE: u8 = 3;
 
 impl Voxels {
@@ -276,9 +285,7 @@ impl Voxels {
             ..Voxels::default()
         };
         for (l, &c) in classes.iter().enumerate() {
-            // The plane is the same layer under every object, a third of the occupied voxels
-            // and of the CNN's work, and tells a node nothing its height does not.
-            if c == 0 || c == PLANE {
+            if c == 0 {
                 continue;
             }
             let [i, j, k] = spec.unlinear(l);
@@ -317,6 +324,26 @@ impl Voxels {
             c[1] = j;
             v.features[VOXEL_FEATURES * l] = i as f32 / nx as f32;
             v.features[VOXEL_FEATURES * l + 1] = j as f32 / ny as f32;
+        }
+        v
+    }
+
+    /// The same without the voxels of `class`.
+    pub fn without(&self, class: u8) -> Voxels {
+        let code = class as f32 / 3.0;
+        let mut v = Voxels {
+            dims: self.dims,
+            ..Voxels::default()
+        };
+        for (c, f) in self
+            .coords
+            .iter()
+            .zip(self.features.chunks_exact(VOXEL_FEATURES))
+        {
+            if f[VOXEL_FEATURES - 1] != code {
+                v.coords.push(*c);
+                v.features.extend_from_slice(f);
+            }
         }
         v
     }
@@ -456,6 +483,13 @@ impl Dynamics {
     ) -> Result<Option<Tensor<2>>> {
         let Some(backbone) = &self.net.backbone else {
             return Ok(None);
+        };
+        let kept;
+        let voxels = if self.config.cnn_plane {
+            voxels
+        } else {
+            kept = voxels.without(PLANE);
+            &kept
         };
         if voxels.is_empty() {
             return Err(DynamicsError::Input(

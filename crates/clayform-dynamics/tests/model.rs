@@ -210,9 +210,17 @@ fn voxel_features_feed_the_cnn_variant() {
     let _serial = serial();
     let device = Device::flex();
     let v = voxels();
-    // The plasticine's 400 × 5; the plane's layer is not the CNN's input.
-    assert_eq!(v.len(), 400 * 5);
-    assert!(v.coords.iter().all(|c| c[2] >= 5));
+    assert_eq!(v.len(), 400 * 6);
+    // The plasticine's 400 × 5 without the plane's layer (which new models' CNN leaves out).
+    let solid = v.without(3);
+    assert_eq!(solid.len(), 400 * 5);
+    assert!(solid.coords.iter().all(|c| c[2] >= 5));
+    let at = |w: &Voxels, c: [i32; 3]| w.coords.iter().position(|x| *x == c).unwrap();
+    let (i, j) = (at(&v, [41, 47, 6]), at(&solid, [41, 47, 6]));
+    assert_eq!(
+        v.features[7 * i..7 * i + 7],
+        solid.features[7 * j..7 * j + 7]
+    );
     // Features of a plasticine voxel: grid fractions, grey, class 1/3.
     let at = v.coords.iter().position(|c| *c == [40, 40, 5]).unwrap();
     let f = &v.features[7 * at..7 * at + 7];

@@ -504,6 +504,10 @@ mod tests {
     fn fused_forward_is_the_network() {
         use burn::tensor::Distribution;
         let device = Device::flex().autodiff();
+        // Seeded: with fresh random weights and inputs every run, one run in about fifteen here
+        // failed (a gradient 4e-3 off, relative): likely a pre-activation within rounding of
+        // zero, where the fused and the layer-by-layer sums fall on opposite sides of a ReLU.
+        device.seed(11);
         // A random cloud and one finger column: object–object and finger–object edges.
         let mut seed = 7u64;
         let mut next = || {

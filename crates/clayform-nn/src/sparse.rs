@@ -29,8 +29,8 @@ pub struct Rulebook {
 }
 
 /// A hash map keyed by voxel coordinates. std's SipHash, made to resist adversarial keys,
-/// was a tenth of a training step of the CNN variants (rulebooks are rebuilt for every
-/// sample); grid coordinates need only a fast mix.
+/// was about a twentieth of a training step of the CNN variants in `perf` (rulebooks are
+/// rebuilt for every sample); grid coordinates need only a fast mix.
 pub type CoordMap<V> = HashMap<Coord, V, BuildHasherDefault<CoordHasher>>;
 
 /// The hasher of [`CoordMap`]: a multiply–rotate mix of the coordinates' bytes (FxHash's).
@@ -176,7 +176,7 @@ pub fn sparse_conv(
     // output o sees (a zero row where the neighbour is inactive), so the whole convolution is
     // one gather and one `[N, k³·C_in] × [k³·C_in, C_out]` product. Per-offset gathers
     // scatter-added into the output (the rulebook's own order) cost 27 passes over the
-    // output and as many in the backward pass: 2.7 times slower in training.
+    // output and as many in the backward pass (BENCHMARKS.md).
     let mut table = vec![n_in as i64; n_out * k3];
     for (slot, (ins, outs)) in rules.pairs.iter().enumerate() {
         for (&i, &o) in ins.iter().zip(outs) {
