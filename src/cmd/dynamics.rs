@@ -583,8 +583,10 @@ pub fn eval(args: EvalDynamicsArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let mut rows: BTreeMap<&str, Evaluation> = BTreeMap::new();
     let mut order = Vec::new();
-    // No motion, from each state representation in use: what the models must beat.
-    let mut references: Vec<(String, Evaluation)> = Vec::new();
+    // No motion, from each state representation in use: what the models must beat; and for
+    // occupancy states the particles' own motion, what a perfect model would score. Rows of
+    // (name, states, what moves them).
+    let mut references: Vec<(String, &str, &str, Evaluation)> = Vec::new();
     let mut picture: Vec<(Variant, Vec<Point>, Vec<Point>)> = Vec::new();
     for (v, l) in &models {
         let m = &l.model;
@@ -609,13 +611,13 @@ pub fn eval(args: EvalDynamicsArgs) -> anyhow::Result<()> {
         rows.insert(v.name(), e);
         order.push(*v);
         let method = v.state_method().name();
-        if !references.iter().any(|(m, _)| *m == method) {
-            references.push((format!("static-{method}"), evaluate_static(&seqs, dcd)?));
+        if !references.iter().any(|(_, m, _, _)| *m == method) {
+            let e = evaluate_static(&seqs, dcd)?;
+            references.push((format!("static-{method}"), method, "no motion", e));
             if v.state_method() == StateMethod::Occupancy {
-                references.push((
-                    format!("material-{method}"),
-                    material_motion(&ds, &seqs, dcd)?,
-                ));
+                let e = material_motion(&ds, &seqs, dcd)?;
+                let moved = "the particles' motion";
+                references.push((format!("material-{method}"), method, moved, e));
             }
         }
     }
@@ -641,7 +643,7 @@ pub fn eval(args: EvalDynamicsArgs) -> anyhow::Result<()> {
             .collect();
         let reference: serde_json::Map<String, serde_json::Value> = references
             .iter()
-            .map(|(m, e)| (m.clone(), scored(e)))
+            .map(|(name, _, _, e)| (name.clone(), scored(e)))
             .collect();
         println!(
             "{}",
@@ -674,13 +676,7 @@ pub fn eval(args: EvalDynamicsArgs) -> anyhow::Result<()> {
             let model = if v.uses_cnn() { "3D CNN + GNN" } else { "GNN" };
             line(v.name(), v.state_method().name(), model, &rows[v.name()]);
         }
-        for (name, e) in &references {
-            let (kind, states) = name.split_once('-').expect("named KIND-STATES");
-            let model = if kind == "static" {
-                "no motion"
-            } else {
-                "the particles' motion"
-            };
+        for (name, states, model, e) in &references {
             line(name, states, model, e);
         }
     }
@@ -729,16 +725,11 @@ fn material_motion(
             Ok((one, whole))
         })
         .collect::<anyhow::Result<_>>()?;
-    let at = |seq: &GripSequence| {
-        seqs.iter()
-            .position(|s| s.episode == seq.episode && s.grip == seq.grip)
-            .expect("one of seqs")
-    };
     Ok(evaluate_predictions(
         seqs,
         dcd,
-        |seq, j| Ok(moved[at(seq)].0[j].clone()),
-        |seq| Ok(moved[at(seq)].1.clone()),
+        |i, j| Ok(moved[i].0[j].clone()),
+        |i| Ok(moved[i].1.clone()),
     )?)
 }
 

@@ -252,29 +252,29 @@ pub fn evaluate_static(seqs: &[GripSequence], dcd: DcdParams) -> Result<Evaluati
     evaluate_predictions(
         seqs,
         dcd,
-        |seq, j| Ok(seq.states[j].clone()),
-        |seq| Ok(seq.states[0].clone()),
+        |i, j| Ok(seqs[i].states[j].clone()),
+        |i| Ok(seqs[i].states[0].clone()),
     )
 }
 
-/// Scores predictions made outside a model against the same truth as [`evaluate`]: `one(seq,
-/// j)` is the state predicted for step `j + 1` from step `j`'s, `whole(seq)` the grip's last
-/// state predicted from its first.
+/// Scores predictions made outside a model against the same truth as [`evaluate`]: `one(i,
+/// j)` is the state predicted for step `j + 1` of `seqs[i]` from step `j`'s, `whole(i)` its
+/// last state predicted from its first.
 pub fn evaluate_predictions(
     seqs: &[GripSequence],
     dcd: DcdParams,
-    one: impl Fn(&GripSequence, usize) -> Result<Vec<Point>>,
-    whole: impl Fn(&GripSequence) -> Result<Vec<Point>>,
+    one: impl Fn(usize, usize) -> Result<Vec<Point>>,
+    whole: impl Fn(usize) -> Result<Vec<Point>>,
 ) -> Result<Evaluation> {
     let mut ones = Vec::new();
     let mut wholes = Vec::new();
-    for seq in seqs {
+    for (i, seq) in seqs.iter().enumerate() {
         has_truth(seq)?;
         for j in 0..seq.steps() {
-            ones.push(distances(&one(seq, j)?, &seq.truth[j + 1], dcd)?);
+            ones.push(distances(&one(i, j)?, &seq.truth[j + 1], dcd)?);
         }
         wholes.push(distances(
-            &whole(seq)?,
+            &whole(i)?,
             seq.truth.last().expect("checked"),
             dcd,
         )?);
