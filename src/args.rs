@@ -352,7 +352,7 @@ pub struct TrainDynamicsArgs {
     /// Adam's learning rate (default: the preset's, 1e-3).
     #[arg(long)]
     pub learning_rate: Option<f64>,
-    /// Model steps unrolled per training sample (default: the preset's, a whole grip).
+    /// Model steps unrolled per training sample (default: the preset's, 1).
     #[arg(long)]
     pub horizon: Option<usize>,
     /// Share of the episodes held out for evaluation (the last ones).
@@ -371,6 +371,10 @@ pub struct TrainDynamicsArgs {
     /// twentieth at the last epoch).
     #[arg(long, value_parser = ["constant", "cosine"])]
     pub schedule: Option<String>,
+    /// Epochs that train the propagation network alone, the CNN's features held at zero,
+    /// before the whole model trains (default: the preset's; CNN variants only).
+    #[arg(long)]
+    pub gnn_warmup: Option<usize>,
 }
 
 /// `clayform eval dynamics --data DIR --models DIR`.

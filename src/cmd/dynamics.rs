@@ -42,6 +42,7 @@ struct Preset {
     learning_rate: f64,
     horizon: usize,
     schedule: &'static str,
+    gnn_warmup: usize,
 }
 
 fn preset(name: &str) -> Preset {
@@ -53,19 +54,25 @@ fn preset(name: &str) -> Preset {
             learning_rate: 1e-3,
             horizon: 1,
             schedule: "cosine",
+            gnn_warmup: 0,
         },
         // Two cores: a narrower network (the rollout step then fits the 5 ms budget). Both
         // train one step at a time: whole-grip unrolls (`--horizon 8`) cost eight times as
         // much and scored no better (docs/RESULTS.md). An epoch is one sample of every
         // training grip, and the loss sits on a plateau for the first ~60 epochs: 30 epochs
         // at a constant rate (the earlier preset) and 80 down a cosine never left it; 150
-        // did (no-cnn's loss −33 %, held-out whole-grip EMD 4.98 → 4.77 mm).
+        // did (no-cnn's loss −33 %, held-out whole-grip EMD 4.98 → 4.77 mm). The CNN is nine
+        // tenths of a CNN variant's step (≈ 25 s an epoch against 2.5): 150 epochs of the
+        // whole model take ≈ 65 min, so the propagation network first trains alone for 100
+        // epochs (the CNN's features at zero) and the whole model the last 50, down the same
+        // cosine: ≈ 25 min.
         _ => Preset {
             width: 64,
             epochs: 150,
             learning_rate: 1e-3,
             horizon: 1,
             schedule: "cosine",
+            gnn_warmup: 100,
         },
     }
 }
@@ -426,6 +433,11 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
             .to_string(),
             augment: true,
             schedule: args.schedule.clone().unwrap_or_else(|| p.schedule.into()),
+            gnn_warmup: if variant.uses_cnn() {
+                args.gnn_warmup.unwrap_or(p.gnn_warmup)
+            } else {
+                0
+            },
         };
         (
             Dynamics::new(
@@ -448,6 +460,7 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
             lambda: record.dcd_lambda,
         },
         seed: record.seed,
+        cnn: true,
     };
     let targets = match record.targets.as_str() {
         "material" => Targets::Material,
@@ -463,7 +476,7 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
         &model.config,
     )?;
     eprintln!(
-        "train dynamics: {variant} on {} ({} training episodes, {} held out), {} states, {} targets, width {}, {} epochs, α {:.0} λ {}",
+        "train dynamics: {variant} on {} ({} training episodes, {} held out), {} states, {} targets, width {}, {} epochs ({} of GNN warm-up), α {:.0} λ {}",
         ds.dir.display(),
         train_eps.len(),
         held.len(),
@@ -471,6 +484,7 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
         targets.name(),
         model.config.width,
         epochs,
+        record.gnn_warmup.min(epochs),
         opts.dcd.alpha,
         opts.dcd.lambda
     );
@@ -481,12 +495,14 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
     for epoch in record.epochs_done..epochs {
         let opts = TrainOptions {
             learning_rate: record.learning_rate_at(epoch),
+            cnn: epoch >= record.gnn_warmup,
             ..opts
         };
+        let phase = if opts.cnn { "" } else { ", GNN warm-up" };
         let samples = epoch_samples(&seqs, opts.horizon, opts.seed, epoch);
         let pb = progress::bar(
             samples.len() as u64,
-            &format!("epoch {}/{epochs}", epoch + 1),
+            &format!("epoch {}/{epochs}{phase}", epoch + 1),
         );
         let mut sum = 0.0;
         for (n, &(i, j)) in samples.iter().enumerate() {
@@ -514,7 +530,7 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
         file::save(&ckpt, &model, &record, Some(&state))?;
         write_loss_png(&png, &record.loss_history)?;
         eprintln!(
-            "epoch {}/{epochs}: loss {mean:.5} ({:.0} s so far)",
+            "epoch {}/{epochs}{phase}: loss {mean:.5} ({:.0} s so far)",
             epoch + 1,
             record.seconds
         );

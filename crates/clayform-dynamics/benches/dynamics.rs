@@ -178,6 +178,7 @@ fn bench(c: &mut Criterion) {
             lambda: 0.1,
         },
         seed: 0,
+        cnn: true,
     };
     let mut model = Some(Dynamics::new(DynamicsConfig::new(Variant::Ours, 64), &ad));
     let mut optim = AdamConfig::new().init();

@@ -66,6 +66,11 @@ pub struct TrainingRecord {
     /// to a twentieth of it at the last epoch; see [`TrainingRecord::learning_rate_at`]).
     #[serde(default = "constant")]
     pub schedule: String,
+    /// The first epochs, in which the propagation network trained alone on CNN features
+    /// held at zero (the CNN not run) before the whole model trained together (files without
+    /// it: none).
+    #[serde(default)]
+    pub gnn_warmup: usize,
 }
 
 fn constant() -> String {

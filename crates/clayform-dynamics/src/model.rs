@@ -244,7 +244,12 @@ impl DynamicsConfig {
         } else {
             0
         };
-        NODE_FEATURES_BASE + 3 * self.history + cnn
+        self.node_in_base() + cnn
+    }
+
+    /// A node's inputs besides its CNN features.
+    fn node_in_base(&self) -> usize {
+        NODE_FEATURES_BASE + 3 * self.history
     }
 }
 
@@ -510,6 +515,17 @@ impl Dynamics {
             })
             .collect();
         Ok(Some(voxel_set_abstraction(&levels, &nodes)))
+    }
+
+    /// Zero CNN features for `k` object nodes (`None` for GNN-only variants): what the
+    /// propagation network trains on in the warm-up epochs, before the CNN runs.
+    pub fn blank_features(&self, k: usize, device: &Device) -> Option<Tensor<2>> {
+        self.net.backbone.is_some().then(|| {
+            Tensor::zeros(
+                [k, self.config.node_in() - self.config.node_in_base()],
+                device,
+            )
+        })
     }
 
     /// The CNN features of `seq`'s object nodes at step `j`, from that step's occupancy

@@ -24,6 +24,10 @@ pub struct TrainOptions {
     pub dcd: DcdParams,
     /// Shuffling seed.
     pub seed: u64,
+    /// Whether the CNN runs. `false` (the warm-up epochs of [`crate::TrainingRecord`]'s
+    /// `gnn_warmup`): the propagation network trains on CNN features held at zero, at a
+    /// GNN-only variant's cost.
+    pub cnn: bool,
 }
 
 fn tensors(sets: &[&[Point]], device: &Device) -> Vec<Tensor<2>> {
@@ -42,19 +46,32 @@ pub fn rollout_loss(
     spec: &GridSpec,
     device: &Device,
 ) -> Result<Tensor<1>> {
+    let features = model.features_at(seq, start, spec, device)?;
+    rollout_loss_from(model, seq, start, horizon, dcd, features.as_ref(), device)
+}
+
+/// [`rollout_loss`] with the nodes' CNN features given (`None` for GNN-only variants).
+pub fn rollout_loss_from(
+    model: &Dynamics,
+    seq: &GripSequence,
+    start: usize,
+    horizon: usize,
+    dcd: DcdParams,
+    features: Option<&Tensor<2>>,
+    device: &Device,
+) -> Result<Tensor<1>> {
     if start + horizon > seq.steps() {
         return Err(DynamicsError::Input(format!(
             "steps {start}+{horizon} past the grip's {}",
             seq.steps()
         )));
     }
-    let features = model.features_at(seq, start, spec, device)?;
     let past = tensors(&seq.past(start, model.config.history), device);
     let fingers: Vec<&[Point]> = seq.fingers[start..=start + horizon]
         .iter()
         .map(|f| &f[..])
         .collect();
-    let preds = model.rollout(past, &tensors(&fingers, device), features.as_ref())?;
+    let preds = model.rollout(past, &tensors(&fingers, device), features)?;
     let w = model.config.variant.loss_weights();
     let mut total: Option<Tensor<1>> = None;
     for (h, p) in preds.iter().enumerate() {
@@ -99,13 +116,19 @@ pub fn train_step(
     spec: &GridSpec,
     device: &Device,
 ) -> Result<(Dynamics, f64)> {
-    let loss = rollout_loss(
+    let (seq, start) = sample;
+    let features = if opts.cnn {
+        model.features_at(seq, start, spec, device)?
+    } else {
+        model.blank_features(seq.states[start].len(), device)
+    };
+    let loss = rollout_loss_from(
         &model,
-        sample.0,
-        sample.1,
+        seq,
+        start,
         opts.horizon,
         opts.dcd,
-        spec,
+        features.as_ref(),
         device,
     )?;
     let value = scalar(&loss)?;

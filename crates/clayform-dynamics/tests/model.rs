@@ -119,6 +119,7 @@ fn a_step_is_bounded_and_reaches_the_fingers() {
             lambda: 0.1,
         },
         seed: 0,
+        cnn: true,
     };
     let now = points_tensor(&seq.states[0], &device);
     let (g0, g1) = (
@@ -173,6 +174,7 @@ fn learns_a_push() {
             lambda: 0.1,
         },
         seed: 0,
+        cnn: true,
     };
     let loss = |m: &Dynamics| {
         (0..=2)
@@ -402,4 +404,78 @@ fn the_rigid_head_moves_the_object_as_one_body() {
             assert!((d0 - d1).abs() < 1e-6);
         }
     }
+}
+
+#[test]
+fn warm_up_steps_train_the_gnn_and_leave_the_cnn() {
+    let _serial = serial();
+    let device = Device::flex().autodiff();
+    let mut model = seeded(Variant::Ours, &device);
+    let spec = GridSpec::occupancy();
+    let seq = GripSequence {
+        voxels: vec![voxels(); 3],
+        ..sequence(2)
+    };
+    let values = |t: Tensor<2>| {
+        t.into_data()
+            .convert::<f32>()
+            .try_into_vec::<f32>()
+            .unwrap()
+    };
+    let cnn = |m: &Dynamics| {
+        values(
+            m.voxel_features(&seq.voxels[0], &seq.states[0], &spec, &device)
+                .unwrap()
+                .unwrap(),
+        )
+    };
+    let blank = model.blank_features(seq.states[0].len(), &device).unwrap();
+    assert_eq!(
+        blank.dims(),
+        model
+            .features_at(&seq, 0, &spec, &device)
+            .unwrap()
+            .unwrap()
+            .dims()
+    );
+    assert!(
+        seeded(Variant::NoCnn, &device)
+            .blank_features(60, &device)
+            .is_none()
+    );
+    let predicted = |m: &Dynamics| {
+        let past = vec![points_tensor(&seq.states[0], &device)];
+        let f: Vec<Tensor<2>> = seq.fingers[..2]
+            .iter()
+            .map(|x| points_tensor(x, &device))
+            .collect();
+        let blank = m.blank_features(60, &device);
+        values(m.rollout(past, &f, blank.as_ref()).unwrap().remove(0))
+    };
+    let mut opts = TrainOptions {
+        learning_rate: 1e-3,
+        horizon: 1,
+        dcd: DcdParams {
+            alpha: 255.0,
+            lambda: 0.1,
+        },
+        seed: 0,
+        cnn: false,
+    };
+    let (cnn0, pred0) = (cnn(&model), predicted(&model));
+    let mut optim = AdamConfig::new().init();
+    for j in 0..2 {
+        model = train_step(model, &mut optim, (&seq, j), &opts, &spec, &device)
+            .unwrap()
+            .0;
+    }
+    // The propagation network learnt; the CNN, never run, kept its weights.
+    assert_ne!(predicted(&model), pred0);
+    assert_eq!(cnn(&model), cnn0);
+    // Afterwards the whole model trains.
+    opts.cnn = true;
+    model = train_step(model, &mut optim, (&seq, 0), &opts, &spec, &device)
+        .unwrap()
+        .0;
+    assert_ne!(cnn(&model), cnn0);
 }
