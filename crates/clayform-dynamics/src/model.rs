@@ -466,7 +466,10 @@ impl Dynamics {
                 },
                 device,
             )
-            .zero_output(),
+            .zero_output()
+            // The CNN's features start out unheard, the node's own inputs initialised as
+            // `no-cnn`'s: the CNN variants' GNN warm-up is then `no-cnn`'s training.
+            .zero_tail(config.node_in() - config.node_in_base()),
             // Starts at "no rigid motion", as the per-node predictor starts at no motion.
             rigid: config
                 .rigid

@@ -472,9 +472,14 @@ fn warm_up_steps_train_the_gnn_and_leave_the_cnn() {
     // The propagation network learnt; the CNN, never run, kept its weights.
     assert_ne!(predicted(&model), pred0);
     assert_eq!(cnn(&model), cnn0);
-    // Afterwards the whole model trains.
+    // Afterwards the whole model trains: the first step gives the CNN's features weights in
+    // the node encoder (they start at zero), the next reaches the CNN.
     opts.cnn = true;
     model = train_step(model, &mut optim, (&seq, 0), &opts, &spec, &device)
+        .unwrap()
+        .0;
+    assert_eq!(cnn(&model), cnn0);
+    model = train_step(model, &mut optim, (&seq, 1), &opts, &spec, &device)
         .unwrap()
         .0;
     assert_ne!(cnn(&model), cnn0);

@@ -2,7 +2,7 @@
 //! DPI-Net): node and relation encoders, `steps` rounds of relation and node propagation with
 //! the effects summed at the receivers, and a per-node predictor.
 
-use burn::module::Module;
+use burn::module::{Module, Param};
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, IndexingUpdateOp, Int, Tensor, TensorData};
@@ -144,6 +144,35 @@ impl Mlp {
         self
     }
 
+    /// The same with the first layer's weights on the last `c` input columns zero and the
+    /// others (and the bias) initialised as for an input of the first columns alone: at first
+    /// it is the network of the first columns, whatever the last `c` hold, and those (features
+    /// learnt alongside it, such as a CNN's) come in as far as the loss wants them. Initialised
+    /// over all columns instead, the first columns' weights would be smaller by the square root
+    /// of the columns' ratio (5.4 for a node's 8 inputs beside 224 CNN features), a network that
+    /// learnt measurably slower.
+    pub fn zero_tail(mut self, c: usize) -> Mlp {
+        if c == 0 {
+            // Nothing to change (and no fresh draw of weights: GNN-only networks stay as
+            // their seeds made them).
+            return self;
+        }
+        if let Some(l0) = self.layers.first_mut() {
+            let [d_in, d_out] = l0.weight.dims();
+            let c = c.min(d_in);
+            let device = l0.weight.device();
+            let head = LinearConfig::new(d_in - c, d_out).init(&device);
+            let weight = Tensor::cat(
+                vec![head.weight.val(), Tensor::zeros([c, d_out], &device)],
+                0,
+            );
+            // Detached: a leaf again (on an autodiff device `cat` records an operation).
+            l0.weight = Param::from_tensor(weight.detach());
+            l0.bias = head.bias;
+        }
+        self
+    }
+
     /// Applies it to rows whose input is split in two: `x` holds the first input columns, and
     /// `tail` (`[N, out of the first layer]`, from [`Mlp::project_tail`]) the first layer's
     /// product with the remaining ones. Equal to `forward` on the concatenated input; a tail
@@ -274,6 +303,13 @@ impl PropNet {
     /// step, which a rollout accumulates).
     pub fn zero_output(mut self) -> PropNet {
         self.predictor = self.predictor.zero_last();
+        self
+    }
+
+    /// The same with the node encoder's weights on the last `c` node inputs zero
+    /// ([`Mlp::zero_tail`]).
+    pub fn zero_tail(mut self, c: usize) -> PropNet {
+        self.node_encoder = self.node_encoder.zero_tail(c);
         self
     }
 
@@ -498,6 +534,40 @@ mod tests {
         heard.sort_unstable();
         assert_eq!(heard, vec![1, 2, 4, 5]);
         assert!(g.relations.iter().all(|&r| r == Relation::FingerObject));
+    }
+
+    #[test]
+    fn a_zero_tail_hears_only_the_first_columns() {
+        use burn::tensor::Distribution;
+        let device = Device::flex();
+        device.seed(3);
+        let mlp = Mlp::new(&[40, 16, 4], &device).zero_tail(32);
+        let x = Tensor::<2>::random([10, 40], Distribution::Normal(0.0, 1.0), &device);
+        let head = x.clone().slice([0..10, 0..8]);
+        let other = Tensor::cat(
+            vec![
+                head.clone(),
+                Tensor::random([10, 32], Distribution::Normal(0.0, 1.0), &device),
+            ],
+            1,
+        );
+        let values = |t: Tensor<2>| {
+            t.into_data()
+                .convert::<f32>()
+                .try_into_vec::<f32>()
+                .unwrap()
+        };
+        let y = values(mlp.forward(x));
+        assert_eq!(y, values(mlp.forward(other)));
+        // … and equals the network on the first columns alone.
+        let alone = values(mlp.forward_split(head, None));
+        assert!(y.iter().zip(&alone).all(|(a, b)| (a - b).abs() <= 1e-5));
+        // The first columns' weights are as for an 8-column input (Kaiming-uniform bound
+        // 1/√8), not for 40 (1/√40 = 0.158).
+        let w = values(mlp.layers[0].weight.val());
+        let largest = w.iter().fold(0f32, |m, v| m.max(v.abs()));
+        assert!(largest > 0.25 && largest <= 1.0 / 8f32.sqrt(), "{largest}");
+        assert!(w[8 * 16..].iter().all(|&v| v == 0.0));
     }
 
     #[test]
