@@ -111,16 +111,7 @@ fn a_step_is_bounded_and_reaches_the_fingers() {
     // A fresh model predicts no motion (its output layer starts at zero); a few training
     // steps give it a motion that depends on the fingers.
     let mut model = seeded(Variant::NoCnn, &device);
-    let opts = TrainOptions {
-        learning_rate: 3e-3,
-        horizon: 1,
-        dcd: DcdParams {
-            alpha: 255.0,
-            lambda: 0.1,
-        },
-        seed: 0,
-        cnn: true,
-    };
+    let opts = options(3e-3, 1, true);
     let now = points_tensor(&seq.states[0], &device);
     let (g0, g1) = (
         points_tensor(&seq.fingers[0], &device),
@@ -166,16 +157,7 @@ fn learns_a_push() {
     let mut model = seeded(Variant::NoCnn, &device);
     let seq = sequence(4);
     let spec = GridSpec::occupancy();
-    let opts = TrainOptions {
-        learning_rate: 3e-3,
-        horizon: 2,
-        dcd: DcdParams {
-            alpha: 255.0,
-            lambda: 0.1,
-        },
-        seed: 0,
-        cnn: true,
-    };
+    let opts = options(3e-3, 2, true);
     let loss = |m: &Dynamics| {
         (0..=2)
             .map(|j| {
@@ -191,6 +173,20 @@ fn learns_a_push() {
     }
     let last = loss(&model);
     assert!(last < first * 0.5, "loss {first} → {last}");
+}
+
+/// Training options: Adam's `rate`, `horizon` steps a sample, the tabletop's training DCD.
+fn options(rate: f64, horizon: usize, cnn: bool) -> TrainOptions {
+    TrainOptions {
+        learning_rate: rate,
+        horizon,
+        dcd: DcdParams {
+            alpha: 255.0,
+            lambda: 0.1,
+        },
+        seed: 0,
+        cnn,
+    }
 }
 
 fn voxels() -> Voxels {
@@ -452,16 +448,7 @@ fn warm_up_steps_train_the_gnn_and_leave_the_cnn() {
         let blank = m.blank_features(60, &device);
         values(m.rollout(past, &f, blank.as_ref()).unwrap().remove(0))
     };
-    let mut opts = TrainOptions {
-        learning_rate: 1e-3,
-        horizon: 1,
-        dcd: DcdParams {
-            alpha: 255.0,
-            lambda: 0.1,
-        },
-        seed: 0,
-        cnn: false,
-    };
+    let mut opts = options(1e-3, 1, false);
     let (cnn0, pred0) = (cnn(&model), predicted(&model));
     let mut optim = AdamConfig::new().init();
     for j in 0..2 {
