@@ -239,17 +239,17 @@ impl DynamicsConfig {
     }
 
     fn node_in(&self) -> usize {
-        let cnn = if self.variant.uses_cnn() {
+        NODE_FEATURES_BASE + 3 * self.history + self.cnn_features()
+    }
+
+    /// A node's CNN features (the voxel set abstraction's columns; 0 for GNN-only variants),
+    /// the last of its inputs.
+    fn cnn_features(&self) -> usize {
+        if self.variant.uses_cnn() {
             WIDTHS[1] + WIDTHS[2] + 2 * WIDTHS[3]
         } else {
             0
-        };
-        self.node_in_base() + cnn
-    }
-
-    /// A node's inputs besides its CNN features.
-    fn node_in_base(&self) -> usize {
-        NODE_FEATURES_BASE + 3 * self.history
+        }
     }
 }
 
@@ -469,7 +469,7 @@ impl Dynamics {
             .zero_output()
             // The CNN's features start out unheard, the node's own inputs initialised as
             // `no-cnn`'s: the CNN variants' GNN warm-up is then `no-cnn`'s training.
-            .zero_tail(config.node_in() - config.node_in_base()),
+            .zero_tail(config.cnn_features()),
             // Starts at "no rigid motion", as the per-node predictor starts at no motion.
             rigid: config
                 .rigid
@@ -523,12 +523,10 @@ impl Dynamics {
     /// Zero CNN features for `k` object nodes (`None` for GNN-only variants): what the
     /// propagation network trains on in the warm-up epochs, before the CNN runs.
     pub fn blank_features(&self, k: usize, device: &Device) -> Option<Tensor<2>> {
-        self.net.backbone.is_some().then(|| {
-            Tensor::zeros(
-                [k, self.config.node_in() - self.config.node_in_base()],
-                device,
-            )
-        })
+        self.net
+            .backbone
+            .is_some()
+            .then(|| Tensor::zeros([k, self.config.cnn_features()], device))
     }
 
     /// The CNN features of `seq`'s object nodes at step `j`, from that step's occupancy
