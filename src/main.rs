@@ -15,8 +15,9 @@ use clap::Parser;
 /// Keeps the memory the networks free for their next step. glibc maps every allocation over
 /// its dynamic threshold (128 KiB at first) fresh from the kernel and unmaps it on free, and a
 /// sparse convolution's gathered columns (13 000 voxels × 27 × 16 channels: 22 MB) are
-/// allocated and freed several times a training step: a page fault for every 4 KiB of each,
-/// a fifth of `train dynamics`' time in `perf` (system time 10 s → 4–6 s an `ours` epoch).
+/// allocated and freed several times a training step: a page fault for every 4 KiB of each.
+/// Measured on one-epoch `ours` runs: 2.0–2.3 million page faults → 0.52 million, system time
+/// 11–13 s → 7–12 s; the epoch's wall time (29–32 s) did not change beyond this machine's noise.
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 fn keep_freed_memory() {
     // SAFETY: `mallopt` only sets the allocator's parameters; it runs before any other
