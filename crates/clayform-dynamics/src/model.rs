@@ -281,6 +281,11 @@ pub const VOXEL_FEATURES: usize = 7;
 /// The occupancy class of the plane (empty 0, plasticine 1, gripper 2, plane 3).
 const PLANE: u8 = 3;
 
+/// A voxel's class as its last input feature (0–1).
+fn class_feature(class: u8) -> f32 {
+    class as f32 / PLANE as f32
+}
+
 impl Voxels {
     /// From a class grid and its colours (`[.., 3]` per voxel, or none: grey).
     pub fn from_grid(spec: &GridSpec, classes: &[u8], rgb: Option<&[u8]>) -> Voxels {
@@ -303,7 +308,7 @@ impl Voxels {
                 colour[0] as f32 / 255.0,
                 colour[1] as f32 / 255.0,
                 colour[2] as f32 / 255.0,
-                c as f32 / 3.0,
+                class_feature(c),
             ]);
         }
         v
@@ -335,7 +340,7 @@ impl Voxels {
 
     /// The same without the voxels of `class`.
     pub fn without(&self, class: u8) -> Voxels {
-        let code = class as f32 / 3.0;
+        let code = class_feature(class);
         let mut v = Voxels {
             dims: self.dims,
             ..Voxels::default()
