@@ -55,6 +55,8 @@ fn voxels() -> Voxels {
 }
 
 fn bench(c: &mut Criterion) {
+    // As the program runs (src/main.rs).
+    clayform_nn::alloc::keep_freed_memory();
     let mut g = c.benchmark_group("dynamics");
     g.sample_size(20);
     let spec = GridSpec::occupancy();

@@ -253,6 +253,41 @@ impl DynamicsConfig {
     }
 }
 
+/// The edge features of [`Dynamics::step_projected`]'s tensor path (offset sender − receiver
+/// in units of `radius`, its length, the relation one-hot), rows of [`EDGE_FEATURES`], from
+/// the nodes' host positions (objects first, then fingers).
+fn edge_features_host(
+    graph: &Graph,
+    objects: &[Point],
+    fingers: &[Point],
+    radius: f64,
+) -> Vec<f32> {
+    let node = |i: usize| {
+        if i < objects.len() {
+            objects[i]
+        } else {
+            fingers[i - objects.len()]
+        }
+    };
+    let mut out = Vec::with_capacity(graph.len() * EDGE_FEATURES);
+    for ((&s, &r), rel) in graph
+        .senders
+        .iter()
+        .zip(&graph.receivers)
+        .zip(&graph.relations)
+    {
+        let d = (node(s) - node(r)) / radius;
+        let (x, y, z) = (d.x as f32, d.y as f32, d.z as f32);
+        let length = (x * x + y * y + z * z + 1e-12).sqrt();
+        let (oo, fo) = match rel {
+            Relation::ObjectObject => (1.0, 0.0),
+            Relation::FingerObject => (0.0, 1.0),
+        };
+        out.extend([x, y, z, length, oo, fo]);
+    }
+    out
+}
+
 /// Position, finger action and type one-hot (2): the node features besides the history.
 const NODE_FEATURES_BASE: usize = 3 + 3 + 2;
 /// Offset (3), length, relation one-hot (2).
@@ -658,6 +693,12 @@ impl Dynamics {
         let all = Tensor::cat(vec![now.clone(), fingers.0.clone()], 0);
         let edges = if graph.is_empty() {
             Tensor::zeros([0, EDGE_FEATURES], &device)
+        } else if !device.is_autodiff() {
+            // No gradient wanted: the same values from the host positions, without nine
+            // edge-sized tensor operations.
+            let e = graph.len();
+            let f = edge_features_host(&graph, &host_objects, &host_fingers, c.radius);
+            Tensor::<2>::from_data(TensorData::new(f, [e, EDGE_FEATURES]), &device)
         } else {
             let e = graph.len();
             let offset = (all.clone().select(0, indices(&graph.senders, &device))

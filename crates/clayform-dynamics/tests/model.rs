@@ -2,6 +2,7 @@
 //! planner optimises through them), learning a push, and model files that refuse what is not
 //! theirs.
 
+use burn::module::Module;
 use burn::optim::AdamConfig;
 use burn::tensor::{Device, Tensor};
 use clayform_dynamics::file::{self, TrainingRecord};
@@ -137,6 +138,22 @@ fn a_step_is_bounded_and_reaches_the_fingers() {
             .iter()
             .all(|d| d.x.abs() <= max && d.y.abs() <= max && d.z.abs() <= max)
     );
+    // Without autodiff the step runs its per-edge work on the host: the same step.
+    let plain = Dynamics {
+        config: model.config.clone(),
+        net: model.net.valid(),
+    };
+    let host = plain
+        .step(
+            &plain.at_rest(&now.clone().without_autodiff()),
+            (&f0.clone().without_autodiff(), &f1.clone().without_autodiff()),
+            None,
+        )
+        .unwrap();
+    assert!(!host.device().is_autodiff());
+    let (a, b) = (to_points(&next).unwrap(), to_points(&host).unwrap());
+    assert!(a.iter().zip(&b).all(|(a, b)| (a - b).norm() <= 1e-7));
+    assert!(moved.iter().any(|d| d.coords.norm() > 1e-5), "the step moves nodes");
     // The planner's gradient: d(next)/d(finger positions) is not zero.
     let loss = next.sum();
     let grads = loss.backward();

@@ -34,6 +34,8 @@ fn tensor(p: &[Point], device: &Device) -> Tensor<2> {
 }
 
 fn bench(c: &mut Criterion) {
+    // As the program runs (src/main.rs).
+    clayform_nn::alloc::keep_freed_memory();
     let device = Device::flex().autodiff();
     let mut g = c.benchmark_group("nn");
     g.sample_size(20);

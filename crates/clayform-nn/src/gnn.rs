@@ -8,6 +8,8 @@ use burn::tensor::activation::relu;
 use burn::tensor::{Device, IndexingUpdateOp, Int, Tensor, TensorData};
 use clayform_geom::{Point, PointIndex};
 
+use crate::host;
+
 /// Relation types of the state graph (RoboCraft's).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Relation {
@@ -279,6 +281,43 @@ pub fn indices(v: &[usize], device: &Device) -> Tensor<1, Int> {
     Tensor::from_data(TensorData::new(v, [n]), device)
 }
 
+/// A linear layer's weight `[in, out]` (row-major) and bias (zeros if it has none) on the host.
+struct HostLinear {
+    w: Vec<f32>,
+    b: Vec<f32>,
+}
+
+impl HostLinear {
+    fn new(l: &Linear) -> HostLinear {
+        let out = l.weight.dims()[1];
+        HostLinear {
+            w: host_values(l.weight.val()),
+            b: match &l.bias {
+                Some(b) => host_values(b.val().unsqueeze_dim::<2>(0)),
+                None => vec![0.0; out],
+            },
+        }
+    }
+}
+
+impl Mlp {
+    /// Its two layers on the host, if it has exactly two.
+    fn host_pair(&self) -> Option<(HostLinear, HostLinear)> {
+        match self.layers.as_slice() {
+            [a, b] => Some((HostLinear::new(a), HostLinear::new(b))),
+            _ => None,
+        }
+    }
+}
+
+/// A float tensor's values, row-major.
+fn host_values(t: Tensor<2>) -> Vec<f32> {
+    t.into_data()
+        .convert::<f32>()
+        .try_into_vec::<f32>()
+        .expect("an f32 tensor")
+}
+
 impl PropNet {
     /// A freshly initialised network.
     pub fn new(c: PropNetConfig, device: &Device) -> PropNet {
@@ -354,11 +393,6 @@ impl PropNet {
         if graph.is_empty() {
             return h;
         }
-        let edge_term = self.edge_term(edges);
-        let (s, r) = (
-            indices(&graph.senders, &device),
-            indices(&graph.receivers, &device),
-        );
         let width = node_code.dims()[1];
         let rest = self
             .relation_rest
@@ -369,7 +403,15 @@ impl PropNet {
         for &i in &graph.receivers {
             deg[i] += 1.0;
         }
+        if !device.is_autodiff() {
+            return self.rounds_on_host(node_code, edges, graph, &deg);
+        }
+        let (s, r) = (
+            indices(&graph.senders, &device),
+            indices(&graph.receivers, &device),
+        );
         let deg = Tensor::<2>::from_data(TensorData::new(deg, [v, 1]), &device);
+        let edge_term = self.edge_term(edges);
         for _ in 0..self.steps {
             let hs = self.relation_sender.forward(h.clone()).select(0, s.clone());
             let hr = self
@@ -397,6 +439,82 @@ impl PropNet {
         h
     }
 
+    /// The propagation rounds of [`PropNet::forward_states`] where no gradient is wanted,
+    /// from the node encoding `node_code` and the receivers' in-degrees `deg`: the edge
+    /// encoder, a round's gather, ReLU and scatter-add, and the node propagator run on the
+    /// host ([`host`]), the products of node states with a weight matrix stay tensor
+    /// operations. As tensors, every round made five edge-sized tensors (a fresh megabyte
+    /// each here) and the propagator's input a sixth of the step (docs/BENCHMARKS.md).
+    fn rounds_on_host(
+        &self,
+        node_code: Tensor<2>,
+        edges: Tensor<2>,
+        graph: &Graph,
+        deg: &[f32],
+    ) -> Tensor<2> {
+        let device = node_code.device();
+        let [v, width] = node_code.dims();
+        let tensor = |x: Vec<f32>, cols: usize| -> Tensor<2> {
+            Tensor::from_data(TensorData::new(x, [v, cols]), &device)
+        };
+        let term = self.edge_term_host(edges);
+        let rest = self
+            .relation_rest
+            .single()
+            .expect("relation_rest is one layer");
+        let rest_bias = HostLinear::new(rest).b;
+        let propagator = self.node_propagator.host_pair();
+        let code = host_values(node_code);
+        let mut h = code.clone();
+        let cols = if self.global { 4 } else { 3 } * width;
+        let mut input = vec![0f32; v * cols];
+        for _ in 0..self.steps {
+            let ht = tensor(h.clone(), width);
+            let pooled = host::pool_relations(
+                (&term, width),
+                (&graph.senders, &graph.receivers),
+                &host_values(self.relation_sender.forward(ht.clone())),
+                &host_values(self.relation_receiver.forward(ht)),
+                v,
+            );
+            let mut summed = host_values(tensor(pooled, width).matmul(rest.weight.val()));
+            for (row, &d) in summed.chunks_exact_mut(width).zip(deg) {
+                for (x, &b) in row.iter_mut().zip(&rest_bias) {
+                    *x += d * b;
+                }
+            }
+            let mut mean = vec![0f32; width];
+            if self.global {
+                for row in h.chunks_exact(width) {
+                    for (m, &x) in mean.iter_mut().zip(row) {
+                        *m += x;
+                    }
+                }
+                mean.iter_mut().for_each(|m| *m /= v as f32);
+            }
+            for (i, row) in input.chunks_exact_mut(cols).enumerate() {
+                let node = i * width..(i + 1) * width;
+                row[..width].copy_from_slice(&code[node.clone()]);
+                row[width..2 * width].copy_from_slice(&summed[node.clone()]);
+                row[2 * width..3 * width].copy_from_slice(&h[node]);
+                if self.global {
+                    row[3 * width..].copy_from_slice(&mean);
+                }
+            }
+            let delta = match &propagator {
+                Some((l1, l2)) => {
+                    host::dense_relu_dense(&input, cols, (&l1.w, &l1.b), (&l2.w, &l2.b))
+                }
+                None => host_values(self.node_propagator.forward(tensor(input.clone(), cols))),
+            };
+            // Residual: each round refines the nodes' state.
+            for (x, d) in h.iter_mut().zip(delta) {
+                *x += d;
+            }
+        }
+        tensor(h, width)
+    }
+
     /// The per-node outputs `[V, out]` of states from [`PropNet::forward_states`].
     pub fn predict(&self, h: Tensor<2>) -> Tensor<2> {
         self.predictor.forward(h)
@@ -406,6 +524,43 @@ impl PropNet {
     /// for [`PropNet::forward_split`].
     pub fn project_tail(&self, t: Tensor<2>) -> Tensor<2> {
         self.node_encoder.project_tail(t)
+    }
+
+    /// [`PropNet::edge_term`] on the host ([`host::dense_relu_dense`]), rows of `width`.
+    fn edge_term_host(&self, edges: Tensor<2>) -> Vec<f32> {
+        let [_, d_in] = edges.dims();
+        match self.edge_encoder.layers.as_slice() {
+            [first, last] => {
+                let (w, b) = self.fused_edge_map(last);
+                let first = HostLinear::new(first);
+                host::dense_relu_dense(
+                    &host_values(edges),
+                    d_in,
+                    (&first.w, &first.b),
+                    (&host_values(w), &host_values(b.unsqueeze_dim::<2>(0))),
+                )
+            }
+            _ => host_values(self.edge_term(edges)),
+        }
+    }
+
+    /// `relation_edge ∘ last` as one linear map: its weight `[in, width]` and bias.
+    fn fused_edge_map(&self, last: &Linear) -> (Tensor<2>, Tensor<1>) {
+        let re = &self.relation_edge;
+        let w = last.weight.val().matmul(re.weight.val());
+        let [_, width] = w.dims();
+        let mut b = Tensor::<1>::zeros([width], &w.device());
+        if let Some(b2) = &last.bias {
+            b = b + b2
+                .val()
+                .unsqueeze_dim::<2>(0)
+                .matmul(re.weight.val())
+                .squeeze_dim::<1>(0);
+        }
+        if let Some(br) = &re.bias {
+            b = b + br.val();
+        }
+        (w, b)
     }
 
     /// `relation_edge(edge_encoder(edges))` with the two consecutive linear maps multiplied
@@ -419,28 +574,8 @@ impl PropNet {
         for l in first {
             x = relu(l.forward(x));
         }
-        let re = &self.relation_edge;
-        let w = last.weight.val().matmul(re.weight.val());
-        let mut b: Option<Tensor<1>> = None;
-        if let Some(b2) = &last.bias {
-            b = Some(
-                b2.val()
-                    .unsqueeze_dim::<2>(0)
-                    .matmul(re.weight.val())
-                    .squeeze_dim::<1>(0),
-            );
-        }
-        if let Some(br) = &re.bias {
-            b = Some(match b {
-                Some(b) => b + br.val(),
-                None => br.val(),
-            });
-        }
-        let y = x.matmul(w);
-        match b {
-            Some(b) => y + b.unsqueeze_dim::<2>(0),
-            None => y,
-        }
+        let (w, b) = self.fused_edge_map(last);
+        x.matmul(w) + b.unsqueeze_dim::<2>(0)
     }
 }
 
@@ -637,6 +772,18 @@ mod tests {
             assert!(
                 diff <= 1e-5 * scale.max(1.0),
                 "global {global}: {diff} of {scale}"
+            );
+            // Without autodiff the rounds pool on the host: the same function.
+            let host = net.valid().forward(
+                nodes.clone().without_autodiff(),
+                edges.clone().without_autodiff(),
+                &graph,
+            );
+            assert!(!host.device().is_autodiff());
+            let diff = max_abs(fused.clone().without_autodiff() - host);
+            assert!(
+                diff <= 1e-5 * scale.max(1.0),
+                "global {global}, host: {diff} of {scale}"
             );
             // The same gradients, for the nodes and the edges.
             let g1 = fused.sum().backward();

@@ -10,10 +10,12 @@
 //! [`backbone::SparseBackbone`] and [`backbone::voxel_set_abstraction`].
 #![warn(missing_docs)]
 
+pub mod alloc;
 pub mod backbone;
 pub mod container;
 pub mod error;
 pub mod gnn;
+pub mod host;
 pub mod losses;
 pub mod sparse;
 

@@ -9,6 +9,8 @@ use clayform_perceive::sampling::{HostFeatures, bilinear_sum};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn bench(c: &mut Criterion) {
+    // As the program runs (src/main.rs).
+    clayform_nn::alloc::keep_freed_memory();
     let (v, ch, h, w, m) = (4, 16, 60, 80, 50_000 * 8);
     let mut g = c.benchmark_group("sampling");
     g.sample_size(10);

@@ -32,6 +32,8 @@ fn images() -> Vec<RgbImage> {
 }
 
 fn bench(c: &mut Criterion) {
+    // As the program runs (src/main.rs).
+    clayform_nn::alloc::keep_freed_memory();
     let cfg = OccNetConfig::preset("cpu").unwrap();
     let cams = cameras();
     let imgs = images();

@@ -54,6 +54,8 @@ fn voxels(spec: &GridSpec) -> Voxels {
 }
 
 fn bench(c: &mut Criterion) {
+    // As the program runs (src/main.rs).
+    clayform_nn::alloc::keep_freed_memory();
     let mut g = c.benchmark_group("plan");
     g.sample_size(20);
     let device = Device::flex().autodiff();
