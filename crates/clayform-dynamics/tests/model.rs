@@ -146,14 +146,20 @@ fn a_step_is_bounded_and_reaches_the_fingers() {
     let host = plain
         .step(
             &plain.at_rest(&now.clone().without_autodiff()),
-            (&f0.clone().without_autodiff(), &f1.clone().without_autodiff()),
+            (
+                &f0.clone().without_autodiff(),
+                &f1.clone().without_autodiff(),
+            ),
             None,
         )
         .unwrap();
     assert!(!host.device().is_autodiff());
     let (a, b) = (to_points(&next).unwrap(), to_points(&host).unwrap());
     assert!(a.iter().zip(&b).all(|(a, b)| (a - b).norm() <= 1e-7));
-    assert!(moved.iter().any(|d| d.coords.norm() > 1e-5), "the step moves nodes");
+    assert!(
+        moved.iter().any(|d| d.coords.norm() > 1e-5),
+        "the step moves nodes"
+    );
     // The planner's gradient: d(next)/d(finger positions) is not zero.
     let loss = next.sum();
     let grads = loss.backward();

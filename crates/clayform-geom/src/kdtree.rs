@@ -84,13 +84,33 @@ impl PointIndex {
             .collect()
     }
 
-    /// All indexed points within `radius` of `q` (inclusive), closest first.
+    /// All indexed points within `radius` of `q` (inclusive), closest first (ties by index).
     pub fn within(&self, q: &Point, radius: Real) -> Vec<Neighbour> {
+        let mut out = self.within_unsorted(q, radius);
+        out.sort_by(closer);
+        out
+    }
+
+    /// The `cap` nearest of the points within `radius` of `q`, closest first (ties by index):
+    /// `within(q, radius)` cut to `cap`, with only the kept ones sorted (a state graph keeps
+    /// 12 of some 40 neighbours per node).
+    pub fn nearest_within(&self, q: &Point, radius: Real, cap: usize) -> Vec<Neighbour> {
+        let mut out = self.within_unsorted(q, radius);
+        if cap == 0 {
+            out.clear();
+        } else if cap < out.len() {
+            out.select_nth_unstable_by(cap - 1, closer);
+            out.truncate(cap);
+        }
+        out.sort_by(closer);
+        out
+    }
+
+    fn within_unsorted(&self, q: &Point, radius: Real) -> Vec<Neighbour> {
         let Some(tree) = &self.tree else {
             return Vec::new();
         };
-        let mut out: Vec<Neighbour> = tree
-            .query(&[q.x, q.y, q.z])
+        tree.query(&[q.x, q.y, q.z])
             .within::<SquaredEuclidean<Real>>(radius * radius)
             .unsorted()
             .execute()
@@ -99,14 +119,15 @@ impl PointIndex {
                 index: n.item as usize,
                 distance: n.distance.sqrt(),
             })
-            .collect();
-        out.sort_by(|a, b| {
-            a.distance
-                .total_cmp(&b.distance)
-                .then(a.index.cmp(&b.index))
-        });
-        out
+            .collect()
     }
+}
+
+/// The order of query results: nearer first, ties by index.
+fn closer(a: &Neighbour, b: &Neighbour) -> std::cmp::Ordering {
+    a.distance
+        .total_cmp(&b.distance)
+        .then(a.index.cmp(&b.index))
 }
 
 #[cfg(test)]
@@ -148,6 +169,21 @@ mod tests {
             let r = 0.1;
             let w = idx.within(&q, r);
             assert_eq!(w.len(), brute.iter().filter(|b| b.0 <= r * r).count());
+            for cap in [0, 1, 5, w.len(), w.len() + 3] {
+                let near = idx.nearest_within(&q, r, cap);
+                assert_eq!(near, w[..cap.min(w.len())], "cap {cap}");
+            }
+        }
+        // Ties (a grid, as FPS of voxel centres gives) are broken by index, as `within` does.
+        let grid: Vec<Point> = (0..125)
+            .map(|i| Point::new((i % 5) as Real, (i / 5 % 5) as Real, (i / 25) as Real))
+            .collect();
+        let idx = PointIndex::new(&grid);
+        let q = Point::new(2.0, 2.0, 2.0);
+        let w = idx.within(&q, 1.5);
+        assert_eq!(w.len(), 1 + 6 + 12);
+        for cap in 1..w.len() {
+            assert_eq!(idx.nearest_within(&q, 1.5, cap), w[..cap]);
         }
     }
 }

@@ -68,9 +68,10 @@ impl Graph {
         let index = PointIndex::new(object);
         let mut g = Graph::default();
         for (i, p) in object.iter().enumerate() {
-            // `within` sorts by distance (ties by index): the cap keeps the nearest.
+            // The node itself is dropped: the nearest `cap + 1` (by distance, ties by index)
+            // hold the `cap` nearest others, the same as the whole neighbourhood would.
             for n in index
-                .within(p, radius)
+                .nearest_within(p, radius, cap.saturating_add(1))
                 .into_iter()
                 .filter(|n| n.index != i)
                 .take(cap)
@@ -442,9 +443,9 @@ impl PropNet {
     /// The propagation rounds of [`PropNet::forward_states`] where no gradient is wanted,
     /// from the node encoding `node_code` and the receivers' in-degrees `deg`: the edge
     /// encoder, a round's gather, ReLU and scatter-add, and the node propagator run on the
-    /// host ([`host`]), the products of node states with a weight matrix stay tensor
-    /// operations. As tensors, every round made five edge-sized tensors (a fresh megabyte
-    /// each here) and the propagator's input a sixth of the step (docs/BENCHMARKS.md).
+    /// host ([`host`]), as do the rounds' products of node states with a weight matrix. As
+    /// tensors, every round made five edge-sized tensors (a fresh megabyte each here), and the
+    /// propagator and the small products cost a third of the step (docs/BENCHMARKS.md).
     fn rounds_on_host(
         &self,
         node_code: Tensor<2>,
@@ -462,24 +463,28 @@ impl PropNet {
             .relation_rest
             .single()
             .expect("relation_rest is one layer");
-        let rest_bias = HostLinear::new(rest).b;
+        let rest = HostLinear::new(rest);
+        let (sender, receiver) = (
+            HostLinear::new(&self.relation_sender),
+            HostLinear::new(&self.relation_receiver),
+        );
         let propagator = self.node_propagator.host_pair();
         let code = host_values(node_code);
         let mut h = code.clone();
         let cols = if self.global { 4 } else { 3 } * width;
         let mut input = vec![0f32; v * cols];
         for _ in 0..self.steps {
-            let ht = tensor(h.clone(), width);
             let pooled = host::pool_relations(
                 (&term, width),
                 (&graph.senders, &graph.receivers),
-                &host_values(self.relation_sender.forward(ht.clone())),
-                &host_values(self.relation_receiver.forward(ht)),
+                &host::dense(&h, width, (&sender.w, &sender.b)),
+                &host::dense(&h, width, (&receiver.w, &receiver.b)),
                 v,
             );
-            let mut summed = host_values(tensor(pooled, width).matmul(rest.weight.val()));
+            let zero = vec![0f32; width];
+            let mut summed = host::dense(&pooled, width, (&rest.w, &zero));
             for (row, &d) in summed.chunks_exact_mut(width).zip(deg) {
-                for (x, &b) in row.iter_mut().zip(&rest_bias) {
+                for (x, &b) in row.iter_mut().zip(&rest.b) {
                     *x += d * b;
                 }
             }

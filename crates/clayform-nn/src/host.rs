@@ -143,6 +143,90 @@ fn rows_any(x: &[f32], d_in: usize, ((w1, b1), (w2, b2)): Layers, y: &mut [f32])
     }
 }
 
+/// `x·w + b` for every row of `x` (`[rows, d_in]`), `w` `[d_in, out]` as burn's `Linear`
+/// stores it: `[rows, out]`. At 64 outputs in register blocks as [`dense_relu_dense`]; burn's
+/// product of these `[322, 64] × [64, 64]` sizes is mostly its fixed cost.
+pub fn dense(x: &[f32], d_in: usize, (w, b): (&[f32], &[f32])) -> Vec<f32> {
+    let out = b.len();
+    assert_eq!(w.len(), d_in * out, "the layer is [{d_in}, {out}]");
+    let rows = x.len() / d_in.max(1);
+    let mut y = vec![0f32; rows * out];
+    #[cfg(target_arch = "x86_64")]
+    if out == 64 {
+        use std::arch::is_x86_feature_detected as has;
+        if has!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, checked just above.
+            unsafe { linear_blocks_avx512(x, d_in, (w, b), &mut y) };
+            return y;
+        }
+        if has!("avx2") && has!("fma") {
+            // SAFETY: the CPU has AVX2 and FMA, checked just above.
+            unsafe { linear_blocks_avx2(x, d_in, (w, b), &mut y) };
+            return y;
+        }
+    }
+    for (xr, yr) in x.chunks_exact(d_in).zip(y.chunks_exact_mut(out)) {
+        yr.copy_from_slice(b);
+        for (&xk, wk) in xr.iter().zip(w.chunks_exact(out)) {
+            for (yi, &wi) in yr.iter_mut().zip(wk) {
+                *yi += xk * wi;
+            }
+        }
+    }
+    y
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn linear_blocks_avx512(x: &[f32], d_in: usize, layer: (&[f32], &[f32]), y: &mut [f32]) {
+    linear_blocks::<64, 4>(x, d_in, layer, y)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn linear_blocks_avx2(x: &[f32], d_in: usize, layer: (&[f32], &[f32]), y: &mut [f32]) {
+    linear_blocks::<64, 2>(x, d_in, layer, y)
+}
+
+/// [`blocks`] for one layer.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn linear_blocks<const OUT: usize, const R: usize>(
+    x: &[f32],
+    d_in: usize,
+    (w, b): (&[f32], &[f32]),
+    y: &mut [f32],
+) {
+    let b: &[f32; OUT] = b.try_into().expect("OUT outputs");
+    let block = |xb: &[f32], yb: &mut [f32], rows: usize| {
+        let mut acc = [*b; R];
+        for (k, wk) in w.chunks_exact(OUT).enumerate() {
+            let wk: &[f32; OUT] = wk.try_into().expect("a row of OUT");
+            for (r, yr) in acc.iter_mut().enumerate().take(rows) {
+                let xk = xb[r * d_in + k];
+                for (yi, &wi) in yr.iter_mut().zip(wk) {
+                    *yi = xk.mul_add(wi, *yi);
+                }
+            }
+        }
+        for (yr, acc) in yb.chunks_exact_mut(OUT).zip(&acc) {
+            yr.copy_from_slice(acc);
+        }
+    };
+    let whole = x.len() / (d_in * R) * R;
+    let (x_whole, x_rest) = x.split_at(whole * d_in);
+    let (y_whole, y_rest) = y.split_at_mut(whole * OUT);
+    for (xb, yb) in x_whole
+        .chunks_exact(d_in * R)
+        .zip(y_whole.chunks_exact_mut(OUT * R))
+    {
+        block(xb, yb, R);
+    }
+    for (xb, yb) in x_rest.chunks_exact(d_in).zip(y_rest.chunks_exact_mut(OUT)) {
+        block(xb, yb, 1);
+    }
+}
+
 /// `Σ_{e → i} relu(term[e] + sender[s(e)] + receiver[i])` for every node `i < v`: a round's
 /// pooled relation effects, rows of `width`, summed in edge order (as `select_assign` sums
 /// them). `senders` and `receivers` are the edges' nodes, `term` `[edges, width]`, `sender`
@@ -267,6 +351,44 @@ mod tests {
                 // SAFETY: checked just above.
                 unsafe { blocks_avx512(&x, d_in, layers, &mut z) };
                 assert!(close(&z), "AVX-512 blocks");
+            }
+        }
+    }
+
+    /// One layer against its sums in f64, at 64 outputs (register blocks, 7 rows: blocks and
+    /// rows left over) and at 5.
+    #[test]
+    fn dense_is_the_layer() {
+        for (rows, d_in, out) in [(7, 64, 64), (3, 9, 5)] {
+            let val = |i: usize| ((i * 7919 % 101) as f32 - 50.0) / 37.0;
+            let x: Vec<f32> = (0..rows * d_in).map(val).collect();
+            let w: Vec<f32> = (0..d_in * out).map(|i| val(i + 3)).collect();
+            let b: Vec<f32> = (0..out).map(|i| val(i + 11)).collect();
+            let y = dense(&x, d_in, (&w, &b));
+            for r in 0..rows {
+                for o in 0..out {
+                    let want = b[o] as f64
+                        + (0..d_in)
+                            .map(|k| x[r * d_in + k] as f64 * w[k * out + o] as f64)
+                            .sum::<f64>();
+                    let got = y[r * out + o] as f64;
+                    assert!(
+                        (got - want).abs() <= 1e-5 * want.abs().max(1.0),
+                        "{got} vs {want}"
+                    );
+                }
+            }
+            // The AVX2 blocks too, where the CPU has AVX-512 (which `dense` then takes).
+            #[cfg(target_arch = "x86_64")]
+            {
+                use std::arch::is_x86_feature_detected as has;
+                if out == 64 && has!("avx2") && has!("fma") {
+                    let mut z = vec![0f32; rows * out];
+                    // SAFETY: checked just above.
+                    unsafe { linear_blocks_avx2(&x, d_in, (&w, &b), &mut z) };
+                    let close = |(a, b): (&f32, &f32)| (a - b).abs() <= 1e-5 * a.abs().max(1.0);
+                    assert!(y.iter().zip(&z).all(close), "AVX2 blocks");
+                }
             }
         }
     }
