@@ -7,7 +7,9 @@
 //! [`losses::PointLosses::total`] with `clayform_geom::metrics::LossWeights`;
 //! [`sparse::Rulebook`] (submanifold, strided) and [`sparse::sparse_conv`]; the state
 //! [`gnn::Graph`] and the propagation network [`gnn::PropNet`]; the four-level sparse CNN
-//! [`backbone::SparseBackbone`] and [`backbone::voxel_set_abstraction`].
+//! [`backbone::SparseBackbone`] and [`backbone::voxel_set_abstraction`]; [`host`], the
+//! propagation network's inference kernels where no gradient is wanted; and
+//! [`alloc::keep_freed_memory`], the allocator setting the program and its benches run under.
 #![warn(missing_docs)]
 
 pub mod alloc;
