@@ -110,7 +110,7 @@ impl Contents {
     }
 }
 
-/// Reads a file written by [`write`] with the same `magic` (named `what` in errors) and
+/// Reads a file written by [`write()`] with the same `magic` (named `what` in errors) and
 /// `format`, checking every section's length and checksum.
 pub fn read(
     path: &Path,
