@@ -72,17 +72,35 @@ fn blocks<const H: usize, const OUT: usize, const R: usize>(
     layers: Layers,
     y: &mut [f32],
 ) {
+    by_blocks::<R>(
+        (x, d_in),
+        (y, OUT),
+        |xb, yb| block::<H, OUT, R>(xb, d_in, layers, yb),
+        |xr, yr| block::<H, OUT, 1>(xr, d_in, layers, yr),
+    );
+}
+
+/// Calls `block` on the rows of `x` (`d_in` wide) and `y` (`out` wide) `R` at a time, and
+/// `row` on each row left over.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn by_blocks<const R: usize>(
+    (x, d_in): (&[f32], usize),
+    (y, out): (&mut [f32], usize),
+    mut block: impl FnMut(&[f32], &mut [f32]),
+    mut row: impl FnMut(&[f32], &mut [f32]),
+) {
     let whole = x.len() / (d_in * R) * R;
     let (x_whole, x_rest) = x.split_at(whole * d_in);
-    let (y_whole, y_rest) = y.split_at_mut(whole * OUT);
+    let (y_whole, y_rest) = y.split_at_mut(whole * out);
     for (xb, yb) in x_whole
         .chunks_exact(d_in * R)
-        .zip(y_whole.chunks_exact_mut(OUT * R))
+        .zip(y_whole.chunks_exact_mut(out * R))
     {
-        block::<H, OUT, R>(xb, d_in, layers, yb);
+        block(xb, yb);
     }
-    for (xb, yb) in x_rest.chunks_exact(d_in).zip(y_rest.chunks_exact_mut(OUT)) {
-        block::<H, OUT, 1>(xb, d_in, layers, yb);
+    for (xr, yr) in x_rest.chunks_exact(d_in).zip(y_rest.chunks_exact_mut(out)) {
+        row(xr, yr);
     }
 }
 
@@ -194,36 +212,38 @@ unsafe fn linear_blocks_avx2(x: &[f32], d_in: usize, layer: (&[f32], &[f32]), y:
 fn linear_blocks<const OUT: usize, const R: usize>(
     x: &[f32],
     d_in: usize,
+    layer: (&[f32], &[f32]),
+    y: &mut [f32],
+) {
+    by_blocks::<R>(
+        (x, d_in),
+        (y, OUT),
+        |xb, yb| linear_block::<OUT, R>(xb, d_in, layer, yb),
+        |xr, yr| linear_block::<OUT, 1>(xr, d_in, layer, yr),
+    );
+}
+
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn linear_block<const OUT: usize, const R: usize>(
+    x: &[f32],
+    d_in: usize,
     (w, b): (&[f32], &[f32]),
     y: &mut [f32],
 ) {
     let b: &[f32; OUT] = b.try_into().expect("OUT outputs");
-    let block = |xb: &[f32], yb: &mut [f32], rows: usize| {
-        let mut acc = [*b; R];
-        for (k, wk) in w.chunks_exact(OUT).enumerate() {
-            let wk: &[f32; OUT] = wk.try_into().expect("a row of OUT");
-            for (r, yr) in acc.iter_mut().enumerate().take(rows) {
-                let xk = xb[r * d_in + k];
-                for (yi, &wi) in yr.iter_mut().zip(wk) {
-                    *yi = xk.mul_add(wi, *yi);
-                }
+    let mut acc = [*b; R];
+    for (k, wk) in w.chunks_exact(OUT).enumerate() {
+        let wk: &[f32; OUT] = wk.try_into().expect("a row of OUT");
+        for (r, yr) in acc.iter_mut().enumerate() {
+            let xk = x[r * d_in + k];
+            for (yi, &wi) in yr.iter_mut().zip(wk) {
+                *yi = xk.mul_add(wi, *yi);
             }
         }
-        for (yr, acc) in yb.chunks_exact_mut(OUT).zip(&acc) {
-            yr.copy_from_slice(acc);
-        }
-    };
-    let whole = x.len() / (d_in * R) * R;
-    let (x_whole, x_rest) = x.split_at(whole * d_in);
-    let (y_whole, y_rest) = y.split_at_mut(whole * OUT);
-    for (xb, yb) in x_whole
-        .chunks_exact(d_in * R)
-        .zip(y_whole.chunks_exact_mut(OUT * R))
-    {
-        block(xb, yb, R);
     }
-    for (xb, yb) in x_rest.chunks_exact(d_in).zip(y_rest.chunks_exact_mut(OUT)) {
-        block(xb, yb, 1);
+    for (yr, acc) in y.chunks_exact_mut(OUT).zip(&acc) {
+        yr.copy_from_slice(acc);
     }
 }
 

@@ -74,6 +74,26 @@ fn frame_name(f: &str) -> &str {
 }
 
 impl Inbox {
+    /// The two image streams of `rig` whose latest messages' stamps lie furthest apart, and by
+    /// how many seconds; streams without a message, and unset stamps (0, which cannot be
+    /// compared), left out. `None` with fewer than one stamp.
+    fn stamp_spread(&self, rig: &Rig) -> Option<(String, String, f64)> {
+        let mut stamps = Vec::new();
+        for (i, cam) in rig.cameras.iter().enumerate() {
+            if let Some(c) = self.color.get(i).and_then(Option::as_ref) {
+                stamps.push((&cam.color, seconds(&c.msg.header.stamp)));
+            }
+            if let (Some(topic), Some(d)) = (&cam.depth, self.depth.get(i).and_then(Option::as_ref))
+            {
+                stamps.push((topic, seconds(&d.msg.header.stamp)));
+            }
+        }
+        stamps.retain(|(_, s)| *s > 0.0);
+        let lo = stamps.iter().min_by(|a, b| a.1.total_cmp(&b.1))?;
+        let hi = stamps.iter().max_by(|a, b| a.1.total_cmp(&b.1))?;
+        Some((lo.0.clone(), hi.0.clone(), hi.1 - lo.1))
+    }
+
     /// World-from-`frame` by chaining tf links up to `world`.
     fn to_world(&self, frame: &str, world: &str) -> Option<Isometry> {
         let mut pose = Isometry::identity();
@@ -410,20 +430,35 @@ impl Cameras for RosRig {
                     (name, topic, why)
                 })
             };
-            match missing {
-                None => break,
-                Some((name, topic, why)) if t0.elapsed() >= timeout => {
+            // With every stream fresh, the latest message of each must be of one capture: a
+            // colour image of the next capture may arrive before its depth image (under load,
+            // a publishing period apart), so a mismatch is waited out, not refused at once.
+            let unsynced = match missing {
+                None => self
+                    .lock()
+                    .stamp_spread(&self.rig)
+                    .filter(|(_, _, apart)| *apart > self.rig.sync_tolerance_s),
+                Some(_) => None,
+            };
+            match (missing, unsynced) {
+                (None, None) => break,
+                (Some((name, topic, why)), _) if t0.elapsed() >= timeout => {
                     return Err(RobotError::Ros(format!(
                         "camera `{name}`: no message on {topic} for {} s{why} (is the camera publishing? master {})",
                         self.rig.timeout_s, self.master
                     )));
                 }
-                Some(_) => std::thread::sleep(Duration::from_millis(5)),
+                (None, Some((lo, hi, apart))) if t0.elapsed() >= timeout => {
+                    return Err(RobotError::Camera(format!(
+                        "the capture is not synchronised: {lo} and {hi} are {apart:.3} s apart (sync_tolerance_s = {}) after waiting {} s for a synchronised set",
+                        self.rig.sync_tolerance_s, self.rig.timeout_s
+                    )));
+                }
+                _ => std::thread::sleep(Duration::from_millis(5)),
             }
         }
         let ib = self.lock();
         let mut frames = Vec::with_capacity(self.rig.cameras.len());
-        let mut stamps = Vec::new();
         for (i, cam) in self.rig.cameras.iter().enumerate() {
             let info = &ib.info[i].as_ref().expect("waited for").msg;
             let color = &ib.color[i].as_ref().expect("waited for").msg;
@@ -461,7 +496,6 @@ impl Cameras for RosRig {
                     cam.name
                 )));
             }
-            stamps.push((cam.color.clone(), seconds(&color.header.stamp)));
             let depth_image = match (&cam.depth, &ib.depth[i]) {
                 (Some(topic), Some(d)) => {
                     let dw = format!("camera `{}` ({topic})", cam.name);
@@ -472,7 +506,6 @@ impl Cameras for RosRig {
                             img.width, img.height, image.width, image.height
                         )));
                     }
-                    stamps.push((topic.clone(), seconds(&d.msg.header.stamp)));
                     Some(img)
                 }
                 _ => None,
@@ -483,21 +516,6 @@ impl Cameras for RosRig {
                 rgb: image,
                 depth: depth_image,
             });
-        }
-        // Unset stamps (0) cannot be compared; the others must agree.
-        let set: Vec<&(String, f64)> = stamps.iter().filter(|(_, s)| *s > 0.0).collect();
-        if let (Some(lo), Some(hi)) = (
-            set.iter().min_by(|a, b| a.1.total_cmp(&b.1)),
-            set.iter().max_by(|a, b| a.1.total_cmp(&b.1)),
-        ) && hi.1 - lo.1 > self.rig.sync_tolerance_s
-        {
-            return Err(RobotError::Camera(format!(
-                "the capture is not synchronised: {} and {} are {:.3} s apart (sync_tolerance_s = {})",
-                lo.0,
-                hi.0,
-                hi.1 - lo.1,
-                self.rig.sync_tolerance_s
-            )));
         }
         let fingers = ib
             .fingers(&self.rig)
@@ -595,5 +613,51 @@ impl Robot for RosRig {
                 self.rig.topics.done
             ))),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn image_at(secs: u32, nsecs: u32) -> Option<Arrived<sensor_msgs::Image>> {
+        let mut msg = sensor_msgs::Image::default();
+        msg.header.stamp = roslibrust::codegen::integral_types::Time {
+            secs: secs as _,
+            nsecs: nsecs as _,
+        };
+        Some(Arrived {
+            msg,
+            at: Instant::now(),
+        })
+    }
+
+    /// What a capture waits out: the latest colour of one camera a publishing period (0.5 s)
+    /// after the other streams; an unset stamp is not compared.
+    #[test]
+    fn the_stamp_spread_spans_the_streams() {
+        let cams = [
+            ("top".into(), Isometry::identity()),
+            ("side-1".into(), Isometry::identity()),
+        ];
+        let rig = Rig::from_toml(&Rig::template(&cams), Path::new("rig.toml")).unwrap();
+        let mut ib = Inbox {
+            color: vec![image_at(10, 0), image_at(10, 500_000_000)],
+            depth: vec![image_at(10, 0), image_at(0, 0)],
+            ..Inbox::default()
+        };
+        let (lo, hi, apart) = ib.stamp_spread(&rig).unwrap();
+        assert_eq!(
+            (lo.as_str(), hi.as_str()),
+            ("/top/color/image_raw", "/side_1/color/image_raw")
+        );
+        assert!((apart - 0.5).abs() < 1e-9, "{apart}");
+        // The next capture's depth arrives: one capture again.
+        ib.depth[1] = image_at(10, 500_000_000);
+        ib.color[0] = image_at(10, 500_000_000);
+        ib.depth[0] = image_at(10, 500_000_000);
+        assert_eq!(ib.stamp_spread(&rig).unwrap().2, 0.0);
+        assert!(Inbox::default().stamp_spread(&rig).is_none());
     }
 }
