@@ -112,18 +112,8 @@ fn block<const H: usize, const OUT: usize, const R: usize>(
     ((w1, b1), (w2, b2)): Layers,
     y: &mut [f32],
 ) {
-    let b1: &[f32; H] = b1.try_into().expect("H hidden units");
+    let a = affine::<H, R>(x, d_in, (w1, b1));
     let b2: &[f32; OUT] = b2.try_into().expect("OUT outputs");
-    let mut a = [*b1; R];
-    for (k, wk) in w1.chunks_exact(H).enumerate() {
-        let wk: &[f32; H] = wk.try_into().expect("a row of H");
-        for (r, ar) in a.iter_mut().enumerate() {
-            let xk = x[r * d_in + k];
-            for (ai, &wi) in ar.iter_mut().zip(wk) {
-                *ai = xk.mul_add(wi, *ai);
-            }
-        }
-    }
     let mut acc = [*b2; R];
     for (k, wk) in w2.chunks_exact(OUT).enumerate() {
         let wk: &[f32; OUT] = wk.try_into().expect("a row of OUT");
@@ -231,6 +221,20 @@ fn linear_block<const OUT: usize, const R: usize>(
     (w, b): (&[f32], &[f32]),
     y: &mut [f32],
 ) {
+    let acc = affine::<OUT, R>(x, d_in, (w, b));
+    for (yr, acc) in y.chunks_exact_mut(OUT).zip(&acc) {
+        yr.copy_from_slice(acc);
+    }
+}
+
+/// `x·w + b` for the `R` rows of `x` (`d_in` wide), in registers.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn affine<const OUT: usize, const R: usize>(
+    x: &[f32],
+    d_in: usize,
+    (w, b): (&[f32], &[f32]),
+) -> [[f32; OUT]; R] {
     let b: &[f32; OUT] = b.try_into().expect("OUT outputs");
     let mut acc = [*b; R];
     for (k, wk) in w.chunks_exact(OUT).enumerate() {
@@ -242,9 +246,7 @@ fn linear_block<const OUT: usize, const R: usize>(
             }
         }
     }
-    for (yr, acc) in y.chunks_exact_mut(OUT).zip(&acc) {
-        yr.copy_from_slice(acc);
-    }
+    acc
 }
 
 /// `Σ_{e → i} relu(term[e] + sender[s(e)] + receiver[i])` for every node `i < v`: a round's
