@@ -8,7 +8,7 @@ use burn::tensor::activation::relu;
 use burn::tensor::{Device, IndexingUpdateOp, Int, Tensor, TensorData};
 use clayform_geom::{Point, PointIndex};
 
-use crate::host;
+use crate::host::{self, HostLinear, host_values};
 
 /// Relation types of the state graph (RoboCraft's).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -282,25 +282,6 @@ pub fn indices(v: &[usize], device: &Device) -> Tensor<1, Int> {
     Tensor::from_data(TensorData::new(v, [n]), device)
 }
 
-/// A linear layer's weight `[in, out]` (row-major) and bias (zeros if it has none) on the host.
-struct HostLinear {
-    w: Vec<f32>,
-    b: Vec<f32>,
-}
-
-impl HostLinear {
-    fn new(l: &Linear) -> HostLinear {
-        let out = l.weight.dims()[1];
-        HostLinear {
-            w: host_values(l.weight.val()),
-            b: match &l.bias {
-                Some(b) => host_values(b.val().unsqueeze_dim::<2>(0)),
-                None => vec![0.0; out],
-            },
-        }
-    }
-}
-
 impl Mlp {
     /// Its two layers on the host, if it has exactly two.
     fn host_pair(&self) -> Option<(HostLinear, HostLinear)> {
@@ -309,14 +290,6 @@ impl Mlp {
             _ => None,
         }
     }
-}
-
-/// A float tensor's values, row-major.
-fn host_values(t: Tensor<2>) -> Vec<f32> {
-    t.into_data()
-        .convert::<f32>()
-        .try_into_vec::<f32>()
-        .expect("an f32 tensor")
 }
 
 impl PropNet {
@@ -394,11 +367,6 @@ impl PropNet {
         if graph.is_empty() {
             return h;
         }
-        let width = node_code.dims()[1];
-        let rest = self
-            .relation_rest
-            .single()
-            .expect("relation_rest is one layer");
         // In-degree of every node, for the summed bias.
         let mut deg = vec![0f32; v];
         for &i in &graph.receivers {
@@ -407,6 +375,11 @@ impl PropNet {
         if !device.is_autodiff() {
             return self.rounds_on_host(node_code, edges, graph, &deg);
         }
+        let width = node_code.dims()[1];
+        let rest = self
+            .relation_rest
+            .single()
+            .expect("relation_rest is one layer");
         let (s, r) = (
             indices(&graph.senders, &device),
             indices(&graph.receivers, &device),
@@ -473,6 +446,7 @@ impl PropNet {
         let mut h = code.clone();
         let cols = if self.global { 4 } else { 3 } * width;
         let mut input = vec![0f32; v * cols];
+        let zero = vec![0f32; width];
         for _ in 0..self.steps {
             let pooled = host::pool_relations(
                 (&term, width),
@@ -481,7 +455,6 @@ impl PropNet {
                 &host::dense(&h, width, (&receiver.w, &receiver.b)),
                 v,
             );
-            let zero = vec![0f32; width];
             let mut summed = host::dense(&pooled, width, (&rest.w, &zero));
             for (row, &d) in summed.chunks_exact_mut(width).zip(deg) {
                 for (x, &b) in row.iter_mut().zip(&rest.b) {
@@ -691,12 +664,7 @@ mod tests {
             ],
             1,
         );
-        let values = |t: Tensor<2>| {
-            t.into_data()
-                .convert::<f32>()
-                .try_into_vec::<f32>()
-                .unwrap()
-        };
+        let values = host_values;
         let y = values(mlp.forward(x));
         assert_eq!(y, values(mlp.forward(other)));
         // … and equals the network on the first columns alone.

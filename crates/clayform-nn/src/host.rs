@@ -7,6 +7,36 @@
 //! (docs/BENCHMARKS.md). The tensor path stays the reference (and the only path under
 //! autodiff); tests hold these to it.
 
+use burn::nn::Linear;
+use burn::tensor::Tensor;
+
+/// A linear layer's weight `[in, out]` (row-major) and bias (zeros if it has none) on the host.
+pub(crate) struct HostLinear {
+    pub(crate) w: Vec<f32>,
+    pub(crate) b: Vec<f32>,
+}
+
+impl HostLinear {
+    pub(crate) fn new(l: &Linear) -> HostLinear {
+        let out = l.weight.dims()[1];
+        HostLinear {
+            w: host_values(l.weight.val()),
+            b: match &l.bias {
+                Some(b) => host_values(b.val().unsqueeze_dim::<2>(0)),
+                None => vec![0.0; out],
+            },
+        }
+    }
+}
+
+/// A float tensor's values, row-major.
+pub(crate) fn host_values(t: Tensor<2>) -> Vec<f32> {
+    t.into_data()
+        .convert::<f32>()
+        .try_into_vec::<f32>()
+        .expect("an f32 tensor")
+}
+
 /// `relu(x·w1 + b1)·w2 + b2` for every row of `x` (`[rows, d_in]`, row-major), with `w1`
 /// `[d_in, hidden]` and `w2` `[hidden, out]` as burn's `Linear` stores them: `[rows, out]`.
 ///

@@ -76,7 +76,7 @@ fn frame_name(f: &str) -> &str {
 impl Inbox {
     /// The two image streams of `rig` whose latest messages' stamps lie furthest apart, and by
     /// how many seconds; streams without a message, and unset stamps (0, which cannot be
-    /// compared), left out. `None` with fewer than one stamp.
+    /// compared), left out. `None` without any stamp.
     fn stamp_spread(&self, rig: &Rig) -> Option<(String, String, f64)> {
         let mut stamps = Vec::new();
         for (i, cam) in rig.cameras.iter().enumerate() {
