@@ -522,8 +522,9 @@ pub struct ShapeArgs {
     /// Directory of the trained models (dyn-VARIANT.mpk).
     #[arg(long, default_value = "models")]
     pub models: PathBuf,
-    /// Seconds of planning per grip (all starts together).
-    #[arg(long, default_value_t = 6.0)]
+    /// Seconds of planning per grip, all of it (the voxel features, every start); no model
+    /// evaluation starts that would end past it, by the mean of those before.
+    #[arg(long, default_value_t = 1.0)]
     pub plan_budget: f64,
     /// Starts of the L-BFGS (the shape-based one and variations of it).
     #[arg(long, default_value_t = 3)]

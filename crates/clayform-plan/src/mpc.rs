@@ -124,6 +124,14 @@ impl Timing {
         self.backward += o.backward;
     }
 
+    /// The mean time of an evaluation so far (zero before the first).
+    pub fn mean(&self) -> Duration {
+        if self.evaluations == 0 {
+            return Duration::ZERO;
+        }
+        Duration::from_secs_f64((self.forward + self.backward) / self.evaluations as f64)
+    }
+
     /// Ends the account of a plan begun at `t0`: the total, and the rest of it as `other`.
     pub fn close(&mut self, t0: Instant) {
         self.total = t0.elapsed().as_secs_f64();
@@ -221,8 +229,9 @@ struct Objective<'p, 'a> {
     // Outside the objective, which the executor owns and does not return from a failed run.
     timing: &'p RefCell<Timing>,
     best: &'p RefCell<Option<(f64, GripParams)>>,
-    /// No evaluation starts after this: a line search may need many, and argmin's own timeout
-    /// is checked only between iterations.
+    /// No evaluation starts that would end after this, by the mean of this run's evaluations
+    /// so far: a line search may need many, and argmin's own timeout is checked only between
+    /// iterations.
     deadline: Instant,
 }
 
@@ -236,11 +245,11 @@ impl Objective<'_, '_> {
         {
             return Ok((*c, g.clone()));
         }
-        if self.best.borrow().is_some() && Instant::now() >= self.deadline {
+        let mut timing = self.timing.borrow_mut();
+        if self.best.borrow().is_some() && Instant::now() + timing.mean() >= self.deadline {
             return Err(argmin::core::Error::msg(BUDGET_SPENT));
         }
         let (p, dp) = self.problem.bounds.params_of(u);
-        let mut timing = self.timing.borrow_mut();
         let (value, grad) = self
             .problem
             .loss(&p, true, &mut timing)
@@ -411,19 +420,28 @@ pub struct Cem {
     pub rounds: usize,
 }
 
-/// Runs the search of `c` on `problem`; the best grip seen and its loss.
+/// Runs the search of `c` on `problem`; the best grip seen and its loss. No sample starts
+/// that would end after `deadline` (by the mean of the samples so far), but the first is
+/// always scored; the round it cuts short is refitted from what it scored.
 pub fn cem(
     problem: &Problem<'_>,
     c: Cem,
+    deadline: Instant,
     rng: &mut impl rand::Rng,
     timing: &mut Timing,
 ) -> Result<(GripParams, f64)> {
     let mut mean = problem.bounds.clamp(c.mean);
     let mut spread = c.spread;
     let mut best: Option<(GripParams, f64)> = None;
+    let first = timing.evaluations;
+    let mut spent = false;
     for _ in 0..c.rounds.max(1) {
         let mut scored = Vec::with_capacity(c.samples);
         for _ in 0..c.samples.max(1) {
+            if timing.evaluations > first && Instant::now() + timing.mean() >= deadline {
+                spent = true;
+                break;
+            }
             let mut p = [0.0; 5];
             for i in 0..5 {
                 p[i] = mean[i] + spread[i] * gaussian(rng);
@@ -450,6 +468,9 @@ pub fn cem(
             mean[i] = m;
             spread[i] = v.sqrt().max(1e-4);
         }
+        if spent {
+            break;
+        }
     }
     best.ok_or_else(|| PlanError::Input("every sampled grip had a non-finite loss".into()))
 }
@@ -459,4 +480,21 @@ fn gaussian(rng: &mut impl rand::Rng) -> f64 {
     let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
     let u2: f64 = rng.gen_range(0.0..1.0);
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mean_evaluation_time() {
+        assert_eq!(Timing::default().mean(), Duration::ZERO);
+        let t = Timing {
+            evaluations: 4,
+            forward: 0.3,
+            backward: 0.1,
+            ..Timing::default()
+        };
+        assert!((t.mean().as_secs_f64() - 0.1).abs() < 1e-12);
+    }
 }

@@ -309,4 +309,37 @@ fn mpc_recovers_a_grip_from_its_own_prediction() {
         r.grip
     );
     assert!(r.timing.evaluations > 1 && r.timing.backward > 0.0);
+    // A deadline already passed still scores the start, and stops there.
+    let r0 = refine(&problem, &start, 20, std::time::Instant::now()).unwrap();
+    assert_eq!(r0.timing.evaluations, 1);
+    assert!(
+        r0.grip
+            .iter()
+            .zip(&start)
+            .all(|(a, b)| (a - b).abs() < 1e-9),
+        "{:?}",
+        r0.grip
+    );
+    assert!((r0.loss - l0).abs() <= 1e-6 * l0, "{} vs {l0}", r0.loss);
+
+    // CEM scores every sample of every round in time, and only its first one past it.
+    use rand::SeedableRng;
+    let c = clayform_plan::mpc::Cem {
+        mean: start,
+        spread: [0.004, 0.004, 0.002, 0.2, 0.004],
+        samples: 4,
+        elite: 2,
+        rounds: 2,
+    };
+    let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+    let later = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    let mut t = Timing::default();
+    let (p, l) = clayform_plan::mpc::cem(&problem, c, later, &mut rng, &mut t).unwrap();
+    assert_eq!(t.evaluations, 8);
+    let (lp, _) = problem.loss(&p, false, &mut Timing::default()).unwrap();
+    assert!((lp - l).abs() <= 1e-6 * l, "{lp} vs {l}");
+    let mut t = Timing::default();
+    let now = std::time::Instant::now();
+    clayform_plan::mpc::cem(&problem, c, now, &mut rng, &mut t).unwrap();
+    assert_eq!(t.evaluations, 1);
 }

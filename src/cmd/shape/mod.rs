@@ -574,7 +574,9 @@ impl Loop<'_> {
                         &s,
                         PlanOptions {
                             iterations: args.iterations,
-                            budget: args.plan_budget,
+                            // The budget covers the whole plan: the voxel features and the
+                            // starts already took some of it.
+                            budget: (args.plan_budget - t0.elapsed().as_secs_f64()).max(0.0),
                         },
                     )?
                 }
@@ -681,7 +683,7 @@ fn robocraft_plan(
         elite: 4,
         rounds: 2,
     };
-    let (best, _) = cem(problem, search, rng, &mut timing)?;
+    let (best, _) = cem(problem, search, end, rng, &mut timing)?;
     let r = refine(problem, &best, args.iterations, end)?;
     timing.add(&r.timing);
     timing.close(t0);
