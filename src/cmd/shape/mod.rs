@@ -558,6 +558,19 @@ impl Loop<'_> {
                 weights: LossWeights::PAPER,
                 device,
             };
+            // A grip no longer helps when the last one moved the observed state away from the
+            // goal (by the planner's own loss): the model's predictions do not hold there, and
+            // grips planned on them drift further (docs/RESULTS.md, "Closed-loop shaping").
+            let observed = problem.rest_loss()?;
+            if let Some(before) = records.last().map(|r| r.rest_loss)
+                && observed > before
+                && k >= args.min_grips
+            {
+                stop_reason = format!(
+                    "grip {k} moved the observed state away from the goal (loss {before:.5} → {observed:.5})"
+                );
+                break;
+            }
             let planned = match variant {
                 Variant::Robocraft => robocraft_plan(&problem, &b, args, t0, &mut rng)?,
                 _ => {
