@@ -649,34 +649,6 @@ mod tests {
         assert!(g.relations.iter().all(|&r| r == Relation::FingerObject));
     }
 
-    /// A 500-node cloud: the object edges are the definition's, in receiver order (each
-    /// receiver's `cap` nearest others within the radius, ties by index).
-    #[test]
-    fn graph_build_is_the_definition() {
-        let val = |i: usize| ((i * 7919 % 1009) as f64 / 1009.0 - 0.5) * 0.07;
-        let object: Vec<Point> = (0..500)
-            .map(|i| Point::new(val(3 * i), val(3 * i + 1), 0.3 * val(3 * i + 2)))
-            .collect();
-        let (radius, cap) = (0.012, 12);
-        let g = Graph::radius_capped(&object, &[], radius, cap);
-        let mut want = (Vec::new(), Vec::new());
-        for (i, p) in object.iter().enumerate() {
-            let mut near: Vec<(f64, usize)> = object
-                .iter()
-                .enumerate()
-                .filter(|&(j, q)| j != i && (q - p).norm() <= radius)
-                .map(|(j, q)| ((q - p).norm(), j))
-                .collect();
-            near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            for &(_, j) in near.iter().take(cap) {
-                want.0.push(j);
-                want.1.push(i);
-            }
-        }
-        assert!(want.0.len() > 2000, "{} edges", want.0.len());
-        assert_eq!((g.senders, g.receivers), want);
-    }
-
     #[test]
     fn a_zero_tail_hears_only_the_first_columns() {
         use burn::tensor::Distribution;

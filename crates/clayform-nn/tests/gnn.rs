@@ -1,6 +1,7 @@
 //! The propagation network learns: overfitting a fixed graph's displacement field (objects near
 //! a moving finger follow it, fading with distance) drives the loss down by orders of
 //! magnitude with Adam; gradients reach every layer.
+//! The state graph is its definition on a cloud large enough for the k-d tree to matter.
 
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Device, Tensor, TensorData};
@@ -95,4 +96,32 @@ fn propnet_overfits_a_push() {
     }
     let last = scalar(loss_of(&model));
     assert!(last < first / 30.0, "loss {first} → {last}");
+}
+
+/// A 500-node cloud: the object edges are the definition's, in receiver order (each
+/// receiver's `cap` nearest others within the radius, ties by index).
+#[test]
+fn graph_build_is_the_definition() {
+    let val = |i: usize| ((i * 7919 % 1009) as f64 / 1009.0 - 0.5) * 0.07;
+    let object: Vec<Point> = (0..500)
+        .map(|i| Point::new(val(3 * i), val(3 * i + 1), 0.3 * val(3 * i + 2)))
+        .collect();
+    let (radius, cap) = (0.012, 12);
+    let g = Graph::radius_capped(&object, &[], radius, cap);
+    let mut want = (Vec::new(), Vec::new());
+    for (i, p) in object.iter().enumerate() {
+        let mut near: Vec<(f64, usize)> = object
+            .iter()
+            .enumerate()
+            .filter(|&(j, q)| j != i && (q - p).norm() <= radius)
+            .map(|(j, q)| ((q - p).norm(), j))
+            .collect();
+        near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        for &(_, j) in near.iter().take(cap) {
+            want.0.push(j);
+            want.1.push(i);
+        }
+    }
+    assert!(want.0.len() > 2000, "{} edges", want.0.len());
+    assert_eq!((g.senders, g.receivers), want);
 }
