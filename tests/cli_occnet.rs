@@ -202,7 +202,7 @@ fn shipped_network_sees_the_plasticine() {
     assert_eq!(e["frames"], 10);
     let p = e["vs_oracle"]["plasticine_iou"].as_f64().unwrap();
     let plane = e["vs_oracle"]["plane_iou"].as_f64().unwrap();
-    // The acceptance level of issue #7 (0.70); on its own held-out episodes it scores 0.89.
+    // The acceptance level of issue #7 (0.70); on its own held-out episodes it scores 0.91.
     assert!(p > 0.7, "plasticine IoU {p}: {e}");
     assert!(plane > 0.95, "plane IoU {plane}: {e}");
 }
