@@ -297,16 +297,18 @@ pub struct Refined {
 
 /// L-BFGS from `start` for at most `iterations` iterations or until `deadline`, through the
 /// rollout of `problem`; the best parameters any evaluation saw (the line search may end on a
-/// worse one).
+/// worse one). `rest_loss` is `problem`'s [`Problem::rest_loss`], which scales the objective:
+/// the caller computes it once for all its starts (and its stop rule).
 pub fn refine(
     problem: &Problem<'_>,
     start: &GripParams,
+    rest_loss: f64,
     iterations: u64,
     deadline: Instant,
 ) -> Result<Refined> {
     let t0 = Instant::now();
     let start = problem.bounds.clamp(*start);
-    let scale = problem.rest_loss()?.max(1e-9);
+    let scale = rest_loss.max(1e-9);
     let timing = RefCell::new(Timing::default());
     let best = RefCell::new(None);
     let objective = Objective {
@@ -374,20 +376,24 @@ pub struct Plan {
 }
 
 /// Refines each of `starts` in turn (each gets an equal share of what is left of the budget)
-/// and keeps the best.
-pub fn plan(problem: &Problem<'_>, starts: &[GripParams], opts: PlanOptions) -> Result<Plan> {
+/// and keeps the best. `rest_loss`: `problem`'s [`Problem::rest_loss`], as for [`refine`].
+pub fn plan(
+    problem: &Problem<'_>,
+    rest_loss: f64,
+    starts: &[GripParams],
+    opts: PlanOptions,
+) -> Result<Plan> {
     if starts.is_empty() {
         return Err(PlanError::Input("no start to plan from".into()));
     }
     let t0 = Instant::now();
     let end = t0 + Duration::from_secs_f64(opts.budget.max(0.0));
-    let rest_loss = problem.rest_loss()?;
     let mut best: Option<Refined> = None;
     let mut timing = Timing::default();
     for (i, s) in starts.iter().enumerate() {
         let now = Instant::now();
         let share = end.saturating_duration_since(now) / (starts.len() - i) as u32;
-        let r = refine(problem, s, opts.iterations, now + share)?;
+        let r = refine(problem, s, rest_loss, opts.iterations, now + share)?;
         timing.add(&r.timing);
         if best.is_none_or(|b| r.loss < b.loss) {
             best = Some(r);

@@ -295,9 +295,11 @@ fn mpc_recovers_a_grip_from_its_own_prediction() {
         (0.5..2.0).contains(&(gx / fx)),
         "autodiff {gx} vs finite differences {fx}"
     );
+    let rest = problem.rest_loss().unwrap();
     let r = refine(
         &problem,
         &start,
+        rest,
         20,
         std::time::Instant::now() + std::time::Duration::from_secs(30),
     )
@@ -310,7 +312,7 @@ fn mpc_recovers_a_grip_from_its_own_prediction() {
     );
     assert!(r.timing.evaluations > 1 && r.timing.backward > 0.0);
     // A deadline already passed still scores the start, and stops there.
-    let r0 = refine(&problem, &start, 20, std::time::Instant::now()).unwrap();
+    let r0 = refine(&problem, &start, rest, 20, std::time::Instant::now()).unwrap();
     assert_eq!(r0.timing.evaluations, 1);
     assert!(
         r0.grip

@@ -561,6 +561,7 @@ impl Loop<'_> {
             // A grip no longer helps when the last one moved the observed state away from the
             // goal (by the planner's own loss): the model's predictions do not hold there, and
             // grips planned on them drift further (docs/RESULTS.md, "Closed-loop shaping").
+            // The planners reuse it (their objective's scale and what a grip must beat).
             let observed = problem.rest_loss()?;
             if let Some(before) = records.last().map(|r| r.rest_loss)
                 && observed > before
@@ -572,7 +573,7 @@ impl Loop<'_> {
                 break;
             }
             let planned = match variant {
-                Variant::Robocraft => robocraft_plan(&problem, &b, args, t0, &mut rng)?,
+                Variant::Robocraft => robocraft_plan(&problem, observed, &b, args, t0, &mut rng)?,
                 _ => {
                     let s = starts(
                         &obs.state,
@@ -584,6 +585,7 @@ impl Loop<'_> {
                     )?;
                     plan(
                         &problem,
+                        observed,
                         &s,
                         PlanOptions {
                             iterations: args.iterations,
@@ -668,6 +670,7 @@ impl Loop<'_> {
 /// best sample, in the same budget.
 fn robocraft_plan(
     problem: &Problem<'_>,
+    rest_loss: f64,
     b: &Bounds,
     args: &ShapeArgs,
     t0: Instant,
@@ -697,13 +700,13 @@ fn robocraft_plan(
         rounds: 2,
     };
     let (best, _) = cem(problem, search, end, rng, &mut timing)?;
-    let r = refine(problem, &best, args.iterations, end)?;
+    let r = refine(problem, &best, rest_loss, args.iterations, end)?;
     timing.add(&r.timing);
     timing.close(t0);
     Ok(clayform_plan::mpc::Plan {
         grip: r.grip,
         loss: r.loss,
-        rest_loss: problem.rest_loss()?,
+        rest_loss,
         starts: 1,
         timing,
     })
