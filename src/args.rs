@@ -152,6 +152,10 @@ pub struct GenerateArgs {
     /// Exact depth: no sensor noise or dropouts.
     #[arg(long)]
     pub no_noise: bool,
+    /// A TOML file with a `[generate]` section that replaces the scene's: other grips on the
+    /// same scene (e.g. configs/stamp-pinches.toml).
+    #[arg(long, value_name = "FILE")]
+    pub generate: Option<PathBuf>,
 }
 
 /// `clayform verify DIR`.
@@ -330,9 +334,10 @@ pub const VARIANTS: [&str; 5] = ["ours", "no-cnn", "no-dcd", "robocraft", "roboc
 /// `clayform train dynamics --data DIR --variant V --out FILE`.
 #[derive(Debug, clap::Args)]
 pub struct TrainDynamicsArgs {
-    /// Dataset directory (generated, with `clayform occgt` run on it).
-    #[arg(long)]
-    pub data: PathBuf,
+    /// Dataset directory (generated, with `clayform occgt` run on it); repeat to train on
+    /// several of one scene, each split by `--holdout`.
+    #[arg(long, required = true)]
+    pub data: Vec<PathBuf>,
     /// ours (occupancy states, 3D CNN + GNN), no-cnn, no-dcd, robocraft (crop states, GNN),
     /// robocook (surface states, GNN).
     #[arg(long, value_parser = VARIANTS)]
@@ -346,6 +351,10 @@ pub struct TrainDynamicsArgs {
     /// Continue from FILE.ckpt.
     #[arg(long)]
     pub resume: bool,
+    /// Start from the weights of this trained model of the same variant (fine-tuning; a fresh
+    /// optimizer, no GNN warm-up unless `--gnn-warmup` asks for one).
+    #[arg(long, value_name = "FILE", conflicts_with = "resume")]
+    pub init: Option<PathBuf>,
     /// Epochs (default: the preset's).
     #[arg(long)]
     pub epochs: Option<usize>,
@@ -526,7 +535,8 @@ pub struct ShapeArgs {
     /// evaluation starts that would end past it, by the mean of those before.
     #[arg(long, default_value_t = 1.0)]
     pub plan_budget: f64,
-    /// Starts of the L-BFGS (the shape-based one and variations of it).
+    /// Starts of the L-BFGS: the shape-based initialization's lines (the costliest two slabs,
+    /// then those along x and along y), then variations of the first.
     #[arg(long, default_value_t = 3)]
     pub starts: usize,
     /// L-BFGS iterations per start.

@@ -112,6 +112,93 @@ fn train_resume_and_eval() {
     assert_eq!(j["episodes"], serde_json::json!([2]));
     assert!(d.join("eval_dynamics.png").is_file());
 
+    // Fine-tuning `ours` on that dataset and a second one of other grips (drawn by a
+    // `--generate` section on the same scene): the model keeps its configuration, and what
+    // it has seen of either dataset is left out of their evaluations.
+    let d2 = tmp("ds2");
+    let section = tmp("pinches.toml");
+    std::fs::write(
+        &section,
+        "[generate]\ngrips = 1\noffset = 0.15\ntip_height = [0.3, 0.6]\npenetration = [0.01, 0.02]\n",
+    )
+    .unwrap();
+    let scene = d.with_file_name("one-grip.toml");
+    common::one_grip_dataset_with(&d2, 2, 5, &["--generate", s(&section)]);
+    let recorded = std::fs::read_to_string(d2.join("scene.toml")).unwrap();
+    let recorded: toml::Table = recorded.parse().unwrap();
+    assert_eq!(recorded["generate"]["offset"].as_float(), Some(0.15));
+    assert_eq!(
+        recorded["object"]["size"],
+        scene_value(&scene, "object", "size")
+    );
+    ok(&run(&["occgt", s(&d2), "--every", "5"]));
+    let tuned_dir = tmp("tuned");
+    let tuned = tuned_dir.join("dyn-ours.mpk");
+    let log = train(
+        &d,
+        "ours",
+        &tuned,
+        &[
+            "--data",
+            s(&d2),
+            "--init",
+            s(&out),
+            "--epochs",
+            "1",
+            "--holdout",
+            "0.3",
+        ],
+    );
+    let text = String::from_utf8_lossy(&log.stderr).into_owned();
+    ok(&log);
+    // Two and one training episodes of one grip; no warm-up for a trained model.
+    assert!(
+        text.contains("3 training episodes, 2 held out; 3 grips"),
+        "{text}"
+    );
+    assert!(text.contains("(0 of GNN warm-up)"), "{text}");
+    let held = |data: &Path| {
+        ok(&run(&[
+            "eval",
+            "dynamics",
+            "--data",
+            s(data),
+            "--models",
+            s(&tuned_dir),
+            "--json",
+        ]))["episodes"]
+            .clone()
+    };
+    assert_eq!(held(&d), serde_json::json!([2]));
+    assert_eq!(held(&d2), serde_json::json!([1]));
+    let err = one_line_error(&train(
+        &d,
+        "no-cnn",
+        &tuned_dir.join("dyn-no-cnn.mpk"),
+        &["--init", s(&out), "--epochs", "1"],
+    ));
+    assert!(err.contains("`ours` model, not `no-cnn`"), "{err}");
+    let err = one_line_error(&train(
+        &d,
+        "ours",
+        &tuned,
+        &["--data", s(&d2), "--data", s(&d2), "--epochs", "1"],
+    ));
+    assert!(err.contains("given twice"), "{err}");
+    let err = one_line_error(&run(&[
+        "generate",
+        "--scene",
+        s(&scene),
+        "--generate",
+        s(&scene),
+        "--episodes",
+        "1",
+        "--out",
+        s(&tmp("never")),
+    ]));
+    assert!(err.contains("only a [generate] section"), "{err}");
+    let _ = std::fs::remove_dir_all(&d2);
+
     // Files that are not what their names say.
     let bad = tmp("bad");
     std::fs::create_dir_all(&bad).unwrap();
@@ -139,4 +226,10 @@ fn train_resume_and_eval() {
     let err = one_line_error(&train(&bad, "ours", &out, &[]));
     assert!(err.contains("not a dataset"), "{err}");
     let _ = std::fs::remove_dir_all(d);
+}
+
+/// The value at `table.key` of the TOML file `path`.
+fn scene_value(path: &Path, table: &str, key: &str) -> toml::Value {
+    let t: toml::Table = std::fs::read_to_string(path).unwrap().parse().unwrap();
+    t[table][key].clone()
 }

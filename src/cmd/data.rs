@@ -9,7 +9,12 @@ use crate::{progress, scenes};
 
 /// Generates (a shard of) a dataset.
 pub fn generate(args: GenerateArgs) -> anyhow::Result<()> {
-    let (text, path) = scenes::load_text(&args.scene).context("--scene")?;
+    let (mut text, path) = scenes::load_text(&args.scene).context("--scene")?;
+    if let Some(g) = &args.generate {
+        let over = std::fs::read_to_string(g)
+            .with_context(|| format!("--generate {}: cannot read it", g.display()))?;
+        text = clayform_data::GenerateConfig::replace_in(&text, &path, &over, g)?;
+    }
     let spec = DatasetSpec::new(
         text,
         &path,

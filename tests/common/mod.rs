@@ -67,6 +67,11 @@ pub fn refused(cmd: &str, args: &[&str], out: &Path, want: &str) {
 /// A fresh dataset in `dir` of `episodes` one-grip episodes of the tabletop scene, 160 × 120
 /// views, seed 4 (the scene file goes beside it as `one-grip.toml`).
 pub fn one_grip_dataset(dir: &Path, episodes: usize) {
+    one_grip_dataset_with(dir, episodes, 4, &[]);
+}
+
+/// [`one_grip_dataset`] with another seed and further `generate` arguments.
+pub fn one_grip_dataset_with(dir: &Path, episodes: usize, seed: u64, extra: &[&str]) {
     let _ = std::fs::remove_dir_all(dir);
     let scene = dir.with_file_name("one-grip.toml");
     let text = std::fs::read_to_string(concat!(
@@ -76,8 +81,8 @@ pub fn one_grip_dataset(dir: &Path, episodes: usize) {
     .unwrap()
     .replace("grips = 3", "grips = 1");
     std::fs::write(&scene, text).unwrap();
-    let n = episodes.to_string();
-    ok(&run(&[
+    let (n, seed) = (episodes.to_string(), seed.to_string());
+    let mut args = vec![
         "generate",
         "--scene",
         s(&scene),
@@ -86,8 +91,10 @@ pub fn one_grip_dataset(dir: &Path, episodes: usize) {
         "--resolution",
         "160x120",
         "--seed",
-        "4",
+        &seed,
         "--out",
         s(dir),
-    ]));
+    ];
+    args.extend_from_slice(extra);
+    ok(&run(&args));
 }

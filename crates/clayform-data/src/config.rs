@@ -71,6 +71,46 @@ impl GenerateConfig {
         Ok(s.generate)
     }
 
+    /// The scene text `scene` with its `[generate]` section replaced by the one in `text`
+    /// (a file holding only that section, read from `path`): how a dataset of other grips is
+    /// drawn from the same scene without a second copy of it. The result is the scene file
+    /// the dataset records (comments are not kept).
+    pub fn replace_in(scene: &str, scene_path: &Path, text: &str, path: &Path) -> Result<String> {
+        // Validates the section, and names `path` in its errors.
+        GenerateConfig::from_toml(text, path)?;
+        let parse = |t: &str, p: &Path| {
+            t.parse::<toml::Table>().map_err(|e| DataError::Config {
+                path: p.to_path_buf(),
+                key: "toml".into(),
+                message: e.message().replace('\n', " "),
+            })
+        };
+        let mut table = parse(scene, scene_path)?;
+        let over = parse(text, path)?;
+        if let Some(k) = over.keys().find(|k| *k != "generate") {
+            return Err(DataError::Config {
+                path: path.to_path_buf(),
+                key: k.clone(),
+                message: "only a [generate] section may replace the scene's".into(),
+            });
+        }
+        match over.get("generate") {
+            Some(g) => table.insert("generate".into(), g.clone()),
+            None => {
+                return Err(DataError::Config {
+                    path: path.to_path_buf(),
+                    key: "generate".into(),
+                    message: "no [generate] section".into(),
+                });
+            }
+        };
+        toml::to_string(&table).map_err(|e| DataError::Config {
+            path: scene_path.to_path_buf(),
+            key: "toml".into(),
+            message: e.to_string(),
+        })
+    }
+
     /// Checks every value.
     pub fn validate(&self, path: &Path) -> Result<()> {
         let err = |key: &str, message: String| DataError::Config {
@@ -131,5 +171,26 @@ mod tests {
             e.contains("s.toml: line 2") && e.contains("unknown field"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn a_generate_file_replaces_only_the_scenes_section() {
+        let scene = "name = \"s\"\n[generate]\ngrips = 3\noffset = 0.5\n[grid]\ndx = 0.003\n";
+        let (sp, gp) = (Path::new("s.toml"), Path::new("g.toml"));
+        let t = GenerateConfig::replace_in(scene, sp, "[generate]\ngrips = 8\n", gp).unwrap();
+        let g = GenerateConfig::from_toml(&t, sp).unwrap();
+        // The file's section whole: keys it leaves out take the defaults, not the scene's.
+        assert_eq!((g.grips, g.offset), (8, GenerateConfig::default().offset));
+        let table: toml::Table = t.parse().unwrap();
+        assert_eq!(table["name"].as_str(), Some("s"));
+        assert_eq!(table["grid"]["dx"].as_float(), Some(0.003));
+        let e = GenerateConfig::replace_in(scene, sp, "[grid]\ndx = 1.0\n", gp)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("g.toml: grid: only a [generate]"), "{e}");
+        let e = GenerateConfig::replace_in(scene, sp, "[generate]\ngrips = 0\n", gp)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("g.toml: generate.grips"), "{e}");
     }
 }

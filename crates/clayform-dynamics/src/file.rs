@@ -71,6 +71,24 @@ pub struct TrainingRecord {
     /// it: none).
     #[serde(default)]
     pub gnn_warmup: usize,
+    /// Datasets trained on besides `dataset` (several `--data`, or those of the model it was
+    /// initialised from), so that an evaluation leaves out every episode the model has seen.
+    #[serde(default)]
+    pub more_data: Vec<DatasetUse>,
+    /// The model file whose weights training started from (`--init`), if any.
+    #[serde(default)]
+    pub init: Option<String>,
+}
+
+/// Episodes of one dataset a model trained on.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DatasetUse {
+    /// The dataset directory.
+    pub dataset: String,
+    /// sha256 of its `dataset.json`.
+    pub dataset_sha256: String,
+    /// Episodes trained on.
+    pub train_episodes: Vec<usize>,
 }
 
 fn constant() -> String {
@@ -78,6 +96,30 @@ fn constant() -> String {
 }
 
 impl TrainingRecord {
+    /// Every dataset trained on, `dataset` first.
+    pub fn datasets(&self) -> Vec<DatasetUse> {
+        let mut all = vec![DatasetUse {
+            dataset: self.dataset.clone(),
+            dataset_sha256: self.dataset_sha256.clone(),
+            train_episodes: self.train_episodes.clone(),
+        }];
+        all.extend(self.more_data.iter().cloned());
+        all
+    }
+
+    /// The episodes trained on of the dataset whose `dataset.json` hashes to `sha256`.
+    pub fn trained_on(&self, sha256: &str) -> Vec<usize> {
+        let mut e: Vec<usize> = self
+            .datasets()
+            .iter()
+            .filter(|d| d.dataset_sha256 == sha256)
+            .flat_map(|d| d.train_episodes.iter().copied())
+            .collect();
+        e.sort_unstable();
+        e.dedup();
+        e
+    }
+
     /// Adam's learning rate in `epoch` (0-based) of `epochs`, by the record's schedule. (150
     /// epochs down the cosine lowered `no-cnn`'s loss by a third; docs/RESULTS.md.)
     pub fn learning_rate_at(&self, epoch: usize) -> f64 {
@@ -226,5 +268,29 @@ mod tests {
             ..TrainingRecord::default()
         };
         assert_eq!(old.learning_rate_at(7), 1e-3);
+    }
+
+    #[test]
+    fn trained_on_gathers_a_datasets_episodes_from_every_entry() {
+        let use_of = |sha: &str, e: Vec<usize>| DatasetUse {
+            dataset: format!("data/{sha}"),
+            dataset_sha256: sha.into(),
+            train_episodes: e,
+        };
+        let r = TrainingRecord {
+            dataset_sha256: "a".into(),
+            train_episodes: vec![0, 1],
+            more_data: vec![use_of("b", vec![0, 4]), use_of("a", vec![1, 2])],
+            ..TrainingRecord::default()
+        };
+        assert_eq!(r.trained_on("a"), vec![0, 1, 2]);
+        assert_eq!(r.trained_on("b"), vec![0, 4]);
+        assert!(r.trained_on("c").is_empty());
+        assert_eq!(r.datasets().len(), 3);
+        // Files written before `more_data` read as one dataset.
+        let old: TrainingRecord =
+            serde_json::from_str(r#"{"command":"c","dataset":"d","dataset_sha256":"a","train_episodes":[3],"preset":"cpu","epochs":1,"epochs_done":1,"learning_rate":0.001,"horizon":1,"dcd_alpha":1.0,"dcd_lambda":0.1,"seed":0,"loss_history":[],"seconds":0.0}"#)
+                .unwrap();
+        assert_eq!((old.trained_on("a"), old.init), (vec![3], None));
     }
 }

@@ -45,8 +45,24 @@ fn centroid(p: &[Point]) -> Point {
 }
 
 /// The initial grip that moves `state` toward `goal`; `None` when nothing of the state lies
-/// outside the goal (no grip is needed).
+/// outside the goal (no grip is needed). The first of [`shape_based_candidates`].
 pub fn shape_based(state: &[Point], goal: &[Point], p: InitParams) -> Result<Option<InitialGrip>> {
+    Ok(shape_based_candidates(state, goal, p)?.into_iter().next())
+}
+
+/// The grips of the shape-based initialization, best first: the line through the two
+/// costliest slabs of either branch, then the line through the two costliest slabs along x
+/// and that along y (the caption's reading of Fig. 6e, a pair "from two branches
+/// respectively"), where they differ from the first. Where the goal is symmetric the slabs'
+/// costs tie, and the first grip depends on which tie sampling noise breaks (a slab along x
+/// and one along y: a diagonal, off-centre squeeze); the per-branch lines squeeze across the
+/// middle instead, which is what building up a centred stamp needs. Empty when nothing of
+/// the state lies outside the goal.
+pub fn shape_based_candidates(
+    state: &[Point],
+    goal: &[Point],
+    p: InitParams,
+) -> Result<Vec<InitialGrip>> {
     if state.is_empty() || goal.is_empty() {
         return Err(PlanError::Input("empty state or goal".into()));
     }
@@ -68,7 +84,7 @@ pub fn shape_based(state: &[Point], goal: &[Point], p: InitParams) -> Result<Opt
         })
         .collect();
     if rest.len() < 2 {
-        return Ok(None);
+        return Ok(Vec::new());
     }
     // The slabs: m along x, then m along y, over the aligned state's extent.
     let (lo, hi) = aligned.iter().fold(
@@ -90,9 +106,11 @@ pub fn shape_based(state: &[Point], goal: &[Point], p: InitParams) -> Result<Opt
         cost[slab(q, 0)] += d;
         cost[p.m + slab(q, 1)] += d;
     }
-    let mut order: Vec<usize> = (0..2 * p.m).collect();
-    order.sort_by(|&a, &b| cost[b].total_cmp(&cost[a]).then(a.cmp(&b)));
-    let (r1, r2) = (order[0], order[1]);
+    let costliest = |regions: std::ops::Range<usize>| -> (usize, usize) {
+        let mut order: Vec<usize> = regions.collect();
+        order.sort_by(|&a, &b| cost[b].total_cmp(&cost[a]).then(a.cmp(&b)));
+        (order[0], order[1])
+    };
     let in_region = |q: &Point, r: usize| {
         if r < p.m {
             slab(q, 0) == r
@@ -104,32 +122,54 @@ pub fn shape_based(state: &[Point], goal: &[Point], p: InitParams) -> Result<Opt
     let members = |pts: &[Point], r: usize| -> Vec<Point> {
         pts.iter().copied().filter(|q| in_region(q, r)).collect()
     };
-    let (s1, s2) = (members(&rest, r1), members(&rest, r2));
-    let (g1, g2) = (members(goal, r1), members(goal, r2));
-    if s1.is_empty() || s2.is_empty() {
-        return Ok(None);
+    let grip = |(r1, r2): (usize, usize)| -> Option<InitialGrip> {
+        let (s1, s2) = (members(&rest, r1), members(&rest, r2));
+        let (g1, g2) = (members(goal, r1), members(goal, r2));
+        if s1.is_empty() || s2.is_empty() {
+            return None;
+        }
+        let (c1, c2) = (centroid(&s1), centroid(&s2));
+        let axis = c2 - c1;
+        let len = axis.norm();
+        if len < 1e-9 {
+            return None;
+        }
+        let u = axis / len;
+        // The goal's centres in the two slabs (the state's where the goal has none there).
+        let (m1, m2) = (
+            if g1.is_empty() { c1 } else { centroid(&g1) },
+            if g2.is_empty() { c2 } else { centroid(&g2) },
+        );
+        let mid = Point::from((m1.coords + m2.coords) / 2.0);
+        let centre = c1 + u * (mid - c1).dot(&u);
+        // The fingers close to where the goal's material ends along the axis.
+        let l = ((m2 - m1).dot(&u)).abs().max(p.min_width);
+        let rz = u.y.atan2(u.x).rem_euclid(std::f64::consts::PI);
+        Some(InitialGrip {
+            centre: centre - shift,
+            rz,
+            l,
+        })
+    };
+    let pairs = [
+        costliest(0..2 * p.m),
+        costliest(0..p.m),
+        costliest(p.m..2 * p.m),
+    ];
+    let mut out: Vec<InitialGrip> = Vec::new();
+    for (i, &pair) in pairs.iter().enumerate() {
+        if pairs[..i]
+            .iter()
+            .any(|&q| q == pair || q == (pair.1, pair.0))
+        {
+            continue;
+        }
+        // Without the overall pair's grip there is none to offer.
+        match grip(pair) {
+            Some(g) => out.push(g),
+            None if i == 0 => return Ok(Vec::new()),
+            None => {}
+        }
     }
-    let (c1, c2) = (centroid(&s1), centroid(&s2));
-    let axis = c2 - c1;
-    let len = axis.norm();
-    if len < 1e-9 {
-        return Ok(None);
-    }
-    let u = axis / len;
-    // The goal's centres in the two slabs (the state's where the goal has none there).
-    let (m1, m2) = (
-        if g1.is_empty() { c1 } else { centroid(&g1) },
-        if g2.is_empty() { c2 } else { centroid(&g2) },
-    );
-    let mid = Point::from((m1.coords + m2.coords) / 2.0);
-    let centre = c1 + u * (mid - c1).dot(&u);
-    // The fingers close to where the goal's material ends along the axis.
-    let l = ((m2 - m1).dot(&u)).abs().max(p.min_width);
-    let mut rz = u.y.atan2(u.x);
-    rz = rz.rem_euclid(std::f64::consts::PI);
-    Ok(Some(InitialGrip {
-        centre: centre - shift,
-        rz,
-        l,
-    }))
+    Ok(out)
 }

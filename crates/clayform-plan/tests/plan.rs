@@ -3,7 +3,7 @@
 
 use clayform_geom::Point;
 use clayform_plan::goal::{Placement, Silhouette, extruded, stamp};
-use clayform_plan::init::{InitParams, shape_based};
+use clayform_plan::init::{InitParams, shape_based, shape_based_candidates};
 
 const PLACE: Placement = Placement {
     size: 0.07,
@@ -344,4 +344,33 @@ fn mpc_recovers_a_grip_from_its_own_prediction() {
     let now = std::time::Instant::now();
     clayform_plan::mpc::cem(&problem, c, now, &mut rng, &mut t).unwrap();
     assert_eq!(t.evaluations, 1);
+}
+
+#[test]
+fn per_branch_candidates_squeeze_across_the_middle_of_a_symmetric_goal() {
+    let p = InitParams {
+        m: 3,
+        near: 0.003,
+        min_width: 0.017,
+    };
+    // A centred square goal inside a centred block: the outer slabs' costs tie.
+    let state = block(0.06, 0.06, [0.0, 0.0]);
+    let goal = block(0.03, 0.03, [0.0, 0.0]);
+    let c = shape_based_candidates(&state, &goal, p).unwrap();
+    assert_eq!(c[0], shape_based(&state, &goal, p).unwrap().unwrap());
+    // Along x and along y, through the middle, the fingers closing to the goal's slabs.
+    let across = |rz: f64| {
+        c.iter().any(|g| {
+            let d = (g.rz - rz).abs();
+            d.min(std::f64::consts::PI - d) < 1e-6
+                && g.centre.x.hypot(g.centre.y) < 1e-3
+                && g.l < 0.06
+        })
+    };
+    assert!(across(0.0) && across(std::f64::consts::FRAC_PI_2), "{c:?}");
+    assert!(
+        shape_based_candidates(&state, &state, p)
+            .unwrap()
+            .is_empty()
+    );
 }

@@ -19,7 +19,7 @@ use clayform_geom::metrics::{DcdParams, LossWeights, SetDistances, distances};
 use clayform_geom::{GridSpec, Point, farthest_points};
 use clayform_occgt::OccGtConfig;
 use clayform_plan::goal::{Placement, stamp_heights};
-use clayform_plan::init::{InitParams, shape_based};
+use clayform_plan::init::{InitParams, InitialGrip, shape_based_candidates};
 use clayform_plan::mpc::{
     Bounds, Cem, GripParams, PlanOptions, Problem, Timing, cem, plan, refine,
 };
@@ -153,7 +153,7 @@ fn starts(
         return Ok((0..n.max(1)).map(|_| draw(rng)).collect());
     }
     let mid_z = 0.5 * (b.lo[2] + b.hi[2]);
-    let init = shape_based(
+    let init = shape_based_candidates(
         state,
         goal,
         InitParams {
@@ -162,16 +162,19 @@ fn starts(
             min_width: b.lo[4],
         },
     )?;
-    let Some(g) = init else {
+    if init.is_empty() {
         return Ok((0..n.max(1)).map(|_| draw(rng)).collect());
-    };
-    let base = b.clamp([g.centre.x, g.centre.y, mid_z, g.rz, g.l]);
-    let mut out = vec![base];
-    // Variations: the same line squeezed harder and softer, and turned a little.
+    }
+    let start = |g: &InitialGrip| b.clamp([g.centre.x, g.centre.y, mid_z, g.rz, g.l]);
+    let base = start(&init[0]);
+    // The per-branch lines next (across the middle where the goal is symmetric), then
+    // variations: the first line squeezed harder and softer, and turned a little.
+    let mut out: Vec<GripParams> = init.iter().map(start).collect();
     let tweaks = [(0.0, 0.7), (0.0, 1.4), (0.3, 1.0), (-0.3, 1.0)];
-    for &(drz, sl) in tweaks.iter().take(n.saturating_sub(1)) {
+    for &(drz, sl) in &tweaks {
         out.push(b.clamp([base[0], base[1], base[2], base[3] + drz, base[4] * sl]));
     }
+    out.truncate(n.max(1));
     Ok(out)
 }
 

@@ -1,39 +1,36 @@
-//! `clayform train dynamics` and `clayform eval dynamics`: the dataset's grips turned into
-//! step sequences of each variant's states, training with checkpoints, and the table of
-//! Tables II–III.
+//! `clayform train dynamics` and `clayform eval dynamics`: training with checkpoints, and the
+//! table of Tables II–III, on the step sequences `dataset` reads.
 
-use std::collections::{BTreeMap, BTreeSet, HashMap};
-use std::path::{Path, PathBuf};
+mod dataset;
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
 use std::time::Instant;
 
-use anyhow::Context;
 use burn::optim::AdamConfig;
 use burn::tensor::Device;
-use clayform_data::EpisodeRecord;
 use clayform_data::layout::*;
-use clayform_data::manifest::{read_json, sha256_hex};
-use clayform_dynamics::file::{self, TrainingRecord};
-use clayform_dynamics::sequence::{before_first, step_frames};
-use clayform_dynamics::states::{ADVECT_NEIGHBOURS, advect, correspond, finger_nodes};
+use clayform_dynamics::file::{self, DatasetUse, TrainingRecord};
+use clayform_dynamics::states::{ADVECT_NEIGHBOURS, advect};
 use clayform_dynamics::train::{
     Evaluation, TrainOptions, epoch_samples, evaluate, evaluate_predictions, evaluate_static,
     train_step,
 };
-use clayform_dynamics::{Dynamics, DynamicsConfig, GripSequence, StateMethod, Variant, Voxels};
-use clayform_geom::io::npy::{read_array_shaped, read_points, write_points_f32};
+use clayform_dynamics::{Dynamics, DynamicsConfig, GripSequence, StateMethod, Variant};
+use clayform_geom::io::npy::read_points;
 use clayform_geom::metrics::DcdParams;
-use clayform_geom::{Camera, GridSpec, Point, farthest_points};
-use clayform_occgt::OccGtConfig;
+use clayform_geom::{GridSpec, Point};
 use rayon::prelude::*;
 
-use super::occgt::{Job, load_manifest, scaled_alpha, scene_text, state_of};
+use super::occgt::scaled_alpha;
 use super::training::{
-    checkpoint_path, command_line, loss_png_path, optimizer_state, resumed_optimizer, split,
+    checkpoint_path, command_line, loss_png_path, optimizer_state, resumed_optimizer,
     write_loss_png,
 };
 use crate::args::{EvalDynamicsArgs, TrainDynamicsArgs};
 use crate::preview::{Panel, write_panels};
 use crate::progress;
+use dataset::{Dataset, Targets, TrainingSet, open, open_training_sets, sequences};
 
 /// A preset's sizes.
 struct Preset {
@@ -77,296 +74,6 @@ fn preset(name: &str) -> Preset {
     }
 }
 
-/// A dataset opened for the dynamics: what every frame's states need.
-struct Dataset {
-    dir: PathBuf,
-    episodes: Vec<usize>,
-    records: HashMap<usize, EpisodeRecord>,
-    cameras: Vec<Camera>,
-    upper: Vec<usize>,
-    cfg: OccGtConfig,
-    scene: clayform_sim::Scene,
-    /// sha256 of dataset.json: which dataset a model was trained on.
-    sha256: String,
-}
-
-fn open(dir: &Path) -> anyhow::Result<Dataset> {
-    let manifest = load_manifest(dir)?;
-    let (text, scene_path) = scene_text(dir, &None)?;
-    let cfg = OccGtConfig::from_toml(&text, &scene_path)?;
-    let scene = clayform_sim::Scene::from_toml(&text, &scene_path)?;
-    let cameras: Vec<Camera> = manifest.cameras.iter().map(|c| c.camera()).collect();
-    let upper = (0..cameras.len())
-        .filter(|&c| cameras[c].centre().z > 0.0)
-        .collect();
-    let mut episodes = Vec::new();
-    let mut records = HashMap::new();
-    for ep in &manifest.episodes {
-        let e = parse_episode_name(&ep.name)
-            .with_context(|| format!("{}: episode `{}`", dir.display(), ep.name))?;
-        let record: EpisodeRecord = read_json(&dir.join(&ep.name).join(EPISODE_JSON))?;
-        episodes.push(e);
-        records.insert(e, record);
-    }
-    episodes.sort_unstable();
-    let ds_json = dir.join(DATASET_JSON);
-    let sha256 =
-        sha256_hex(&std::fs::read(&ds_json).with_context(|| format!("{}", ds_json.display()))?);
-    Ok(Dataset {
-        dir: dir.to_path_buf(),
-        episodes,
-        records,
-        cameras,
-        upper,
-        cfg,
-        scene,
-        sha256,
-    })
-}
-
-impl Dataset {
-    fn frame_dir(&self, e: usize, f: usize) -> PathBuf {
-        self.dir.join(episode_name(e)).join(frame_dir(f))
-    }
-
-    fn job(&self, e: usize, f: usize) -> anyhow::Result<Job> {
-        let record = &self.records[&e];
-        let ff = record
-            .frames
-            .iter()
-            .find(|x| x.frame == f)
-            .with_context(|| format!("{}: no frame {f}", episode_name(e)))?;
-        Ok(Job {
-            episode: episode_name(e),
-            frame: f,
-            fingers: record.fingers(ff),
-        })
-    }
-
-    /// One frame's class grid (`occ_gt.npy`).
-    fn classes(&self, e: usize, f: usize) -> anyhow::Result<Vec<u8>> {
-        let path = self.frame_dir(e, f).join(OCC_GT);
-        if !path.is_file() {
-            anyhow::bail!(
-                "{}: missing (run `clayform occgt {} --every 5` first)",
-                path.display(),
-                self.dir.display()
-            );
-        }
-        let dims = GridSpec::occupancy().dims.map(Some);
-        Ok(read_array_shaped::<u8>(&path, &dims)?.data)
-    }
-
-    /// One frame's `k`-point state by `method` (`Occupancy`: from the frame's `classes`); the
-    /// point-cloud methods' (seconds a frame) are cached next to the frame's images as
-    /// `state_METHOD.npy`.
-    fn state(
-        &self,
-        e: usize,
-        f: usize,
-        method: StateMethod,
-        k: usize,
-        classes: Option<&[u8]>,
-    ) -> anyhow::Result<Vec<Point>> {
-        let job = self.job(e, f)?;
-        let name = method.name();
-        if method == StateMethod::Occupancy {
-            let classes = classes.expect("the occupancy is read for occupancy states");
-            return clayform_occgt::state::occupancy_state(&GridSpec::occupancy(), classes, k)
-                .with_context(|| format!("{} frame {f}", job.episode));
-        }
-        let cache = self.frame_dir(e, f).join(format!("state_{name}.npy"));
-        if cache.is_file()
-            && let Ok(p) = read_points(&cache)
-            && p.len() == k
-        {
-            return Ok(p);
-        }
-        let raw = state_of(name, &self.dir, &job, &self.cameras, &self.upper, &self.cfg)?;
-        let points = if method == StateMethod::Crop {
-            clayform_occgt::state::crop_state(&raw, k)
-                .with_context(|| format!("{} frame {f}", job.episode))?
-        } else {
-            raw
-        };
-        let tmp = cache.with_extension("partial");
-        write_points_f32(&tmp, &points)?;
-        std::fs::rename(&tmp, &cache).with_context(|| format!("{}", cache.display()))?;
-        Ok(points)
-    }
-
-    /// The CNN's input: the frame's `classes` and their colours (`occ_gt_rgb.npy`).
-    fn voxels(&self, e: usize, f: usize, classes: &[u8]) -> anyhow::Result<Voxels> {
-        let spec = GridSpec::occupancy();
-        let [x, y, z] = spec.dims;
-        let rgb = read_array_shaped::<u8>(
-            &self.frame_dir(e, f).join(OCC_GT_RGB),
-            &[Some(x), Some(y), Some(z), Some(3)],
-        )?;
-        Ok(Voxels::from_grid(&spec, classes, Some(&rgb.data)))
-    }
-
-    fn finger_nodes(
-        &self,
-        e: usize,
-        f: usize,
-        per: usize,
-        reach: f64,
-    ) -> anyhow::Result<Vec<Point>> {
-        Ok(finger_nodes(&self.job(e, f)?.fingers, per, reach))
-    }
-}
-
-/// What a sequence's states after its first are.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Targets {
-    /// Each step's own observed state, matched to the previous one by optimal transport (what
-    /// a model sees at run time, and all a real-robot dataset has).
-    Observed,
-    /// The first step's observed state carried along by the simulator's particles
-    /// (`states::advect`): the material's true motion, for training.
-    Material,
-}
-
-impl Targets {
-    fn name(self) -> &'static str {
-        match self {
-            Targets::Observed => "observed",
-            Targets::Material => "material",
-        }
-    }
-}
-
-/// The step sequences of every grip of `episodes`, with `method`'s states (after the first,
-/// as `targets` says), the CNN's voxels if `voxels`, and the truth if `truth`.
-fn sequences(
-    ds: &Dataset,
-    episodes: &[usize],
-    method: StateMethod,
-    targets: Targets,
-    voxels: bool,
-    truth: bool,
-    config: &DynamicsConfig,
-) -> anyhow::Result<Vec<GripSequence>> {
-    let mut plan = Vec::new();
-    for &e in episodes {
-        for (g, grip) in ds.records[&e].grips.iter().enumerate() {
-            let frames = step_frames(grip.frames[0], grip.frames[1], config.stride)
-                .with_context(|| format!("{} grip {g}", episode_name(e)))?;
-            plan.push((e, g, frames));
-        }
-    }
-    let material = targets == Targets::Material;
-    // Which frames need a state of their own: with material targets, only a grip's first.
-    let observed: BTreeSet<(usize, usize)> = plan
-        .iter()
-        .flat_map(|(e, _, fs)| {
-            let n = if material { 1 } else { fs.len() };
-            fs[..n].iter().map(move |&f| (*e, f))
-        })
-        .collect();
-    let frames: BTreeSet<(usize, usize)> = plan
-        .iter()
-        .flat_map(|(e, _, fs)| fs.iter().map(move |&f| (*e, f)))
-        .collect();
-    let frames: Vec<(usize, usize)> = frames.into_iter().collect();
-    let pb = progress::bar(frames.len() as u64, &format!("{} states", method.name()));
-    struct PerFrame {
-        state: Option<Vec<Point>>,
-        voxels: Option<Voxels>,
-        truth: Option<Vec<Point>>,
-        particles: Option<Vec<Point>>,
-    }
-    let loaded: HashMap<(usize, usize), PerFrame> = frames
-        .par_iter()
-        .map(|&(e, f)| -> anyhow::Result<_> {
-            let own = observed.contains(&(e, f));
-            // One read of occ_gt.npy serves both the state and the CNN's input.
-            let classes = ((own && method == StateMethod::Occupancy) || voxels)
-                .then(|| ds.classes(e, f))
-                .transpose()?;
-            let state = own
-                .then(|| ds.state(e, f, method, config.points, classes.as_deref()))
-                .transpose()?;
-            let v = match (&classes, voxels) {
-                (Some(c), true) => Some(ds.voxels(e, f, c)?),
-                _ => None,
-            };
-            let particles = (material || truth)
-                .then(|| read_points(&ds.frame_dir(e, f).join(PARTICLES)))
-                .transpose()?;
-            let t = match (&particles, truth) {
-                (Some(p), true) => Some(farthest_points(p, config.points)?),
-                _ => None,
-            };
-            pb.inc(1);
-            let particles = particles.filter(|_| material);
-            Ok((
-                (e, f),
-                PerFrame {
-                    state,
-                    voxels: v,
-                    truth: t,
-                    particles,
-                },
-            ))
-        })
-        .collect::<anyhow::Result<_>>()?;
-    pb.finish_and_clear();
-    plan.into_iter()
-        .map(|(e, g, frames)| {
-            let get = |f: usize| &loaded[&(e, f)];
-            let states = if material {
-                let first = get(frames[0]);
-                let s0 = first.state.clone().expect("a grip's first state is loaded");
-                let p0 = first.particles.as_deref().expect("particles are loaded");
-                let later: Vec<&[Point]> = frames[1..]
-                    .iter()
-                    .map(|&f| get(f).particles.as_deref().expect("particles are loaded"))
-                    .collect();
-                let moved = advect(&s0, p0, &later, ADVECT_NEIGHBOURS)
-                    .with_context(|| format!("{} grip {g}", episode_name(e)))?;
-                std::iter::once(s0).chain(moved).collect()
-            } else {
-                correspond(
-                    frames
-                        .iter()
-                        .map(|&f| get(f).state.clone().expect("every state is loaded"))
-                        .collect(),
-                )?
-            };
-            let mut fingers = Vec::with_capacity(frames.len());
-            for (j, &f) in frames.iter().enumerate() {
-                fingers.push(if j == 0 {
-                    before_first(
-                        &ds.finger_nodes(e, f + 1, config.finger_nodes, config.finger_reach)?,
-                        &ds.finger_nodes(e, f + 2, config.finger_nodes, config.finger_reach)?,
-                    )
-                } else {
-                    ds.finger_nodes(e, f, config.finger_nodes, config.finger_reach)?
-                });
-            }
-            let seq = GripSequence {
-                episode: e,
-                grip: g,
-                states,
-                fingers,
-                voxels: frames
-                    .iter()
-                    .filter_map(|&f| get(f).voxels.clone())
-                    .collect(),
-                truth: frames
-                    .iter()
-                    .filter_map(|&f| get(f).truth.clone())
-                    .collect(),
-                frames,
-            };
-            seq.check()?;
-            Ok(seq)
-        })
-        .collect()
-}
-
 /// The symmetry of sample `n` of `epoch`: a fixed function of the seed, so that a resumed run
 /// sees what an uninterrupted one would.
 fn symmetry(seed: u64, epoch: usize, n: usize) -> usize {
@@ -381,8 +88,10 @@ fn symmetry(seed: u64, epoch: usize, n: usize) -> usize {
 /// `clayform train dynamics`.
 pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
     let variant = Variant::parse(&args.variant)?;
-    let ds = open(&args.data)?;
-    let (train_eps, held) = split(&ds.episodes, args.holdout)?;
+    let sets = open_training_sets(&args.data, args.holdout)?;
+    let uses: Vec<DatasetUse> = sets.iter().map(TrainingSet::used).collect();
+    let ds = &sets[0].ds;
+    let (train_eps, held) = (&sets[0].train, &sets[0].held);
     let p = preset(&args.preset);
     let epochs = args.epochs.unwrap_or(p.epochs);
     let dcd = DcdParams {
@@ -396,22 +105,45 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
             anyhow::bail!("{}: no checkpoint to resume from", ckpt.display());
         }
         let l = file::load(&ckpt, Some(variant), &device)?;
-        if l.training.dataset_sha256 != ds.sha256 || l.training.train_episodes != train_eps {
+        if l.training.datasets().get(..uses.len()) != Some(&uses[..]) {
             anyhow::bail!(
-                "{}: trained on another dataset or split than {} --holdout {}",
+                "{}: trained on other datasets or splits than --data {} --holdout {}",
                 ckpt.display(),
-                ds.dir.display(),
+                uses.iter()
+                    .map(|u| u.dataset.as_str())
+                    .collect::<Vec<_>>()
+                    .join(" --data "),
                 args.holdout
             );
         }
         (l.model, resumed_optimizer(&ckpt, l.optimizer)?, l.training)
     } else {
         device.seed(args.seed);
+        // Fine-tuning keeps the model's configuration and what it had seen.
+        let init = match &args.init {
+            Some(f) => {
+                let l = file::load(f, Some(variant), &device)?;
+                if l.model.config.finger_capsule != ds.scene.fingers.radius {
+                    anyhow::bail!(
+                        "--init {}: trained with {} m fingers, the data has {} m",
+                        f.display(),
+                        l.model.config.finger_capsule,
+                        ds.scene.fingers.radius
+                    );
+                }
+                Some((f.display().to_string(), l))
+            }
+            None => None,
+        };
+        let mut more_data = uses[1..].to_vec();
+        if let Some((_, l)) = &init {
+            more_data.extend(l.training.datasets());
+        }
         let record = TrainingRecord {
             // The program's own name, not the path it was started from.
             command: command_line(),
-            dataset: ds.dir.display().to_string(),
-            dataset_sha256: ds.sha256.clone(),
+            dataset: uses[0].dataset.clone(),
+            dataset_sha256: uses[0].dataset_sha256.clone(),
             train_episodes: train_eps.clone(),
             preset: args.preset.clone(),
             epochs,
@@ -433,23 +165,26 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
             .to_string(),
             augment: true,
             schedule: args.schedule.clone().unwrap_or_else(|| p.schedule.into()),
-            gnn_warmup: if variant.uses_cnn() {
-                args.gnn_warmup.unwrap_or(p.gnn_warmup)
-            } else {
-                0
+            gnn_warmup: match (variant.uses_cnn(), &init) {
+                (false, _) => 0,
+                // A trained model's propagation network needs no warm-up.
+                (true, Some(_)) => args.gnn_warmup.unwrap_or(0),
+                (true, None) => args.gnn_warmup.unwrap_or(p.gnn_warmup),
             },
+            more_data,
+            init: init.as_ref().map(|(f, _)| f.clone()),
         };
-        (
-            Dynamics::new(
+        let model = match init {
+            Some((_, l)) => l.model,
+            None => Dynamics::new(
                 DynamicsConfig {
                     finger_capsule: ds.scene.fingers.radius,
                     ..DynamicsConfig::new(variant, p.width)
                 },
                 &device,
             ),
-            AdamConfig::new().init(),
-            record,
-        )
+        };
+        (model, AdamConfig::new().init(), record)
     };
     record.epochs = epochs;
     let opts = TrainOptions {
@@ -466,20 +201,27 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
         "material" => Targets::Material,
         _ => Targets::Observed,
     };
-    let seqs = sequences(
-        &ds,
-        &train_eps,
-        variant.state_method(),
-        targets,
-        variant.uses_cnn(),
-        false,
-        &model.config,
-    )?;
+    let mut seqs = Vec::new();
+    for set in &sets {
+        seqs.extend(sequences(
+            &set.ds,
+            &set.train,
+            variant.state_method(),
+            targets,
+            variant.uses_cnn(),
+            false,
+            &model.config,
+        )?);
+    }
     eprintln!(
-        "train dynamics: {variant} on {} ({} training episodes, {} held out), {} states, {} targets, width {}, {} epochs ({} of GNN warm-up), α {:.0} λ {}",
-        ds.dir.display(),
-        train_eps.len(),
-        held.len(),
+        "train dynamics: {variant} on {} ({} training episodes, {} held out; {} grips), {} states, {} targets, width {}, {} epochs ({} of GNN warm-up), α {:.0} λ {}",
+        uses.iter()
+            .map(|u| u.dataset.as_str())
+            .collect::<Vec<_>>()
+            .join(" + "),
+        sets.iter().map(|s| s.train.len()).sum::<usize>(),
+        sets.iter().map(|s| s.held.len()).sum::<usize>(),
+        seqs.len(),
         variant.state_method().name(),
         targets.name(),
         model.config.width,
@@ -576,8 +318,7 @@ pub fn eval(args: EvalDynamicsArgs) -> anyhow::Result<()> {
     // Score on what no model saw: the episodes outside every training set of this dataset.
     let trained: BTreeSet<usize> = models
         .iter()
-        .filter(|(_, l)| l.training.dataset_sha256 == ds.sha256)
-        .flat_map(|(_, l)| l.training.train_episodes.iter().copied())
+        .flat_map(|(_, l)| l.training.trained_on(&ds.sha256))
         .collect();
     let held: Vec<usize> = ds
         .episodes
