@@ -536,7 +536,9 @@ pub struct ShapeArgs {
     #[arg(long, default_value_t = 1.0)]
     pub plan_budget: f64,
     /// Starts of the L-BFGS: the shape-based initialization's lines (the costliest two slabs,
-    /// then those along x and along y), then variations of the first.
+    /// then those along x and along y) and variations of the first; where the material to
+    /// move lies on top of the goal (a stamp), the grip across the goal's centre and
+    /// variations of it.
     #[arg(long, default_value_t = 3)]
     pub starts: usize,
     /// L-BFGS iterations per start.

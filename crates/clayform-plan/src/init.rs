@@ -173,3 +173,172 @@ pub fn shape_based_candidates(
     }
     Ok(out)
 }
+
+/// A grip across the goal's centre: the third partition, sectors about the goal's centre
+/// instead of slabs, for goals whose material gathers toward the middle (a two-layer stamp:
+/// the rim's top has to go up onto the upper layer from every side).
+///
+/// The paper's slabs along x and y only ever line up at 0° or 90° there, and a pinch across
+/// the same strip twice moves little the second time (docs/RESULTS.md, "Two-layer stamp"):
+/// the sequence that builds a stamp turns a little each grip. So the axes are `4m` lines
+/// through the centre (11.25° apart for m = 4), each scored by the points outside the goal
+/// within half a step of it on either side; the costliest gives the grip as in Fig. 6 (the
+/// line through the two halves' centres, the centre the projection of the goal's centres'
+/// midpoint, the fingers closing to the goal's centres) and, in 3D, `tip`: the goal's top
+/// under that material, so that the fingers push what lies above the goal and leave the
+/// layer below it. Two departures from the slabs, both because the goal is a volume here:
+/// the state is aligned to the goal on the plane only (it stands on the table; aligned in z,
+/// a slab's bottom under a taller goal would count as material to move), and a point is
+/// outside the goal only past the goal's own point spacing as well as `near` (300 points
+/// fill a stamp 7 mm apart, so most points inside it are 4–5 mm from the nearest).
+pub fn around_centre(
+    state: &[Point],
+    goal: &[Point],
+    p: InitParams,
+) -> Result<Option<CentredGrip>> {
+    if state.is_empty() || goal.len() < 2 {
+        return Err(PlanError::Input("empty state or goal".into()));
+    }
+    if !(3..=6).contains(&p.m) {
+        return Err(PlanError::Input(format!(
+            "m = {}: the paper uses 3 to 6",
+            p.m
+        )));
+    }
+    let gc = centroid(goal);
+    let mut shift = gc - centroid(state);
+    shift.z = 0.0;
+    let goal_index = PointIndex::new(goal);
+    let mut gaps: Vec<f64> = goal
+        .iter()
+        .filter_map(|q| goal_index.k_nearest(q, 2).get(1).map(|n| n.distance))
+        .collect();
+    gaps.sort_by(f64::total_cmp);
+    let spacing = gaps[gaps.len() / 2];
+    let outside = p.near.max(spacing);
+    let rest: Vec<(Point, f64)> = state
+        .iter()
+        .map(|q| q + shift)
+        .filter_map(|q| {
+            let d = goal_index.nearest(&q).map(|n| n.distance)?;
+            (d > outside).then_some((q, d))
+        })
+        .collect();
+    // The share of that material which lies above the goal (goal under it) rather than
+    // beside it: what tells a layer to build from a footprint to narrow.
+    let under = |q: &Point| {
+        goal.iter()
+            .any(|g| (g.x - q.x).hypot(g.y - q.y) < spacing && g.z < q.z)
+    };
+    let total: f64 = rest.iter().map(|(_, d)| d).sum();
+    let above = if total > 0.0 {
+        rest.iter()
+            .filter(|(q, _)| under(q))
+            .map(|(_, d)| d)
+            .sum::<f64>()
+            / total
+    } else {
+        0.0
+    };
+    let axes = 4 * p.m;
+    let step = std::f64::consts::PI / axes as f64;
+    // Whether q's bearing from the centre is within half a step of axis j's line.
+    let near_axis = |q: &Point, j: usize| {
+        let a = ((q.y - gc.y).atan2(q.x - gc.x) - j as f64 * step).rem_euclid(std::f64::consts::PI);
+        a.min(std::f64::consts::PI - a) < 0.5 * step
+    };
+    let cost: Vec<f64> = (0..axes)
+        .map(|j| {
+            rest.iter()
+                .filter(|(q, _)| near_axis(q, j))
+                .map(|(_, d)| d)
+                .sum()
+        })
+        .collect();
+    // The costliest axis; the lowest index among equals.
+    let j = (0..axes).fold(0, |b, a| if cost[a] > cost[b] { a } else { b });
+    if cost[j] <= 0.0 {
+        return Ok(None);
+    }
+    let dir = nalgebra::Vector3::new((j as f64 * step).cos(), (j as f64 * step).sin(), 0.0);
+    let on_axis: Vec<Point> = rest
+        .iter()
+        .map(|(q, _)| *q)
+        .filter(|q| near_axis(q, j))
+        .collect();
+    // The two halves of the axis, by the side of the centre a point lies on.
+    let halves = |pts: &mut dyn Iterator<Item = Point>| -> (Vec<Point>, Vec<Point>) {
+        pts.partition(|q| (q - gc).dot(&dir) < 0.0)
+    };
+    let (s1, s2) = halves(&mut on_axis.iter().copied());
+    if s1.is_empty() || s2.is_empty() {
+        return Ok(None);
+    }
+    let (g1, g2) = halves(&mut goal.iter().copied().filter(|q| near_axis(q, j)));
+    let (c1, c2) = (centroid(&s1), centroid(&s2));
+    let mut axis = c2 - c1;
+    axis.z = 0.0;
+    let len = axis.norm();
+    if len < 1e-9 {
+        return Ok(None);
+    }
+    let u = axis / len;
+    let (m1, m2) = (
+        if g1.is_empty() { c1 } else { centroid(&g1) },
+        if g2.is_empty() { c2 } else { centroid(&g2) },
+    );
+    let mid = Point::from((m1.coords + m2.coords) / 2.0);
+    let centre = c1 + u * (mid - c1).dot(&u);
+    // The goal's top under each point to move (the table where the goal has nothing under
+    // it), and the median of those.
+    let floor = state.iter().map(|q| q.z).fold(f64::INFINITY, f64::min);
+    let mut tops: Vec<f64> = on_axis
+        .iter()
+        .map(|q| {
+            goal.iter()
+                .filter(|g| (g.x - q.x).hypot(g.y - q.y) < spacing && g.z < q.z)
+                .map(|g| g.z)
+                .fold(floor, f64::max)
+        })
+        .collect();
+    tops.sort_by(f64::total_cmp);
+    let tip = tops[tops.len() / 2];
+    // The fingers stop where the goal's material above the tips ends along the axis (its
+    // centres' distance, as the slabs take it, would close them onto the upper layer).
+    let reach = goal
+        .iter()
+        .filter(|g| g.z > tip && near_axis(g, j))
+        .map(|g| (g - centre).dot(&u).abs())
+        .fold(0.0, f64::max);
+    let l = if reach > 0.0 {
+        2.0 * reach
+    } else {
+        ((m2 - m1).dot(&u)).abs()
+    }
+    .max(p.min_width);
+    Ok(Some(CentredGrip {
+        grip: InitialGrip {
+            centre: centre - shift,
+            rz: u.y.atan2(u.x).rem_euclid(std::f64::consts::PI),
+            l,
+        },
+        tip,
+        cost,
+        above,
+    }))
+}
+
+/// A grip of [`around_centre`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct CentredGrip {
+    /// The grip.
+    pub grip: InitialGrip,
+    /// The height the finger tips go down to: the goal's top under the material the grip
+    /// moves (world z, m).
+    pub tip: f64,
+    /// The cost of every axis, the k-th at k · π / (4m) from x.
+    pub cost: Vec<f64>,
+    /// The share of the cost of all the material outside the goal (not only this axis's)
+    /// that lies above the goal, with goal material under it, rather than beside it.
+    pub above: f64,
+}

@@ -3,7 +3,7 @@
 
 use clayform_geom::Point;
 use clayform_plan::goal::{Placement, Silhouette, extruded, stamp};
-use clayform_plan::init::{InitParams, shape_based, shape_based_candidates};
+use clayform_plan::init::{InitParams, around_centre, shape_based, shape_based_candidates};
 
 const PLACE: Placement = Placement {
     size: 0.07,
@@ -373,4 +373,81 @@ fn per_branch_candidates_squeeze_across_the_middle_of_a_symmetric_goal() {
             .unwrap()
             .is_empty()
     );
+}
+
+/// A lattice box `[-w/2, w/2]² × [z0, z1]`, 2.5 mm apart, the points `keep` accepts.
+fn lattice(w: f64, z0: f64, z1: f64, keep: impl Fn(&Point) -> bool) -> Vec<Point> {
+    let s = 0.0025;
+    let (n, nz) = (
+        (w / s).round() as usize,
+        ((z1 - z0) / s).round().max(1.0) as usize,
+    );
+    let mut out = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            for k in 0..nz {
+                let q = Point::new(
+                    -0.5 * w + s * (i as f64 + 0.5),
+                    -0.5 * w + s * (j as f64 + 0.5),
+                    z0 + (z1 - z0) * (k as f64 + 0.5) / nz as f64,
+                );
+                if keep(&q) {
+                    out.push(q);
+                }
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_stamp_is_pinched_across_its_centre_under_the_rim() {
+    let p = InitParams {
+        m: 4,
+        near: 0.004,
+        min_width: 0.017,
+    };
+    // The tabletop slab (70 × 70 × 25 mm) under a 1/2 stamp of its volume: the rim's top
+    // (above h1 = 16.7 mm) has to go onto the upper layer.
+    let goal = stamp(PLACE, 0.5, VOLUME, 300).unwrap().points;
+    let h1 = 0.5 * VOLUME / (0.75 * 0.07 * 0.07);
+    let slab = lattice(0.07, 0.0, 0.025, |_| true);
+    let c = around_centre(&slab, &goal, p)
+        .unwrap()
+        .expect("a rim to move");
+    assert!(c.above > 0.9, "{c:?}");
+    let g = c.grip;
+    assert!(g.centre.x.hypot(g.centre.y) < 3e-3, "{c:?}");
+    // The tips at the lower layer's top (its highest goal points, a sample's spacing under
+    // the plane h1); the fingers stop at the upper layer's edges (35 mm across, 49 mm
+    // corner to corner).
+    assert!(c.tip < h1 && c.tip > h1 - 0.006, "tip {} (h1 {h1})", c.tip);
+    assert!(g.l > 0.03 && g.l < 0.052, "{c:?}");
+    assert_eq!(c.cost.len(), 16);
+
+    // Only one strip of the rim left standing, at 60°: the grip turns to it.
+    let bearing = 60f64.to_radians();
+    let strip = |q: &Point| {
+        let a = (q.y.atan2(q.x) - bearing).rem_euclid(std::f64::consts::PI);
+        a.min(std::f64::consts::PI - a) < 8f64.to_radians() && q.x.hypot(q.y) > 0.02
+    };
+    let mut state = lattice(0.07, 0.0, h1, |_| true);
+    state.extend(lattice(0.07, h1, 0.025, strip));
+    let c = around_centre(&state, &goal, p).unwrap().expect("the strip");
+    let d = (c.grip.rz - bearing).abs();
+    assert!(
+        d.min(std::f64::consts::PI - d) < 11.25f64.to_radians(),
+        "{c:?}"
+    );
+
+    // Material beside a goal (a block narrowed in x), not on top of it: the slabs' case.
+    let state = block(0.06, 0.06, [0.0, 0.0]);
+    let narrow = block(0.03, 0.06, [0.0, 0.0]);
+    let c = around_centre(&state, &narrow, p)
+        .unwrap()
+        .expect("material beside");
+    assert!(c.above < 0.5, "{c:?}");
+    // Already the goal: no grip; the paper's m only.
+    assert!(around_centre(&goal, &goal, p).unwrap().is_none());
+    assert!(around_centre(&slab, &goal, InitParams { m: 8, ..p }).is_err());
 }

@@ -19,7 +19,7 @@ use clayform_geom::metrics::{DcdParams, LossWeights, SetDistances, distances};
 use clayform_geom::{GridSpec, Point, farthest_points};
 use clayform_occgt::OccGtConfig;
 use clayform_plan::goal::{Placement, stamp_heights};
-use clayform_plan::init::{InitParams, InitialGrip, shape_based_candidates};
+use clayform_plan::init::{InitParams, InitialGrip, around_centre, shape_based_candidates};
 use clayform_plan::mpc::{
     Bounds, Cem, GripParams, PlanOptions, Problem, Timing, cem, plan, refine,
 };
@@ -55,6 +55,18 @@ const ORACLE_NEEDS_SIM: &str =
 struct StampLayout {
     ratio: f64,
     place: Placement,
+}
+
+/// The layers of a stamp goal measured on `points` (null for another goal). An object that
+/// left the stamp's square is said so in the file rather than losing the run's results.
+fn stamp_layers(stamp: Option<&StampLayout>, points: &[Point], scene: &Scene) -> serde_json::Value {
+    let Some(StampLayout { ratio, place }) = stamp else {
+        return serde_json::Value::Null;
+    };
+    match stamp_heights(points, place, scene.floor_z()) {
+        Ok(m) => json!({"goal_ratio": ratio, "h1": m.h1, "h2": m.h2, "ratio": m.ratio()}),
+        Err(e) => json!({"goal_ratio": ratio, "error": e.to_string()}),
+    }
 }
 
 /// The goal of `spec`: a letter or digit, `stamp:H1/H2` (a two-layer stamp; with its layout,
@@ -132,7 +144,19 @@ fn bounds(scene: &Scene, state: &[Point], min_gap: f64) -> Bounds {
 
 /// The starts of the MPC: the shape-based initialization and variations of it (or random
 /// grips with `random`).
+///
+/// Where most of the material outside the goal lies beside it (a letter cut from a slab),
+/// the paper's slabs: their lines, z the middle of the bounds (the grips squeeze the whole
+/// height), then variations of the first (squeezed harder and softer, turned a little).
+/// Where most of it lies on top of the goal (a stamp's rim over its lower layer), the grip
+/// across the goal's centre ([`around_centre`]): the finger tips a radius under the goal's
+/// top below that material, where the rounded tip reaches its full width, then variations
+/// of it (squeezed harder and softer, the tips lower and higher by half a radius). The slabs'
+/// lines are not offered there: they only line up at 0° and 90° on a centred goal, and the
+/// model cannot tell a pinch across a fresh strip of the rim from one across a strip already
+/// pinched (docs/RESULTS.md, "Two-layer stamp").
 fn starts(
+    fingers: &clayform_sim::scene::Fingers,
     state: &[Point],
     goal: &[Point],
     b: &Bounds,
@@ -152,27 +176,40 @@ fn starts(
     if random {
         return Ok((0..n.max(1)).map(|_| draw(rng)).collect());
     }
-    let mid_z = 0.5 * (b.lo[2] + b.hi[2]);
-    let init = shape_based_candidates(
-        state,
-        goal,
-        InitParams {
-            m: 4,
-            near: 0.004,
-            min_width: b.lo[4],
-        },
-    )?;
-    if init.is_empty() {
-        return Ok((0..n.max(1)).map(|_| draw(rng)).collect());
-    }
-    let start = |g: &InitialGrip| b.clamp([g.centre.x, g.centre.y, mid_z, g.rz, g.l]);
-    let base = start(&init[0]);
-    // The per-branch lines next (across the middle where the goal is symmetric), then
-    // variations: the first line squeezed harder and softer, and turned a little.
-    let mut out: Vec<GripParams> = init.iter().map(start).collect();
-    let tweaks = [(0.0, 0.7), (0.0, 1.4), (0.3, 1.0), (-0.3, 1.0)];
-    for &(drz, sl) in &tweaks {
-        out.push(b.clamp([base[0], base[1], base[2], base[3] + drz, base[4] * sl]));
+    let params = InitParams {
+        m: 4,
+        near: 0.004,
+        min_width: b.lo[4],
+    };
+    let mut out: Vec<GripParams> = Vec::new();
+    if let Some(c) = around_centre(state, goal, params)?
+        && c.above > 0.5
+    {
+        let g = c.grip;
+        let z = c.tip - fingers.radius + 0.5 * fingers.length;
+        let dz = 0.5 * fingers.radius;
+        for (z, l) in [
+            (z, g.l),
+            (z, 0.8 * g.l),
+            (z - dz, g.l),
+            (z, 1.25 * g.l),
+            (z + dz, g.l),
+        ] {
+            out.push(b.clamp([g.centre.x, g.centre.y, z, g.rz, l]));
+        }
+    } else {
+        let init = shape_based_candidates(state, goal, params)?;
+        let Some(first) = init.first() else {
+            return Ok((0..n.max(1)).map(|_| draw(rng)).collect());
+        };
+        let mid_z = 0.5 * (b.lo[2] + b.hi[2]);
+        let start = |g: &InitialGrip| b.clamp([g.centre.x, g.centre.y, mid_z, g.rz, g.l]);
+        let base = start(first);
+        out.extend(init.iter().map(start));
+        let tweaks = [(0.0, 0.7), (0.0, 1.4), (0.3, 1.0), (-0.3, 1.0)];
+        for &(drz, sl) in &tweaks {
+            out.push(b.clamp([base[0], base[1], base[2], base[3] + drz, base[4] * sl]));
+        }
     }
     out.truncate(n.max(1));
     Ok(out)
@@ -230,6 +267,9 @@ struct GripRecord {
     predicted_loss: f64,
     rest_loss: f64,
     timing: Timing,
+    /// A stamp goal's layers after the grip, on the simulator's particles.
+    #[serde(skip_serializing_if = "serde_json::Value::is_null")]
+    stamp: serde_json::Value,
 }
 
 /// Runs `clayform shape`.
@@ -341,19 +381,12 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
         min_gap: spec.generate.min_gap,
         device: &device,
         occnet: occnet.as_ref(),
+        stamp: stamp.as_ref(),
     };
     // The layers of a stamp goal, measured on the simulator's particles (a real rig: on the
     // observed state, after the run only). An object that left the stamp's square is said so
     // in the file rather than losing the run's results.
-    let layers = |points: &[Point]| -> serde_json::Value {
-        let Some(StampLayout { ratio, place }) = &stamp else {
-            return serde_json::Value::Null;
-        };
-        match stamp_heights(points, place, scene.floor_z()) {
-            Ok(m) => json!({"goal_ratio": ratio, "h1": m.h1, "h2": m.h2, "ratio": m.ratio()}),
-            Err(e) => json!({"goal_ratio": ratio, "error": e.to_string()}),
-        }
-    };
+    let layers = |points: &[Point]| stamp_layers(stamp.as_ref(), points, &scene);
     let initial_layers = world
         .particles()
         .map_or(serde_json::Value::Null, |p| layers(&p));
@@ -458,6 +491,8 @@ struct Loop<'a> {
     device: &'a Device,
     /// The occupancy network of `--state pred`.
     occnet: Option<&'a clayform_perceive::OccNet>,
+    /// A stamp goal's layout (its layers are measured after every grip).
+    stamp: Option<&'a StampLayout>,
 }
 
 /// What a run did.
@@ -579,6 +614,7 @@ impl Loop<'_> {
                 Variant::Robocraft => robocraft_plan(&problem, observed, &b, args, t0, &mut rng)?,
                 _ => {
                     let s = starts(
+                        &scene.fingers,
                         &obs.state,
                         goal,
                         &b,
@@ -644,6 +680,9 @@ impl Loop<'_> {
                 predicted_loss: planned.loss,
                 rest_loss: planned.rest_loss,
                 timing: planned.timing,
+                stamp: world.particles().map_or(serde_json::Value::Null, |p| {
+                    stamp_layers(self.stamp, &p, scene)
+                }),
             });
             pb.inc(1);
         }
