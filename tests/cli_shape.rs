@@ -76,6 +76,20 @@ fn one_grip_seen_by_the_occupancy_network() {
     assert_eq!(j["per_grip"].as_array().unwrap().len(), 1);
     assert!(j["final_cd"].as_f64().unwrap().is_finite());
     assert!(out.join("grip0_before_state.png").is_file());
+    // The RGB views carry no sensor noise (the depth images do), and the network is
+    // deterministic: five views of the slab give one loss.
+    assert_eq!(j["observation_noise"], 0.0, "{j}");
+}
+
+/// The RGB-D pipeline (the default state): five views of the slab, each with fresh depth
+/// noise, spread the planner's loss by a few per cent of it.
+#[test]
+fn the_observation_noise_is_measured_before_the_first_grip() {
+    let out = tmp("cli-shape", "noise");
+    let j = one_grip("K", "gt", &out);
+    let noise = j["observation_noise"].as_f64().unwrap();
+    let rest = j["per_grip"][0]["rest_loss"].as_f64().unwrap();
+    assert!(noise > 0.0 && noise < 0.1 * rest, "{j}");
 }
 
 /// A stamp goal: metrics.json measures the two layers before and after, on the particles.
@@ -93,6 +107,20 @@ fn a_stamp_goal_measures_its_layers() {
     assert!((0.022..0.026).contains(&h1) && h2.abs() < 0.0015, "{st}");
     assert_eq!(st["final"]["goal_ratio"], 0.5);
     assert!(st["final"]["h1"].as_f64().unwrap() > 0.01, "{st}");
+    // The grip's record measures the layers after it: after the only grip, the final ones.
+    let per = &j["per_grip"][0];
+    assert_eq!(per["stamp"], st["final"], "{j}");
+    // The material to move lies on top of the goal: the grip pinches across the centre
+    // (its start does; 1 s of L-BFGS moves it by millimetres).
+    let g: Vec<f64> = per["grip"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(g[0].hypot(g[1]) < 0.006, "{j}");
+    // The particles have no observation noise.
+    assert_eq!(j["observation_noise"], 0.0);
 }
 
 #[test]

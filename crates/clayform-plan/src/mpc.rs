@@ -139,15 +139,26 @@ impl Timing {
     }
 }
 
+/// The planner's loss of `state` to `goal` (what [`Problem::rest_loss`] is of its state).
+pub fn goal_loss(
+    state: &[Point],
+    goal: &[Point],
+    dcd: DcdParams,
+    weights: LossWeights,
+    device: &Device,
+) -> Result<f64> {
+    let s = points_tensor(state, device);
+    let g = points_tensor(goal, device);
+    let l = point_losses(&s, &g, dcd)
+        .map_err(|e| PlanError::Input(e.to_string()))?
+        .total(weights);
+    scalar(&l)
+}
+
 impl Problem<'_> {
     /// The goal loss of the state as it is (no grip): what a grip has to improve on.
     pub fn rest_loss(&self) -> Result<f64> {
-        let s = points_tensor(self.state, self.device);
-        let g = points_tensor(self.goal, self.device);
-        let l = point_losses(&s, &g, self.dcd)
-            .map_err(|e| PlanError::Input(e.to_string()))?
-            .total(self.weights);
-        scalar(&l)
+        goal_loss(self.state, self.goal, self.dcd, self.weights, self.device)
     }
 
     fn rollout_end(&self, grip: &Tensor<1>, host: &GripParams) -> Result<Tensor<2>> {

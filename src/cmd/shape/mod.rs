@@ -21,7 +21,7 @@ use clayform_occgt::OccGtConfig;
 use clayform_plan::goal::{Placement, stamp_heights};
 use clayform_plan::init::{InitParams, InitialGrip, around_centre, shape_based_candidates};
 use clayform_plan::mpc::{
-    Bounds, Cem, GripParams, PlanOptions, Problem, Timing, cem, plan, refine,
+    Bounds, Cem, GripParams, PlanOptions, Problem, Timing, cem, goal_loss, plan, refine,
 };
 use clayform_plan::trajectory::FingerModel;
 use clayform_robot::Capture;
@@ -151,7 +151,7 @@ fn bounds(scene: &Scene, state: &[Point], min_gap: f64) -> Bounds {
 /// Where most of it lies on top of the goal (a stamp's rim over its lower layer), the grip
 /// across the goal's centre ([`around_centre`]): the finger tips a radius under the goal's
 /// top below that material, where the rounded tip reaches its full width, then variations
-/// of it (squeezed harder and softer, the tips lower and higher by half a radius). The slabs'
+/// of it (squeezed harder, the tips higher by half a radius, squeezed softer, the tips lower). The slabs'
 /// lines are not offered there: they only line up at 0° and 90° on a centred goal, and the
 /// model cannot tell a pinch across a fresh strip of the rim from one across a strip already
 /// pinched (docs/RESULTS.md, "Two-layer stamp").
@@ -191,9 +191,9 @@ fn starts(
         for (z, l) in [
             (z, g.l),
             (z, 0.8 * g.l),
-            (z - dz, g.l),
-            (z, 1.25 * g.l),
             (z + dz, g.l),
+            (z, 1.25 * g.l),
+            (z - dz, g.l),
         ] {
             out.push(b.clamp([g.centre.x, g.centre.y, z, g.rz, l]));
         }
@@ -430,6 +430,7 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
         "dcd_alpha": eval_dcd.alpha,
         "dcd_lambda": eval_dcd.lambda,
         "stopped": run.stop_reason,
+        "observation_noise": run.noise,
         "seconds": run.seconds,
     });
     if stamp.is_some() {
@@ -474,6 +475,9 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Observations of the object before the first grip that measure the observation's noise.
+const NOISE_VIEWS: usize = 5;
+
 /// What a run needs besides the world.
 struct Loop<'a> {
     args: &'a ShapeArgs,
@@ -500,6 +504,8 @@ struct Run {
     records: Vec<GripRecord>,
     /// (top camera, state panels) before every grip and at the end.
     pictures: Vec<(String, String)>,
+    /// The observation's noise in the planner's loss (standard deviation).
+    noise: f64,
     initial: SetDistances,
     /// The scores after the last grip (the initial ones if none was made).
     last: SetDistances,
@@ -530,6 +536,55 @@ impl Loop<'_> {
         }
     }
 
+    /// The noise of the observed state in the planner's loss: its standard deviation over
+    /// NOISE_VIEWS observations of the object before the first grip (each capture draws
+    /// fresh camera noise; the first observation is kept in `seen` for the first plan).
+    /// Zero for `--state oracle`, whose state has none.
+    fn observation_noise(
+        &self,
+        world: &mut World,
+        capture: &Capture,
+        seen: &mut Option<Observation>,
+    ) -> anyhow::Result<f64> {
+        if self.method == "oracle" {
+            return Ok(0.0);
+        }
+        let observe = |world: &World, capture: &Capture| {
+            world.observe(
+                capture,
+                self.method,
+                self.variant.uses_cnn(),
+                self.cfg,
+                self.occnet,
+            )
+        };
+        let first = match seen.take() {
+            Some(o) => o,
+            None => observe(world, capture)?,
+        };
+        let loss = |o: &Observation| {
+            goal_loss(
+                &o.state,
+                self.goal,
+                self.plan_dcd,
+                LossWeights::PAPER,
+                self.device,
+            )
+        };
+        let mut losses = vec![loss(&first)?];
+        for _ in 1..NOISE_VIEWS {
+            let again = world
+                .cameras()
+                .capture()
+                .context("observing the object again (the observation's noise)")?;
+            losses.push(loss(&observe(world, &again)?)?);
+        }
+        *seen = Some(first);
+        let n = losses.len() as f64;
+        let mean = losses.iter().sum::<f64>() / n;
+        Ok((losses.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt())
+    }
+
     /// Observe → plan → grip → re-observe until the grips are spent or a grip no longer helps.
     fn run(&self, world: &mut World) -> anyhow::Result<Run> {
         let args = self.args;
@@ -539,6 +594,10 @@ impl Loop<'_> {
         let out = &args.out;
         let mut capture = world.cameras().capture().context("observing the object")?;
         let (mut state, mut seen) = self.scored(world, &capture)?;
+        let noise = self.observation_noise(world, &capture, &mut seen)?;
+        // A change of the observed loss is read as a grip's only past twice the noise of a
+        // difference of two observations.
+        let tolerance = 2.0 * std::f64::consts::SQRT_2 * noise;
         let initial = distances(&state, goal, self.eval_dcd)?;
         let mut last = initial;
         let mut records: Vec<GripRecord> = Vec::new();
@@ -597,19 +656,21 @@ impl Loop<'_> {
                 device,
             };
             // A grip no longer helps when the last one moved the observed state away from the
-            // goal (by the planner's own loss): the model's predictions do not hold there, and
-            // grips planned on them drift further (docs/RESULTS.md, "Closed-loop shaping").
-            // The planners reuse it (their objective's scale and what a grip must beat).
+            // goal (by the planner's own loss, past the observation's noise): the model's
+            // predictions do not hold there, and grips planned on them drift further
+            // (docs/RESULTS.md, "Closed-loop shaping"). The planners reuse the loss (their
+            // objective's scale and what a grip must beat).
             let observed = problem.rest_loss()?;
             if let Some(before) = records.last().map(|r| r.rest_loss)
-                && observed > before
+                && observed > before + tolerance
                 && k >= args.min_grips
             {
                 stop_reason = format!(
-                    "grip {k} moved the observed state away from the goal (loss {before:.5} → {observed:.5})"
+                    "grip {k} moved the observed state away from the goal (loss {before:.5} → {observed:.5}, noise {noise:.5})"
                 );
                 break;
             }
+
             let planned = match variant {
                 Variant::Robocraft => robocraft_plan(&problem, observed, &b, args, t0, &mut rng)?,
                 _ => {
@@ -638,8 +699,11 @@ impl Loop<'_> {
             let plan_seconds = t0.elapsed().as_secs_f64();
             // A grip is made only if the model says it helps, the first one too (unless
             // --min-grips asks for it): a grip the model expects to move the object away from
-            // the goal cannot be taken back.
-            let helps = planned.loss.is_finite() && planned.loss < planned.rest_loss;
+            // the goal cannot be taken back. The loss it improves on is of the observed state,
+            // known only to the observation's noise: a plan within that of it is made (the
+            // initialization's judgement stands where the model cannot tell), and the rules
+            // above stop the run if the grip did hurt.
+            let helps = planned.loss.is_finite() && planned.loss < planned.rest_loss + noise;
             if !helps && k >= args.min_grips {
                 stop_reason = format!(
                     "grip {}: the best plan ({:.5}) does not improve on not gripping ({:.5})",
@@ -699,6 +763,7 @@ impl Loop<'_> {
         Ok(Run {
             records,
             pictures,
+            noise,
             initial,
             last,
             final_state: state,
