@@ -44,6 +44,49 @@ fn centroid(p: &[Point]) -> Point {
     Point::from(s / p.len().max(1) as f64)
 }
 
+/// Fig. 6's grip line from two regions: the axis through the centres of the state's material
+/// to move in them (`s1`, `s2`; level with `planar`), the centre the projection onto it of the
+/// midpoint of the goal's centres there (`m1`, `m2`: of `g1`, `g2`, the state's where the goal
+/// has none there). `None` where the two centres meet.
+struct Line {
+    centre: Point,
+    u: nalgebra::Vector3<f64>,
+    m1: Point,
+    m2: Point,
+}
+
+impl Line {
+    fn through(
+        s1: &[Point],
+        s2: &[Point],
+        g1: &[Point],
+        g2: &[Point],
+        planar: bool,
+    ) -> Option<Line> {
+        let (c1, c2) = (centroid(s1), centroid(s2));
+        let mut axis = c2 - c1;
+        if planar {
+            axis.z = 0.0;
+        }
+        let len = axis.norm();
+        if len < 1e-9 {
+            return None;
+        }
+        let u = axis / len;
+        let (m1, m2) = (
+            if g1.is_empty() { c1 } else { centroid(g1) },
+            if g2.is_empty() { c2 } else { centroid(g2) },
+        );
+        let mid = Point::from((m1.coords + m2.coords) / 2.0);
+        Some(Line {
+            centre: c1 + u * (mid - c1).dot(&u),
+            u,
+            m1,
+            m2,
+        })
+    }
+}
+
 /// The initial grip that moves `state` toward `goal`; `None` when nothing of the state lies
 /// outside the goal (no grip is needed). The first of [`shape_based_candidates`].
 pub fn shape_based(state: &[Point], goal: &[Point], p: InitParams) -> Result<Option<InitialGrip>> {
@@ -128,20 +171,7 @@ pub fn shape_based_candidates(
         if s1.is_empty() || s2.is_empty() {
             return None;
         }
-        let (c1, c2) = (centroid(&s1), centroid(&s2));
-        let axis = c2 - c1;
-        let len = axis.norm();
-        if len < 1e-9 {
-            return None;
-        }
-        let u = axis / len;
-        // The goal's centres in the two slabs (the state's where the goal has none there).
-        let (m1, m2) = (
-            if g1.is_empty() { c1 } else { centroid(&g1) },
-            if g2.is_empty() { c2 } else { centroid(&g2) },
-        );
-        let mid = Point::from((m1.coords + m2.coords) / 2.0);
-        let centre = c1 + u * (mid - c1).dot(&u);
+        let Line { centre, u, m1, m2 } = Line::through(&s1, &s2, &g1, &g2, false)?;
         // The fingers close to where the goal's material ends along the axis.
         let l = ((m2 - m1).dot(&u)).abs().max(p.min_width);
         let rz = u.y.atan2(u.x).rem_euclid(std::f64::consts::PI);
@@ -184,9 +214,9 @@ pub fn shape_based_candidates(
 /// through the centre (11.25° apart for m = 4), each scored by the points outside the goal
 /// within half a step of it on either side; the costliest gives the grip as in Fig. 6 (the
 /// line through the two halves' centres, the centre the projection of the goal's centres'
-/// midpoint, the fingers closing to the goal's centres) and, in 3D, `tip`: the goal's top
-/// under that material, so that the fingers push what lies above the goal and leave the
-/// layer below it. Two departures from the slabs, both because the goal is a volume here:
+/// midpoint) and, in 3D, `tip`: the goal's top under that material, so that the fingers push
+/// what lies above the goal and leave the layer below it; the fingers stop where the goal's
+/// material above the tips ends along the axis. Two departures from the slabs, both because the goal is a volume here:
 /// the state is aligned to the goal on the plane only (it stands on the table; aligned in z,
 /// a slab's bottom under a taller goal would count as material to move), and a point is
 /// outside the goal only past the goal's own point spacing as well as `near` (300 points
@@ -275,20 +305,9 @@ pub fn around_centre(
         return Ok(None);
     }
     let (g1, g2) = halves(&mut goal.iter().copied().filter(|q| near_axis(q, j)));
-    let (c1, c2) = (centroid(&s1), centroid(&s2));
-    let mut axis = c2 - c1;
-    axis.z = 0.0;
-    let len = axis.norm();
-    if len < 1e-9 {
+    let Some(Line { centre, u, m1, m2 }) = Line::through(&s1, &s2, &g1, &g2, true) else {
         return Ok(None);
-    }
-    let u = axis / len;
-    let (m1, m2) = (
-        if g1.is_empty() { c1 } else { centroid(&g1) },
-        if g2.is_empty() { c2 } else { centroid(&g2) },
-    );
-    let mid = Point::from((m1.coords + m2.coords) / 2.0);
-    let centre = c1 + u * (mid - c1).dot(&u);
+    };
     // The goal's top under each point to move (the table where the goal has nothing under
     // it), and the median of those.
     let floor = state.iter().map(|q| q.z).fold(f64::INFINITY, f64::min);
