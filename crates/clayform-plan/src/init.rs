@@ -9,6 +9,9 @@
 //! goal's centres in the same two slabs. The paper's text picks "the two largest cost regions";
 //! its caption one per branch — taking the two largest overall is what squeezes a block
 //! symmetrically when the goal is narrower along one axis, so that is what this does.
+//!
+//! [`around_centre`] reads the same construction in 3D, over axes through the goal's centre,
+//! for material that lies on top of the goal rather than beside it (a two-layer stamp).
 
 use clayform_geom::{Point, PointIndex};
 
@@ -216,11 +219,12 @@ pub fn shape_based_candidates(
 /// line through the two halves' centres, the centre the projection of the goal's centres'
 /// midpoint) and, in 3D, `tip`: the goal's top under that material, so that the fingers push
 /// what lies above the goal and leave the layer below it; the fingers stop where the goal's
-/// material above the tips ends along the axis. Two departures from the slabs, both because the goal is a volume here:
-/// the state is aligned to the goal on the plane only (it stands on the table; aligned in z,
-/// a slab's bottom under a taller goal would count as material to move), and a point is
-/// outside the goal only past the goal's own point spacing as well as `near` (300 points
-/// fill a stamp 7 mm apart, so most points inside it are 4–5 mm from the nearest).
+/// material above the tips ends along the axis. Two departures from the slabs, both because
+/// the goal is a volume here: the state is aligned to the goal on the plane only (it stands
+/// on the table; aligned in z, a slab's bottom under a taller goal would count as material
+/// to move), and a point is outside the goal only past the goal's own point spacing as well
+/// as `near` (300 points fill a stamp 7 mm apart, so most points inside it are 4–5 mm from
+/// the nearest).
 pub fn around_centre(
     state: &[Point],
     goal: &[Point],

@@ -151,10 +151,10 @@ fn bounds(scene: &Scene, state: &[Point], min_gap: f64) -> Bounds {
 /// Where most of it lies on top of the goal (a stamp's rim over its lower layer), the grip
 /// across the goal's centre ([`around_centre`]): the finger tips a radius under the goal's
 /// top below that material, where the rounded tip reaches its full width, then variations
-/// of it (squeezed harder, the tips higher by half a radius, squeezed softer, the tips lower). The slabs'
-/// lines are not offered there: they only line up at 0° and 90° on a centred goal, and the
-/// model cannot tell a pinch across a fresh strip of the rim from one across a strip already
-/// pinched (docs/RESULTS.md, "Two-layer stamp").
+/// of it (squeezed harder, the tips higher by half a radius, squeezed softer, the tips
+/// lower). The slabs' lines are not offered there: they only line up at 0° and 90° on a
+/// centred goal, and the model cannot tell a pinch across a fresh strip of the rim from one
+/// across a strip already pinched (docs/RESULTS.md, "Two-layer stamp").
 fn starts(
     fingers: &clayform_sim::scene::Fingers,
     state: &[Point],
