@@ -258,16 +258,19 @@ pub fn around_centre(
             (d > outside).then_some((q, d))
         })
         .collect();
+    // The goal's top under q: its highest point within a spacing of q's column and below q.
+    let top_under = |q: &Point| {
+        goal.iter()
+            .filter(|g| (g.x - q.x).hypot(g.y - q.y) < spacing && g.z < q.z)
+            .map(|g| g.z)
+            .reduce(f64::max)
+    };
     // The share of that material which lies above the goal (goal under it) rather than
     // beside it: what tells a layer to build from a footprint to narrow.
-    let under = |q: &Point| {
-        goal.iter()
-            .any(|g| (g.x - q.x).hypot(g.y - q.y) < spacing && g.z < q.z)
-    };
     let total: f64 = rest.iter().map(|(_, d)| d).sum();
     let above = if total > 0.0 {
         rest.iter()
-            .filter(|(q, _)| under(q))
+            .filter(|(q, _)| top_under(q).is_some())
             .map(|(_, d)| d)
             .sum::<f64>()
             / total
@@ -317,12 +320,7 @@ pub fn around_centre(
     let floor = state.iter().map(|q| q.z).fold(f64::INFINITY, f64::min);
     let mut tops: Vec<f64> = on_axis
         .iter()
-        .map(|q| {
-            goal.iter()
-                .filter(|g| (g.x - q.x).hypot(g.y - q.y) < spacing && g.z < q.z)
-                .map(|g| g.z)
-                .fold(floor, f64::max)
-        })
+        .map(|q| top_under(q).map_or(floor, |t| t.max(floor)))
         .collect();
     tops.sort_by(f64::total_cmp);
     let tip = tops[tops.len() / 2];
