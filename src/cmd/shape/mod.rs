@@ -19,7 +19,6 @@ use clayform_geom::metrics::{DcdParams, LossWeights, SetDistances, distances};
 use clayform_geom::{GridSpec, Point, farthest_points};
 use clayform_occgt::OccGtConfig;
 use clayform_plan::goal::{Placement, stamp_heights};
-use clayform_plan::init::{InitParams, InitialGrip, around_centre, shape_based_candidates};
 use clayform_plan::mpc::{
     Bounds, Cem, GripParams, PlanOptions, Problem, Timing, cem, goal_loss, plan, refine,
 };
@@ -39,9 +38,11 @@ use crate::args::parse_ratio;
 use crate::{progress, scenes};
 
 mod report;
+mod search;
 mod world;
 
 use report::{write_report, write_state_panels};
+use search::{bounds, executable, starts};
 use world::{Observation, World, top_camera};
 
 /// Points of a state and of the goal.
@@ -114,144 +115,6 @@ fn resolve_shape(spec: &str, scene: &Scene) -> anyhow::Result<(String, Vec<Point
             "--goal {spec}: not a letter or digit (A–Z, 0–9), stamp:H1/H2, a goal .npy (from `clayform goal`), a silhouette .png or a mesh .ply/.obj"
         ),
     }
-}
-
-/// The bounds the planner searches: the centre over the object's footprint, the finger tips
-/// at 5–40 % of its height (the range the model was trained on), the fingers from `min_gap`
-/// apart to 60 % of the open width.
-fn bounds(scene: &Scene, state: &[Point], min_gap: f64) -> Bounds {
-    let (lo, hi) = clayform_geom::math::bounds(state);
-    let floor = scene.floor_z();
-    let h = (hi[2] - floor).max(0.005);
-    let half = 0.5 * scene.fingers.length;
-    Bounds {
-        lo: [
-            lo[0],
-            lo[1],
-            floor + 0.05 * h + half,
-            0.0,
-            2.0 * scene.fingers.radius + min_gap,
-        ],
-        hi: [
-            hi[0],
-            hi[1],
-            floor + 0.4 * h + half,
-            0.0,
-            scene.fingers.open_width * 0.6,
-        ],
-    }
-}
-
-/// The starts of the MPC: the shape-based initialization and variations of it (or random
-/// grips with `random`).
-///
-/// Where most of the material outside the goal lies beside it (a letter cut from a slab),
-/// the paper's slabs: their lines, z the middle of the bounds (the grips squeeze the whole
-/// height), then variations of the first (squeezed harder and softer, turned a little).
-/// Where most of it lies on top of the goal (a stamp's rim over its lower layer), the grip
-/// across the goal's centre ([`around_centre`]): the finger tips a radius under the goal's
-/// top below that material, where the rounded tip reaches its full width, then variations
-/// of it (squeezed harder, the tips higher by half a radius, squeezed softer, the tips
-/// lower). The slabs' lines are not offered there: they only line up at 0° and 90° on a
-/// centred goal, and the model cannot tell a pinch across a fresh strip of the rim from one
-/// across a strip already pinched (docs/RESULTS.md, "Two-layer stamp").
-fn starts(
-    fingers: &clayform_sim::scene::Fingers,
-    state: &[Point],
-    goal: &[Point],
-    b: &Bounds,
-    n: usize,
-    random: bool,
-    rng: &mut impl Rng,
-) -> anyhow::Result<Vec<GripParams>> {
-    let draw = |rng: &mut dyn rand::RngCore| -> GripParams {
-        std::array::from_fn(|i| {
-            if i == 3 {
-                rng.gen_range(0.0..std::f64::consts::PI)
-            } else {
-                rng.gen_range(b.lo[i]..=b.hi[i])
-            }
-        })
-    };
-    if random {
-        return Ok((0..n.max(1)).map(|_| draw(rng)).collect());
-    }
-    let params = InitParams {
-        m: 4,
-        near: 0.004,
-        min_width: b.lo[4],
-    };
-    let mut out: Vec<GripParams> = Vec::new();
-    if let Some(c) = around_centre(state, goal, params)?
-        && c.above > 0.5
-    {
-        let g = c.grip;
-        let z = c.tip - fingers.radius + 0.5 * fingers.length;
-        let dz = 0.5 * fingers.radius;
-        for (z, l) in [
-            (z, g.l),
-            (z, 0.8 * g.l),
-            (z + dz, g.l),
-            (z, 1.25 * g.l),
-            (z - dz, g.l),
-        ] {
-            out.push(b.clamp([g.centre.x, g.centre.y, z, g.rz, l]));
-        }
-    } else {
-        let init = shape_based_candidates(state, goal, params)?;
-        let Some(first) = init.first() else {
-            return Ok((0..n.max(1)).map(|_| draw(rng)).collect());
-        };
-        let mid_z = 0.5 * (b.lo[2] + b.hi[2]);
-        let start = |g: &InitialGrip| b.clamp([g.centre.x, g.centre.y, mid_z, g.rz, g.l]);
-        let base = start(first);
-        out.extend(init.iter().map(start));
-        let tweaks = [(0.0, 0.7), (0.0, 1.4), (0.3, 1.0), (-0.3, 1.0)];
-        for &(drz, sl) in &tweaks {
-            out.push(b.clamp([base[0], base[1], base[2], base[3] + drz, base[4] * sl]));
-        }
-    }
-    out.truncate(n.max(1));
-    Ok(out)
-}
-
-/// The grip of parameters `p`, its centre pulled toward the object's (in tenths of the way)
-/// until the gripper can execute it: an off-centre grip across a long diagonal opens the
-/// fingers wider than the open width, and that can put a finger outside the workspace, which
-/// the model knows nothing about.
-fn executable(
-    scene: &Scene,
-    particles: &[Point],
-    state: &[Point],
-    p: GripParams,
-    index: usize,
-) -> anyhow::Result<Grip> {
-    let c = clayform_geom::math::centroid(state).unwrap_or_else(Point::origin);
-    let (cx, cy) = (c.x, c.y);
-    let mut last = None;
-    for t in 0..=10 {
-        let f = t as f64 / 10.0;
-        let grip = Grip {
-            x: p[0] + f * (cx - p[0]),
-            y: p[1] + f * (cy - p[1]),
-            z: p[2],
-            rz: p[3].rem_euclid(std::f64::consts::PI),
-            l: p[4],
-        };
-        let width = grip.start_width(scene, particles);
-        match grip
-            .check(scene, index)
-            .and_then(|_| grip.check_start_width(scene, width, index))
-        {
-            Ok(()) => return Ok(grip),
-            Err(e) => last = Some(e),
-        }
-    }
-    Err(anyhow::anyhow!(
-        "grip {}: no executable grip near the plan: {}",
-        index + 1,
-        last.expect("tried")
-    ))
 }
 
 /// One grip of the run, as `metrics.json` lists it.
@@ -536,6 +399,18 @@ impl Loop<'_> {
         }
     }
 
+    /// What the planner sees of the object in `capture` (`--state`'s method, with the CNN's
+    /// voxels where the model has one).
+    fn observe(&self, world: &World, capture: &Capture) -> anyhow::Result<Observation> {
+        world.observe(
+            capture,
+            self.method,
+            self.variant.uses_cnn(),
+            self.cfg,
+            self.occnet,
+        )
+    }
+
     /// The noise of the observed state in the planner's loss: its standard deviation over
     /// NOISE_VIEWS observations of the object before the first grip (each capture draws
     /// fresh camera noise; the first observation is kept in `seen` for the first plan).
@@ -549,18 +424,9 @@ impl Loop<'_> {
         if self.method == "oracle" {
             return Ok(0.0);
         }
-        let observe = |world: &World, capture: &Capture| {
-            world.observe(
-                capture,
-                self.method,
-                self.variant.uses_cnn(),
-                self.cfg,
-                self.occnet,
-            )
-        };
         let first = match seen.take() {
             Some(o) => o,
-            None => observe(world, capture)?,
+            None => self.observe(world, capture)?,
         };
         let loss = |o: &Observation| {
             goal_loss(
@@ -577,7 +443,7 @@ impl Loop<'_> {
                 .cameras()
                 .capture()
                 .context("observing the object again (the observation's noise)")?;
-            losses.push(loss(&observe(world, &again)?)?);
+            losses.push(loss(&self.observe(world, &again)?)?);
         }
         *seen = Some(first);
         let n = losses.len() as f64;
@@ -610,13 +476,7 @@ impl Loop<'_> {
             pb.set_message(format!("grip {}: observing", k + 1));
             let obs = match seen.take() {
                 Some(o) => o,
-                None => world.observe(
-                    &capture,
-                    self.method,
-                    variant.uses_cnn(),
-                    self.cfg,
-                    self.occnet,
-                )?,
+                None => self.observe(world, &capture)?,
             };
             let top = format!("grip{k}_before_top.png");
             write_rgb(&out.join(&top), &obs.top)?;
@@ -744,9 +604,13 @@ impl Loop<'_> {
                 predicted_loss: planned.loss,
                 rest_loss: planned.rest_loss,
                 timing: planned.timing,
-                stamp: world.particles().map_or(serde_json::Value::Null, |p| {
-                    stamp_layers(self.stamp, &p, scene)
-                }),
+                // Only a stamp goal has layers: the particles are not copied for another.
+                stamp: self
+                    .stamp
+                    .and_then(|_| world.particles())
+                    .map_or(serde_json::Value::Null, |p| {
+                        stamp_layers(self.stamp, &p, scene)
+                    }),
             });
             pb.inc(1);
         }

@@ -1,0 +1,146 @@
+//! The planner's search over grips `[x, y, z, rz, l]`: the bounds it searches, the starts it
+//! refines from (the shape-based initialization), and the executable grip nearest a plan.
+
+use clayform_geom::Point;
+use clayform_plan::init::{InitParams, InitialGrip, around_centre, shape_based_candidates};
+use clayform_plan::mpc::{Bounds, GripParams};
+use clayform_sim::{Grip, Scene};
+use rand::Rng;
+
+/// The bounds the planner searches: the centre over the object's footprint, the finger tips
+/// at 5–40 % of its height (the range the model was trained on), the fingers from `min_gap`
+/// apart to 60 % of the open width.
+pub(super) fn bounds(scene: &Scene, state: &[Point], min_gap: f64) -> Bounds {
+    let (lo, hi) = clayform_geom::math::bounds(state);
+    let floor = scene.floor_z();
+    let h = (hi[2] - floor).max(0.005);
+    let half = 0.5 * scene.fingers.length;
+    Bounds {
+        lo: [
+            lo[0],
+            lo[1],
+            floor + 0.05 * h + half,
+            0.0,
+            2.0 * scene.fingers.radius + min_gap,
+        ],
+        hi: [
+            hi[0],
+            hi[1],
+            floor + 0.4 * h + half,
+            0.0,
+            scene.fingers.open_width * 0.6,
+        ],
+    }
+}
+
+/// The starts of the MPC: the shape-based initialization and variations of it (or random
+/// grips with `random`).
+///
+/// Where most of the material outside the goal lies beside it (a letter cut from a slab),
+/// the paper's slabs: their lines, z the middle of the bounds (the grips squeeze the whole
+/// height), then variations of the first (squeezed harder and softer, turned a little).
+/// Where most of it lies on top of the goal (a stamp's rim over its lower layer), the grip
+/// across the goal's centre ([`around_centre`]): the finger tips a radius under the goal's
+/// top below that material, where the rounded tip reaches its full width, then variations
+/// of it (squeezed harder, the tips higher by half a radius, squeezed softer, the tips
+/// lower). The slabs' lines are not offered there: they only line up at 0° and 90° on a
+/// centred goal, and the model cannot tell a pinch across a fresh strip of the rim from one
+/// across a strip already pinched (docs/RESULTS.md, "Two-layer stamp").
+pub(super) fn starts(
+    fingers: &clayform_sim::scene::Fingers,
+    state: &[Point],
+    goal: &[Point],
+    b: &Bounds,
+    n: usize,
+    random: bool,
+    rng: &mut impl Rng,
+) -> anyhow::Result<Vec<GripParams>> {
+    let draw = |rng: &mut dyn rand::RngCore| -> GripParams {
+        std::array::from_fn(|i| {
+            if i == 3 {
+                rng.gen_range(0.0..std::f64::consts::PI)
+            } else {
+                rng.gen_range(b.lo[i]..=b.hi[i])
+            }
+        })
+    };
+    if random {
+        return Ok((0..n.max(1)).map(|_| draw(rng)).collect());
+    }
+    let params = InitParams {
+        m: 4,
+        near: 0.004,
+        min_width: b.lo[4],
+    };
+    let mut out: Vec<GripParams> = Vec::new();
+    if let Some(c) = around_centre(state, goal, params)?
+        && c.above > 0.5
+    {
+        let g = c.grip;
+        let z = c.tip - fingers.radius + 0.5 * fingers.length;
+        let dz = 0.5 * fingers.radius;
+        for (z, l) in [
+            (z, g.l),
+            (z, 0.8 * g.l),
+            (z + dz, g.l),
+            (z, 1.25 * g.l),
+            (z - dz, g.l),
+        ] {
+            out.push(b.clamp([g.centre.x, g.centre.y, z, g.rz, l]));
+        }
+    } else {
+        let init = shape_based_candidates(state, goal, params)?;
+        let Some(first) = init.first() else {
+            return Ok((0..n.max(1)).map(|_| draw(rng)).collect());
+        };
+        let mid_z = 0.5 * (b.lo[2] + b.hi[2]);
+        let start = |g: &InitialGrip| b.clamp([g.centre.x, g.centre.y, mid_z, g.rz, g.l]);
+        let base = start(first);
+        out.extend(init.iter().map(start));
+        let tweaks = [(0.0, 0.7), (0.0, 1.4), (0.3, 1.0), (-0.3, 1.0)];
+        for &(drz, sl) in &tweaks {
+            out.push(b.clamp([base[0], base[1], base[2], base[3] + drz, base[4] * sl]));
+        }
+    }
+    out.truncate(n.max(1));
+    Ok(out)
+}
+
+/// The grip of parameters `p`, its centre pulled toward the object's (in tenths of the way)
+/// until the gripper can execute it: an off-centre grip across a long diagonal opens the
+/// fingers wider than the open width, and that can put a finger outside the workspace, which
+/// the model knows nothing about.
+pub(super) fn executable(
+    scene: &Scene,
+    particles: &[Point],
+    state: &[Point],
+    p: GripParams,
+    index: usize,
+) -> anyhow::Result<Grip> {
+    let c = clayform_geom::math::centroid(state).unwrap_or_else(Point::origin);
+    let (cx, cy) = (c.x, c.y);
+    let mut last = None;
+    for t in 0..=10 {
+        let f = t as f64 / 10.0;
+        let grip = Grip {
+            x: p[0] + f * (cx - p[0]),
+            y: p[1] + f * (cy - p[1]),
+            z: p[2],
+            rz: p[3].rem_euclid(std::f64::consts::PI),
+            l: p[4],
+        };
+        let width = grip.start_width(scene, particles);
+        match grip
+            .check(scene, index)
+            .and_then(|_| grip.check_start_width(scene, width, index))
+        {
+            Ok(()) => return Ok(grip),
+            Err(e) => last = Some(e),
+        }
+    }
+    Err(anyhow::anyhow!(
+        "grip {}: no executable grip near the plan: {}",
+        index + 1,
+        last.expect("tried")
+    ))
+}
