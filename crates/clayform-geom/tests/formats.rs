@@ -288,7 +288,10 @@ fn writes_leave_no_partial_files() {
     let p = tmp("sub-does-not-exist/x.npy");
     assert!(write_array::<f32>(&p, &[1], &[1.0]).is_err());
     assert!(!p.exists());
-    let dir = tmp("x.npy");
+    // A folder of its own: the other tests write into tmp()'s folder at the same time, and
+    // their temporaries in flight are not this write's leftovers.
+    let dir = tmp("no-partials/x.npy");
+    std::fs::create_dir_all(dir.parent().unwrap()).unwrap();
     write_array::<f32>(&dir, &[1], &[1.0]).unwrap();
     let leftovers: Vec<_> = std::fs::read_dir(dir.parent().unwrap())
         .unwrap()
