@@ -382,10 +382,12 @@ pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
             .map(|j| {
                 let e = parse_episode_name(&j.episode)
                     .with_context(|| format!("{}: episode `{}`", dir.display(), j.episode))?;
-                let p = net.predict(e, j.frame)?;
+                let mut p = net.predict(e, j.frame)?;
                 pb.inc(1);
+                let spec = GridSpec::occupancy();
+                clayform_occgt::state::clear_fingers(&spec, &mut p.classes, &j.fingers);
                 clayform_occgt::state::occupancy_state(
-                    &GridSpec::occupancy(),
+                    &spec,
                     &p.classes,
                     clayform_occgt::state::STATE_POINTS,
                 )

@@ -26,6 +26,24 @@ pub fn occupancy_state(
     fps(&pts, k)
 }
 
+/// Relabels as gripper every plasticine voxel whose centre lies inside one of the known
+/// `fingers` (the robot's kinematics). The RGB-D pipeline and RoboCraft's `crop` use the same
+/// poses; a network that reads colour alone marks some of the finger's volume plasticine where
+/// a finger presses into the object, and nothing can be there.
+pub fn clear_fingers(spec: &clayform_geom::GridSpec, classes: &mut [u8], fingers: &[Capsule]) {
+    if fingers.is_empty() {
+        return;
+    }
+    for (l, c) in classes.iter_mut().enumerate() {
+        if *c == crate::class::PLASTICINE {
+            let q = spec.centre(spec.unlinear(l));
+            if fingers.iter().any(|f| f.contains(&q)) {
+                *c = crate::class::GRIPPER;
+            }
+        }
+    }
+}
+
 fn fps(points: &[Point], k: usize) -> Result<Vec<Point>> {
     if points.len() < k {
         return Err(OccGtError::Input(format!(
@@ -180,6 +198,37 @@ mod tests {
         let kept = remove_outliers(&pts, 20, 2.0);
         assert_eq!(kept.len(), 1000);
         assert!(kept.iter().all(|p| p.x < 0.1));
+    }
+
+    #[test]
+    fn no_plasticine_is_left_inside_a_finger() {
+        let spec = clayform_geom::GridSpec::occupancy();
+        let mut classes = vec![crate::class::PLASTICINE; spec.len()];
+        let centre = spec.centre([50, 50, 20]);
+        let f = [Capsule::vertical(
+            [centre.x, centre.y, centre.z],
+            0.0075,
+            0.03,
+        )];
+        clear_fingers(&spec, &mut classes, &f);
+        for (l, &c) in classes.iter().enumerate() {
+            let inside = f[0].contains(&spec.centre(spec.unlinear(l)));
+            assert_eq!(c == crate::class::GRIPPER, inside, "voxel {l}");
+        }
+        // A capsule of radius r = 7.5 mm, 30 mm long (axis a = 30 mm - 2r), holds pi r^2 (a + 4r/3),
+        // over (2 mm)^3 a voxel.
+        let cleared = classes
+            .iter()
+            .filter(|&&c| c == crate::class::GRIPPER)
+            .count() as f64;
+        let volume = std::f64::consts::PI * 0.0075f64.powi(2) * (0.03 - 0.015 + 0.01) / 8e-9;
+        assert!(
+            (cleared / volume - 1.0).abs() < 0.1,
+            "{cleared} voxels for {volume:.0}"
+        );
+        let mut none = vec![crate::class::PLASTICINE; 10];
+        clear_fingers(&spec, &mut none, &[]);
+        assert!(none.iter().all(|&c| c == crate::class::PLASTICINE));
     }
 
     #[test]

@@ -111,7 +111,8 @@ impl World {
                 let v = Views::new(&images, &cams, net.config.views, net.config.image)
                     .context("the occupancy network's views")?;
                 let rig = net.rig(&cams, &device)?;
-                let p = net.predict(&v, &rig, &device)?;
+                let mut p = net.predict(&v, &rig, &device)?;
+                clayform_occgt::state::clear_fingers(&spec, &mut p.classes, &capture.fingers);
                 let s = clayform_occgt::state::occupancy_state(&spec, &p.classes, K)
                     .context("the predicted occupancy")?;
                 let grid = voxels.then(|| {
