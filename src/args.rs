@@ -412,7 +412,8 @@ pub struct EvalStateArgs {
     /// Dataset directory.
     pub dir: PathBuf,
     /// occ-gt (FPS of occ_gt.npy's plasticine), occ-pred (FPS of the occupancy network's
-    /// plasticine, from the four upper RGB views), crop and patch (RoboCraft), surface
+    /// plasticine, from the four upper RGB views, less the volume the known fingers occupy and
+    /// have swept through in the current grip), crop and patch (RoboCraft), surface
     /// (RoboCook); oracle (FPS of occ_oracle.npy's plasticine: the floor that voxels and
     /// sampling set).
     #[arg(long, value_parser = ["occ-gt", "occ-pred", "crop", "patch", "surface", "oracle"])]
@@ -432,6 +433,9 @@ pub struct EvalStateArgs {
     /// Scene file with the [occgt] section (default: the dataset's scene.toml).
     #[arg(long)]
     pub scene: Option<String>,
+    /// Also write every frame's scores to this CSV (episode, frame, phase, emd_m, dcd, cd_m).
+    #[arg(long, value_name = "FILE")]
+    pub per_frame: Option<PathBuf>,
 }
 
 /// `clayform eval occgt DIR`.

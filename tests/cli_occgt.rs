@@ -88,6 +88,38 @@ fn occupancy_gt_and_state_table() {
     }
     assert_eq!(table[1]["cameras"], serde_json::json!([0, 1, 2, 3]));
 
+    // The per-frame scores average to the table's row.
+    let csv = tmp("per_frame.csv");
+    let row = ok(&run(&[
+        "eval",
+        "state",
+        s(&d),
+        "--method",
+        "occ-gt",
+        "--per-frame",
+        s(&csv),
+    ]));
+    assert_eq!(row, table[0]);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("episode,frame,phase,emd_m,dcd,cd_m"));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 121);
+    assert_eq!((rows[0][1], rows[0][2]), ("0", "initial"));
+    assert_eq!((rows[1][1], rows[1][2]), ("1", "close"));
+    for (col, metric) in [(3, "emd"), (4, "dcd"), (5, "cd")] {
+        let mean = rows
+            .iter()
+            .map(|r| r[col].parse::<f64>().unwrap())
+            .sum::<f64>()
+            / 121.0;
+        let want = f(&table[0][metric]["mean"]);
+        assert!(
+            (mean / want - 1.0).abs() < 1e-9,
+            "{metric}: {mean} vs {want}"
+        );
+    }
+
     // Debug output of one frame: each stage as PLY.
     ok(&run(&[
         "occgt",

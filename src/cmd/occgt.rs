@@ -1,5 +1,6 @@
 //! `clayform occgt DIR` and `clayform eval occgt DIR`.
 
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -61,6 +62,10 @@ pub(crate) struct Job {
     pub episode: String,
     pub frame: usize,
     pub fingers: Vec<Capsule>,
+    /// The fingers of every frame of the latest grip begun by this one, this one's included.
+    pub swept: Vec<Capsule>,
+    /// The grip phase of the frame ("initial", "close", "open", "rest").
+    pub phase: String,
 }
 
 fn jobs(
@@ -85,6 +90,8 @@ fn jobs(
                 episode: ep.name.clone(),
                 frame: f.frame,
                 fingers: record.fingers(f),
+                swept: record.latest_sweep(f.frame),
+                phase: f.phase.clone(),
             });
         }
     }
@@ -386,6 +393,7 @@ pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
                 pb.inc(1);
                 let spec = GridSpec::occupancy();
                 clayform_occgt::state::clear_fingers(&spec, &mut p.classes, &j.fingers);
+                clayform_occgt::state::clear_swept(&spec, &mut p.classes, &j.swept);
                 clayform_occgt::state::occupancy_state(
                     &spec,
                     &p.classes,
@@ -443,6 +451,20 @@ pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
             Ok(distances(s, &truth, params)?)
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
+    if let Some(path) = &args.per_frame {
+        clayform_geom::io::write_atomically(path, |w| {
+            writeln!(w, "episode,frame,phase,emd_m,dcd,cd_m")?;
+            for (j, d) in jobs.iter().zip(&scored) {
+                let emd = d.emd.unwrap_or(f64::NAN);
+                writeln!(
+                    w,
+                    "{},{},{},{emd},{},{}",
+                    j.episode, j.frame, j.phase, d.dcd, d.cd
+                )?;
+            }
+            Ok(())
+        })?;
+    }
     let stat = |v: Vec<f64>| {
         let n = v.len() as f64;
         let m = v.iter().sum::<f64>() / n;

@@ -420,6 +420,25 @@ impl EpisodeRecord {
     pub fn fingers(&self, frame: &FingerFrame) -> Vec<Finger> {
         fingers_of(frame, self.finger_radius, self.finger_length)
     }
+
+    /// The fingers of every stored frame, up to and including `frame`, of the latest grip
+    /// begun by then: the volume the fingers have swept through in that grip (empty before
+    /// the first grip).
+    pub fn latest_sweep(&self, frame: usize) -> Vec<Finger> {
+        latest_grip_frames(&self.frames, frame)
+            .into_iter()
+            .flat_map(|f| self.fingers(f))
+            .collect()
+    }
+}
+
+/// The stored frames up to and including `frame` of the latest grip begun by then.
+fn latest_grip_frames(frames: &[FingerFrame], frame: usize) -> Vec<&FingerFrame> {
+    let so_far = || frames.iter().filter(move |f| f.frame <= frame);
+    let Some(latest) = so_far().filter_map(|f| f.grip).max() else {
+        return Vec::new();
+    };
+    so_far().filter(|f| f.grip == Some(latest)).collect()
 }
 
 struct FrameWriter<'a> {
@@ -512,4 +531,42 @@ pub fn grips_of(record: &EpisodeRecord) -> Vec<Grip> {
             l: g.grip[4],
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sweep_is_the_latest_grip_so_far() {
+        let frame = |frame, grip: Option<usize>, phase: &str| FingerFrame {
+            frame,
+            grip,
+            phase: phase.into(),
+            left: grip.map(|_| [0.0, 0.0, 0.05]),
+            right: grip.map(|_| [0.01, 0.0, 0.05]),
+            rz: 0.0,
+            width: 0.01,
+        };
+        let frames = [
+            frame(0, None, "initial"),
+            frame(1, Some(0), "close"),
+            frame(2, Some(0), "close"),
+            frame(3, Some(0), "open"),
+            frame(4, Some(1), "close"),
+            frame(5, Some(1), "open"),
+            frame(6, None, "rest"),
+        ];
+        let at = |f| -> Vec<usize> {
+            latest_grip_frames(&frames, f)
+                .iter()
+                .map(|x| x.frame)
+                .collect()
+        };
+        assert_eq!(at(0), Vec::<usize>::new());
+        assert_eq!(at(2), [1, 2]);
+        assert_eq!(at(3), [1, 2, 3]);
+        assert_eq!(at(4), [4]);
+        assert_eq!(at(6), [4, 5]);
+    }
 }

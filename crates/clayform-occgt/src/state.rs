@@ -44,6 +44,47 @@ pub fn clear_fingers(spec: &clayform_geom::GridSpec, classes: &mut [u8], fingers
     }
 }
 
+/// Clears (relabels empty) every plasticine voxel whose centre lies inside one of the `swept`
+/// capsules: the poses the fingers took since the latest grip began (the robot's kinematics).
+/// A finger is rigid and pushes the plasticine ahead of it, so the channel it leaves behind is
+/// empty but for the elastic recovery as it opens (at a grip's end 3–4 % of the channel's voxels
+/// hold plasticine again in the simulator's oracle); a network that reads colour alone fills
+/// the groove a finger cuts into the slab (RESULTS.md, Table I). Earlier grips are not swept:
+/// the slab slides and deforms under the next grip, and their channels fill.
+pub fn clear_swept(spec: &clayform_geom::GridSpec, classes: &mut [u8], swept: &[Capsule]) {
+    let dims = spec.dims;
+    for f in swept {
+        let r = f.radius;
+        let lo = Point::new(
+            f.a.x.min(f.b.x) - r,
+            f.a.y.min(f.b.y) - r,
+            f.a.z.min(f.b.z) - r,
+        );
+        let hi = Point::new(
+            f.a.x.max(f.b.x) + r,
+            f.a.y.max(f.b.y) + r,
+            f.a.z.max(f.b.z) + r,
+        );
+        let (lo, hi) = (spec.cell_of(&lo), spec.cell_of(&hi));
+        let range = |d: usize| {
+            let a = lo[d].clamp(0, dims[d] as i64) as usize;
+            let b = (hi[d] + 1).clamp(0, dims[d] as i64) as usize;
+            a..b
+        };
+        for i in range(0) {
+            for j in range(1) {
+                for k in range(2) {
+                    let l = spec.linear([i, j, k]);
+                    if classes[l] == crate::class::PLASTICINE && f.contains(&spec.centre([i, j, k]))
+                    {
+                        classes[l] = crate::class::EMPTY;
+                    }
+                }
+            }
+        }
+    }
+}
+
 fn fps(points: &[Point], k: usize) -> Result<Vec<Point>> {
     if points.len() < k {
         return Err(OccGtError::Input(format!(
@@ -229,6 +270,51 @@ mod tests {
         let mut none = vec![crate::class::PLASTICINE; 10];
         clear_fingers(&spec, &mut none, &[]);
         assert!(none.iter().all(|&c| c == crate::class::PLASTICINE));
+    }
+
+    #[test]
+    fn a_finger_sweep_is_cleared_to_its_steiner_volume() {
+        let spec = clayform_geom::GridSpec::occupancy();
+        let mut classes = vec![crate::class::PLASTICINE; spec.len()];
+        // A gripper voxel inside the sweep keeps its class: only plasticine is cleared.
+        let keep = spec.linear([50, 50, 20]);
+        classes[keep] = crate::class::GRIPPER;
+        let c = spec.centre([50, 50, 20]);
+        let (r, length, d) = (0.0075, 0.03, 0.02);
+        // The finger's poses, 0.5 mm apart (a quarter of a voxel), along x over d.
+        let swept: Vec<Capsule> = (0..=40)
+            .map(|s| Capsule::vertical([c.x - 0.01 + d * s as f64 / 40.0, c.y, c.z], r, length))
+            .collect();
+        clear_swept(&spec, &mut classes, &swept);
+        for (l, &k) in classes.iter().enumerate() {
+            let inside = swept
+                .iter()
+                .any(|f| f.contains(&spec.centre(spec.unlinear(l))));
+            let want = if l == keep {
+                crate::class::GRIPPER
+            } else if inside {
+                crate::class::EMPTY
+            } else {
+                crate::class::PLASTICINE
+            };
+            assert_eq!(k, want, "voxel {l}");
+        }
+        // The sweep is the Minkowski sum of an a × d rectangle (a = length - 2r, the axis) and
+        // a ball of radius r; Steiner: V = 2r·A + (pi r^2 / 2)·P + (4/3) pi r^3.
+        let a = length - 2.0 * r;
+        let pi = std::f64::consts::PI;
+        let volume =
+            2.0 * r * a * d + 0.5 * pi * r * r * 2.0 * (a + d) + 4.0 / 3.0 * pi * r.powi(3);
+        let cleared = classes
+            .iter()
+            .filter(|&&k| k == crate::class::EMPTY)
+            .count() as f64
+            + 1.0;
+        assert!(
+            (cleared * 8e-9 / volume - 1.0).abs() < 0.05,
+            "{cleared} voxels for {:.0}",
+            volume / 8e-9
+        );
     }
 
     #[test]

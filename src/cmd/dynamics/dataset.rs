@@ -84,6 +84,8 @@ impl Dataset {
             episode: episode_name(e),
             frame: f,
             fingers: record.fingers(ff),
+            swept: record.latest_sweep(f),
+            phase: ff.phase.clone(),
         })
     }
 
