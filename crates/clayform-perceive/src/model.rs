@@ -411,7 +411,7 @@ impl CrossAttention {
     /// The residual output and feed-forward block after the sampling, one query at a time on
     /// the host: `norm2(x + ffn2(relu(ffn1(x))))` with `x = norm1(query + out(mean))`, queries
     /// and means `[Q, C]` row-major. Equal to the tensor path (test); on 50 000 queries the
-    /// tensor path's ten passes over the whole `[Q, 2C]` take 9–11 ms, this 2–3 ms.
+    /// tensor path's ten passes over the whole `[Q, 2C]` take 9–11 ms, this 5 ms.
     fn host_block(&self, query: &[f32], mean: &[f32], c: usize) -> Vec<f32> {
         let out = HostLinear::of(&self.out);
         let (ffn1, ffn2) = (HostLinear::of(&self.ffn1), HostLinear::of(&self.ffn2));
@@ -672,7 +672,7 @@ impl Conv3dBlock {
     /// width without a compiled kernel (16 and 32 channels have one), or a norm without its
     /// affine parameters. Equal to the tensor path (test); at the `cpu` preset's 4 mm scale
     /// (50 000 voxels of 16 channels) flex's convolution and the group norm's separate passes
-    /// took 20–25 ms.
+    /// took 20–25 ms, this 13–21 ms (the machine's noise; 345 M multiply-adds).
     fn forward_host(&self, x: &[f32], [nx, ny, nz]: [usize; 3]) -> Option<Vec<f32>> {
         let w = self.conv.weight.val(); // [C_out, C_in, 3, 3, 3]
         let [co, ci, kx, ky, kz] = w.dims();
@@ -919,11 +919,12 @@ impl OccNetModule {
     pub fn infer(&self, images: Tensor<4>, rig: &Rig) -> Vec<f32> {
         let (_, volume) = self.volume(images, rig, true, false);
         let [_, ci, nx, ny, nz] = volume.dims();
-        // The finest scale's voxels `[Q, C_in]` on the host; for each, the last deconvolution
+        // The finest scale's voxels `[C_in, Q]` on the host; for each, the last deconvolution
         // (`[C_in] · [C_in, C_out·8]`, ReLU) gives its eight children's channels and the
         // 1 × 1 × 1 head their logits, written straight to their places in the grid, one x
         // slab of the finest scale (two of the full grid) per task. As burn operations (the
-        // product, the ReLU, the children to the host, then the head) this took 15–19 ms.
+        // product, the ReLU, the children to the host, then the head) this took 15–19 ms; now
+        // 4–9 ms.
         let q = nx * ny * nz;
         let voxels = host_vec(volume); // [C_in, Q]
         let up = self.ups.last().expect("one per scale");
