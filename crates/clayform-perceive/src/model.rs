@@ -995,6 +995,14 @@ mod tests {
     use super::*;
     use burn::tensor::Distribution;
 
+    fn largest_difference(a: &[f32], b: &[f32]) -> f32 {
+        assert_eq!(a.len(), b.len());
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0f32, f32::max)
+    }
+
     #[test]
     fn the_host_block_equals_the_tensor_path() {
         let d = Device::flex();
@@ -1020,12 +1028,7 @@ mod tests {
             let y = a.ffn2.forward(relu(a.ffn1.forward(x.clone())));
             let want = host_vec(a.norm2.forward(x + y));
             let got = a.host_block(&host_vec(query), &host_vec(mean), c);
-            assert_eq!(want.len(), got.len());
-            let worst = want
-                .iter()
-                .zip(&got)
-                .map(|(x, y)| (x - y).abs())
-                .fold(0f32, f32::max);
+            let worst = largest_difference(&want, &got);
             assert!(worst < 1e-4, "{c} channels: largest difference {worst}");
         }
     }
@@ -1048,12 +1051,7 @@ mod tests {
             let got = block
                 .forward_host(&host_vec(x), dims)
                 .expect("a compiled width");
-            assert_eq!(want.len(), got.len());
-            let worst = want
-                .iter()
-                .zip(&got)
-                .map(|(x, y)| (x - y).abs())
-                .fold(0f32, f32::max);
+            let worst = largest_difference(&want, &got);
             assert!(worst < 1e-4, "{c} channels: largest difference {worst}");
         }
         assert!(
