@@ -452,8 +452,8 @@ struct BlockParams<'a> {
 }
 
 /// [`CrossAttention::host_block`] on rows of `C` channels with `H` hidden ones, sizes known
-/// at compile time: each row's vectors stay in registers (4× the speed of
-/// [`block_rows_any`] at C = 16).
+/// at compile time: each row's vectors stay in registers (with AVX2, 4.5–5.6 ms for 50 000 rows
+/// of 16 channels, where the general loops of [`block_rows_any`] without it took 8.6–9.5 ms).
 #[inline(always)]
 fn block_rows<const C: usize, const H: usize>(
     p: &BlockParams<'_>,
@@ -914,8 +914,8 @@ impl OccNetModule {
 
     /// The full grid's logits only, `[N, CLASSES]` on the host in grid order (x-major, z
     /// fastest): [`OccNetModule::forward`]'s last output by a faster path for inference —
-    /// samples gathered on the host, no coarse heads, the last deconvolution as one matrix
-    /// product over the finest scale's voxels and the head over their children on the host.
+    /// samples gathered on the host, no coarse heads, the attention's feed-forward blocks, the
+    /// 3D convolution blocks, the last deconvolution and the head on the host.
     pub fn infer(&self, images: Tensor<4>, rig: &Rig) -> Vec<f32> {
         let (_, volume) = self.volume(images, rig, true, false);
         let [_, ci, nx, ny, nz] = volume.dims();
@@ -1007,8 +1007,8 @@ mod tests {
     fn the_host_block_equals_the_tensor_path() {
         let d = Device::flex();
         d.seed(11);
-        // 16 channels take the fixed-width kernel, 24 the general one.
-        for c in [16, 24] {
+        // 16 and 32 channels take fixed-width kernels, 24 the general one.
+        for c in [16, 24, 32] {
             let s = ScaleConfig {
                 factor: 2,
                 channels: c,
