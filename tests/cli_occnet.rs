@@ -1,6 +1,6 @@
 //! The occupancy network through the CLI: train (checkpoint, resume), eval, predict, and the
 //! refusals of bad input; the shipped network against the simulator's oracle on episodes it
-//! never saw.
+//! never saw, and its Table I state beside `crop`'s.
 
 mod common;
 
@@ -205,6 +205,23 @@ fn shipped_network_sees_the_plasticine() {
     // The acceptance level of issue #7 (0.70); on its own held-out episodes it scores 0.91.
     assert!(p > 0.7, "plasticine IoU {p}: {e}");
     assert!(plane > 0.95, "plane IoU {plane}: {e}");
+
+    // Table I's row from the colour images alone, every frame (the known fingers and their
+    // sweep cleared), scored like RoboCraft's `crop` from the same cameras' depth: within 5 %
+    // of it on EMD, DCD and CD (on data/table1 within 1 %).
+    let row = |m: &str| ok(&run(&["eval", "state", s(&d), "--method", m]));
+    let (pred, crop) = (row("occ-pred"), row("crop"));
+    assert_eq!(
+        (pred["frames"].as_u64(), crop["frames"].as_u64()),
+        (Some(82), Some(82))
+    );
+    for metric in ["emd", "dcd", "cd"] {
+        let (a, b) = (
+            pred[metric]["mean"].as_f64().unwrap(),
+            crop[metric]["mean"].as_f64().unwrap(),
+        );
+        assert!((a / b - 1.0).abs() < 0.05, "{metric}: {pred} vs {crop}");
+    }
 }
 
 fn copy_dir(from: &Path, to: &Path) {
