@@ -119,6 +119,35 @@ impl GridSpec {
     pub fn centre(&self, [i, j, k]: [usize; 3]) -> Point {
         self.origin + Vector::new(i as Real + 0.5, j as Real + 0.5, k as Real + 0.5) * self.voxel
     }
+
+    /// Calls `f` with the linear index of every voxel whose centre lies inside `capsule`
+    /// (only the voxels of its bounding box are tested).
+    pub fn for_each_inside(&self, capsule: &crate::Capsule, mut f: impl FnMut(usize)) {
+        let (a, b, r) = (capsule.a, capsule.b, capsule.radius);
+        let lo = self.cell_of(&Point::new(
+            a.x.min(b.x) - r,
+            a.y.min(b.y) - r,
+            a.z.min(b.z) - r,
+        ));
+        let hi = self.cell_of(&Point::new(
+            a.x.max(b.x) + r,
+            a.y.max(b.y) + r,
+            a.z.max(b.z) + r,
+        ));
+        let range = |d: usize| {
+            let n = self.dims[d] as i64;
+            lo[d].clamp(0, n) as usize..(hi[d] + 1).clamp(0, n) as usize
+        };
+        for i in range(0) {
+            for j in range(1) {
+                for k in range(2) {
+                    if capsule.contains(&self.centre([i, j, k])) {
+                        f(self.linear([i, j, k]));
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// A dense voxel grid of `T`.

@@ -52,36 +52,12 @@ pub fn clear_fingers(spec: &clayform_geom::GridSpec, classes: &mut [u8], fingers
 /// the groove a finger cuts into the slab (RESULTS.md, Table I). Earlier grips are not swept:
 /// the slab slides and deforms under the next grip, and their channels fill.
 pub fn clear_swept(spec: &clayform_geom::GridSpec, classes: &mut [u8], swept: &[Capsule]) {
-    let dims = spec.dims;
     for f in swept {
-        let r = f.radius;
-        let lo = Point::new(
-            f.a.x.min(f.b.x) - r,
-            f.a.y.min(f.b.y) - r,
-            f.a.z.min(f.b.z) - r,
-        );
-        let hi = Point::new(
-            f.a.x.max(f.b.x) + r,
-            f.a.y.max(f.b.y) + r,
-            f.a.z.max(f.b.z) + r,
-        );
-        let (lo, hi) = (spec.cell_of(&lo), spec.cell_of(&hi));
-        let range = |d: usize| {
-            let a = lo[d].clamp(0, dims[d] as i64) as usize;
-            let b = (hi[d] + 1).clamp(0, dims[d] as i64) as usize;
-            a..b
-        };
-        for i in range(0) {
-            for j in range(1) {
-                for k in range(2) {
-                    let l = spec.linear([i, j, k]);
-                    if classes[l] == crate::class::PLASTICINE && f.contains(&spec.centre([i, j, k]))
-                    {
-                        classes[l] = crate::class::EMPTY;
-                    }
-                }
+        spec.for_each_inside(f, |l| {
+            if classes[l] == crate::class::PLASTICINE {
+                classes[l] = crate::class::EMPTY;
             }
-        }
+        });
     }
 }
 
