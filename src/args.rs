@@ -290,11 +290,6 @@ pub struct TrainOccnetArgs {
     /// Start from this network's weights (fine-tuning, e.g. on real data).
     #[arg(long, value_name = "FILE")]
     pub init: Option<PathBuf>,
-    /// Give the network the finger history too (where the fingers are and have been, from
-    /// the robot's kinematics): a fresh network, or one read with `--init` (its history
-    /// projection starts at zero). Not in the paper (docs/ARCHITECTURE.md).
-    #[arg(long, conflicts_with = "resume")]
-    pub finger_history: bool,
 }
 
 /// `clayform eval occnet --data DIR --model FILE`.

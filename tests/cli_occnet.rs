@@ -54,11 +54,8 @@ fn train_resume_eval_predict() {
         a.extend_from_slice(extra);
         run(&a)
     };
-    // With the finger history (the shipped network's input): the rest of the CLI reads each
-    // frame's from the episode's record.
-    let first = ok(&train(&["--epochs", "1", "--finger-history"]));
+    let first = ok(&train(&["--epochs", "1"]));
     assert_eq!(first["epochs"], 1);
-    assert_eq!(first["finger_history"], true);
     assert_eq!(first["train_episodes"], serde_json::json!([0]));
     assert_eq!(first["held_out"], serde_json::json!([1]));
     assert_eq!(first["frames"], 5);
@@ -67,7 +64,6 @@ fn train_resume_eval_predict() {
     let second = ok(&train(&["--epochs", "2", "--resume"]));
     assert_eq!(second["epochs"], 2);
     assert_eq!(second["loss"][0], first["loss"][0]);
-    assert_eq!(second["finger_history"], true);
 
     // Held-out frames only: episode 1's five labelled frames.
     let e = eval(&d, s(&model), &[]);

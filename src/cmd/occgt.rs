@@ -393,9 +393,7 @@ pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
                 pb.inc(1);
                 let spec = GridSpec::occupancy();
                 clayform_occgt::state::clear_fingers(&spec, &mut p.classes, &j.fingers);
-                if std::env::var("CF_NOSWEEP").is_err() {
-                    clayform_occgt::state::clear_swept(&spec, &mut p.classes, &j.swept);
-                }
+                clayform_occgt::state::clear_swept(&spec, &mut p.classes, &j.swept);
                 clayform_occgt::state::occupancy_state(
                     &spec,
                     &p.classes,

@@ -14,10 +14,7 @@ use clayform_geom::Camera;
 use clayform_geom::io::npy::{read_array_shaped, write_array};
 use clayform_geom::io::png::{RgbImage, read_rgb, write_rgb};
 use clayform_occgt::iou::{FrameScores, score, summarise};
-use clayform_data::EpisodeRecord;
-use clayform_data::manifest::read_json;
 use clayform_perceive::file::{self, TrainingRecord};
-use clayform_perceive::history::FingerHistory;
 use clayform_perceive::loss::Targets;
 use clayform_perceive::model::{CLASSES, OccNetConfig};
 use clayform_perceive::train::{class_weights, learning_rate, train_step};
@@ -124,13 +121,6 @@ impl Dataset {
             .with_context(|| fdir.display().to_string())
     }
 
-    /// The finger history of one frame, from the episode's record.
-    fn history(&self, e: usize, f: usize) -> anyhow::Result<FingerHistory> {
-        let record: EpisodeRecord =
-            read_json(&self.dir.join(episode_name(e)).join(EPISODE_JSON))?;
-        Ok(finger_history(&record, f))
-    }
-
     fn grid(&self, e: usize, f: usize, name: &str) -> anyhow::Result<Vec<u8>> {
         Ok(read_array_shaped::<u8>(&self.frame_dir(e, f).join(name), &SHAPE)?.data)
     }
@@ -181,13 +171,10 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
         (l.net, resumed_optimizer(&ckpt, l.optimizer)?, l.training)
     } else {
         device.seed(args.seed);
-        let mut net = match &args.init {
+        let net = match &args.init {
             Some(p) => file::load(p, &device)?.net,
             None => OccNet::new(OccNetConfig::preset(&args.preset)?, &device)?,
         };
-        if args.finger_history {
-            net = net.with_finger_history(&device);
-        }
         let record = TrainingRecord {
             command: command_line(),
             dataset: ds.dir.display().to_string(),
@@ -218,15 +205,14 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
         .map(|&(e, f)| {
             let v = ds.views(e, f, &cfg)?;
             let l = ds.grid(e, f, OCC_GT)?;
-            let h = ds.history(e, f)?;
             pb.inc(1);
-            Ok((v, l, h))
+            Ok((v, l))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     pb.finish_and_clear();
     if record.epochs_done == 0 {
         let mut counts = [0u64; CLASSES];
-        for (_, l, _) in &data {
+        for (_, l) in &data {
             for &c in l {
                 if (c as usize) < CLASSES {
                     counts[c as usize] += 1;
@@ -238,13 +224,8 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
     let rig = net.rig(&ds.upper_cameras(), &device)?;
     let factors = cfg.factors();
     eprintln!(
-        "train occnet: {} preset{} on {} ({} frames of {} training episodes, {} held out), views {:?} at {}x{}, {epochs} epochs, class weights {:?}",
+        "train occnet: {} preset on {} ({} frames of {} training episodes, {} held out), views {:?} at {}x{}, {epochs} epochs, class weights {:?}",
         cfg.preset,
-        if cfg.finger_history {
-            " with the finger history"
-        } else {
-            ""
-        },
         ds.dir.display(),
         data.len(),
         train_eps.len(),
@@ -267,15 +248,14 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
         let pb = progress::bar(order.len() as u64, &format!("epoch {}/{epochs}", epoch + 1));
         let mut sum = 0.0;
         for (n, &i) in order.iter().enumerate() {
-            let (views, labels, history) = &data[i];
+            let (views, labels) = &data[i];
             let jitter: Vec<Jitter> = (0..views.count)
                 .map(|_| Jitter::random(&mut rng, record.jitter))
                 .collect();
             let images = views.tensor(Some(&jitter), &device);
             let targets = Targets::new(labels, GRID, &factors, &record.class_weights, &device);
             let lr = learning_rate(record.learning_rate, epoch * data.len() + n, total_steps);
-            let h = net.history_tensor(history, &device);
-            let (m, l) = train_step(net, &mut optim, images, &rig, h, &targets, lr)
+            let (m, l) = train_step(net, &mut optim, images, &rig, &targets, lr)
                 .with_context(|| format!("episode {} frame {}", frames[i].0, frames[i].1))?;
             net = m;
             sum += l;
@@ -312,7 +292,7 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
         "{}",
         serde_json::json!({"out": args.out, "epochs": record.epochs_done, "seconds": record.seconds,
             "loss": record.loss_history, "frames": data.len(), "train_episodes": train_eps,
-            "held_out": held, "loss_png": png, "finger_history": cfg.finger_history})
+            "held_out": held, "loss_png": png})
     );
     Ok(())
 }
@@ -472,12 +452,7 @@ impl Predictor {
     pub(crate) fn predict(&self, e: usize, f: usize) -> anyhow::Result<Prediction> {
         let net = &self.loaded.net;
         let views = self.ds.views(e, f, &net.config)?;
-        let history = if net.config.finger_history {
-            self.ds.history(e, f)?
-        } else {
-            FingerHistory::none()
-        };
-        Ok(net.predict(&views, &self.rig, &history, &self.device)?)
+        Ok(net.predict(&views, &self.rig, &self.device)?)
     }
 }
 
@@ -534,19 +509,4 @@ pub fn predict(args: PredictArgs) -> anyhow::Result<()> {
         }
     );
     Ok(())
-}
-
-/// The finger history of `frame` of a recorded episode: its fingers, the latest grip's sweep
-/// so far and the earlier grips' sweeps.
-pub(crate) fn finger_history(record: &EpisodeRecord, frame: usize) -> FingerHistory {
-    FingerHistory {
-        fingers: record
-            .frames
-            .iter()
-            .find(|f| f.frame == frame)
-            .map(|f| record.fingers(f))
-            .unwrap_or_default(),
-        grip: record.latest_sweep(frame),
-        earlier: record.earlier_sweeps(frame),
-    }
 }

@@ -430,46 +430,15 @@ impl EpisodeRecord {
             .flat_map(|f| self.fingers(f))
             .collect()
     }
-
-    /// The fingers of every stored frame of the grips before the latest one begun by `frame`:
-    /// where the fingers went in the episode's earlier grips (empty during the first grip).
-    pub fn earlier_sweeps(&self, frame: usize) -> Vec<Finger> {
-        earlier_grip_frames(&self.frames, frame)
-            .into_iter()
-            .flat_map(|f| self.fingers(f))
-            .collect()
-    }
-}
-
-/// The latest grip begun by `frame`, if any.
-fn latest_grip(frames: &[FingerFrame], frame: usize) -> Option<usize> {
-    frames
-        .iter()
-        .filter(|f| f.frame <= frame)
-        .filter_map(|f| f.grip)
-        .max()
 }
 
 /// The stored frames up to and including `frame` of the latest grip begun by then.
 fn latest_grip_frames(frames: &[FingerFrame], frame: usize) -> Vec<&FingerFrame> {
-    let Some(latest) = latest_grip(frames, frame) else {
+    let so_far = || frames.iter().filter(move |f| f.frame <= frame);
+    let Some(latest) = so_far().filter_map(|f| f.grip).max() else {
         return Vec::new();
     };
-    frames
-        .iter()
-        .filter(|f| f.frame <= frame && f.grip == Some(latest))
-        .collect()
-}
-
-/// The stored frames of the grips before the latest one begun by `frame`.
-fn earlier_grip_frames(frames: &[FingerFrame], frame: usize) -> Vec<&FingerFrame> {
-    let Some(latest) = latest_grip(frames, frame) else {
-        return Vec::new();
-    };
-    frames
-        .iter()
-        .filter(|f| f.grip.is_some_and(|g| g < latest))
-        .collect()
+    so_far().filter(|f| f.grip == Some(latest)).collect()
 }
 
 struct FrameWriter<'a> {
@@ -599,15 +568,5 @@ mod tests {
         assert_eq!(at(3), [1, 2, 3]);
         assert_eq!(at(4), [4]);
         assert_eq!(at(6), [4, 5]);
-        let before = |f| -> Vec<usize> {
-            earlier_grip_frames(&frames, f)
-                .iter()
-                .map(|x| x.frame)
-                .collect()
-        };
-        assert_eq!(before(0), Vec::<usize>::new());
-        assert_eq!(before(3), Vec::<usize>::new());
-        assert_eq!(before(4), [1, 2, 3]);
-        assert_eq!(before(6), [1, 2, 3]);
     }
 }

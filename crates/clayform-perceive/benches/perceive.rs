@@ -1,16 +1,13 @@
 //! The occupancy network on the flex backend, `cpu` preset: one frame's inference from four
 //! 320 × 240 RGB views (resampling, network, classes and occupancy probability on the host),
-//! its parts, and one training step (forward, the multi-scale loss, backward, Adam). The
-//! network reads the finger history, as the shipped one does: the fingers pressing in, in the
-//! middle of a second grip.
+//! its parts, and one training step (forward, the multi-scale loss, backward, Adam).
 
 use burn::optim::AdamConfig;
 use burn::tensor::Device;
-use clayform_geom::{Camera, Capsule};
+use clayform_geom::Camera;
 use clayform_geom::io::png::RgbImage;
 use clayform_perceive::OccNet;
 use clayform_perceive::geometry::tabletop_like_cameras;
-use clayform_perceive::history::FingerHistory;
 use clayform_perceive::loss::Targets;
 use clayform_perceive::model::OccNetConfig;
 use clayform_perceive::train::train_step;
@@ -34,26 +31,6 @@ fn images() -> Vec<RgbImage> {
         .collect()
 }
 
-/// Two fingers 20 frames into a grip along x (1 mm a frame), after a 40-frame grip along y.
-fn history() -> FingerHistory {
-    let finger = |x: f64, y: f64| Capsule::vertical([x, y, 0.04], 0.007, 0.08);
-    let pair = |t: f64, along_x: bool| {
-        let d = 0.05 - 0.001 * t;
-        if along_x {
-            [finger(-d, 0.0), finger(d, 0.0)]
-        } else {
-            [finger(0.0, -d), finger(0.0, d)]
-        }
-    };
-    FingerHistory {
-        fingers: pair(20.0, true).to_vec(),
-        grip: (0..=20).flat_map(|t| pair(t as f64, true)).collect(),
-        earlier: (0..40)
-            .flat_map(|t| pair((t as f64).min(40.0 - t as f64), false))
-            .collect(),
-    }
-}
-
 fn bench(c: &mut Criterion) {
     // As the program runs (src/main.rs).
     clayform_nn::alloc::keep_freed_memory();
@@ -64,17 +41,14 @@ fn bench(c: &mut Criterion) {
 
     let device = Device::flex();
     device.seed(0);
-    let net = OccNet::new(cfg.clone(), &device)
-        .unwrap()
-        .with_finger_history(&device);
-    let hist = history();
+    let net = OccNet::new(cfg.clone(), &device).unwrap();
     let rig = net.rig(&cams, &device).unwrap();
     let mut g = c.benchmark_group("occnet");
     g.sample_size(20);
     g.bench_function("inference (four 320x240 views -> 100x100x40)", |b| {
         b.iter(|| {
             let v = Views::new(&refs, &cams, cfg.views, cfg.image).unwrap();
-            net.predict(&v, &rig, &hist, &device).unwrap()
+            net.predict(&v, &rig, &device).unwrap()
         })
     });
     let views = Views::new(&refs, &cams, cfg.views, cfg.image).unwrap();
@@ -83,12 +57,9 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("network forward (all scales' logits)", |b| {
         b.iter(|| {
-            let out = net.forward(&views, &rig, &hist, &device);
+            let out = net.forward(&views, &rig, &device);
             let _ = out.logits.last().unwrap().clone().into_data();
         })
-    });
-    g.bench_function("finger history features", |b| {
-        b.iter(|| net.history_tensor(&hist, &device))
     });
     g.bench_function("reference points of the rig", |b| {
         b.iter(|| net.rig(&cams, &device).unwrap())
@@ -96,7 +67,7 @@ fn bench(c: &mut Criterion) {
 
     let ad = Device::flex().autodiff();
     ad.seed(0);
-    let mut train_net = Some(OccNet::new(cfg.clone(), &ad).unwrap().with_finger_history(&ad));
+    let mut train_net = Some(OccNet::new(cfg.clone(), &ad).unwrap());
     let train_rig = train_net.as_ref().unwrap().rig(&cams, &ad).unwrap();
     let mut labels = vec![0u8; 400_000];
     for i in 32..68 {
@@ -119,14 +90,11 @@ fn bench(c: &mut Criterion) {
                 &ad,
             );
             let images = views.tensor(None, &ad);
-            let net = train_net.take().unwrap();
-            let h = net.history_tensor(&hist, &ad);
             let (n, _) = train_step(
-                net,
+                train_net.take().unwrap(),
                 &mut optim,
                 images,
                 &train_rig,
-                h,
                 &targets,
                 1e-3,
             )

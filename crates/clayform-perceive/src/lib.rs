@@ -11,20 +11,18 @@
 pub mod error;
 pub mod file;
 pub mod geometry;
-pub mod history;
 pub mod loss;
 pub mod model;
 pub mod sampling;
 pub mod train;
 pub mod views;
 
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::Device;
 use clayform_geom::{Camera, GridSpec};
 use rayon::prelude::*;
 
 pub use error::{PerceiveError, Result};
 use geometry::Rig;
-use history::{FingerHistory, HISTORY_CHANNELS};
 use model::{CLASSES, OccNetConfig, OccNetModule, Outputs};
 use views::Views;
 
@@ -79,47 +77,15 @@ impl OccNet {
         )
     }
 
-    /// The same network reading the finger history too (its projection zero: it predicts as
-    /// before until fine-tuned).
-    pub fn with_finger_history(mut self, device: &Device) -> OccNet {
-        self.config.finger_history = true;
-        self.module = self.module.with_finger_history(&self.config, device);
-        self
-    }
-
-    /// The finger history's features as the network reads them, `None` if it does not.
-    pub fn history_tensor(&self, history: &FingerHistory, device: &Device) -> Option<Tensor<2>> {
-        self.config.finger_history.then(|| {
-            let f = history.features(&GridSpec::occupancy(), self.config.history_factor());
-            let n = f.len() / HISTORY_CHANNELS;
-            Tensor::from_data(TensorData::new(f, [n, HISTORY_CHANNELS]), device)
-        })
-    }
-
     /// Logits of every supervised scale.
-    pub fn forward(
-        &self,
-        views: &Views,
-        rig: &Rig,
-        history: &FingerHistory,
-        device: &Device,
-    ) -> Outputs {
-        let h = self.history_tensor(history, device);
-        self.module.forward(views.tensor(None, device), rig, h)
+    pub fn forward(&self, views: &Views, rig: &Rig, device: &Device) -> Outputs {
+        self.module.forward(views.tensor(None, device), rig)
     }
 
     /// The full grid's classes and occupancy probability (1 − p(empty)), the training's class
-    /// weights divided out. `history` is read only by a network trained with it
-    /// ([`OccNetConfig::finger_history`]).
-    pub fn predict(
-        &self,
-        views: &Views,
-        rig: &Rig,
-        history: &FingerHistory,
-        device: &Device,
-    ) -> Result<Prediction> {
-        let h = self.history_tensor(history, device);
-        let mut logits = self.module.infer(views.tensor(None, device), rig, h);
+    /// weights divided out.
+    pub fn predict(&self, views: &Views, rig: &Rig, device: &Device) -> Result<Prediction> {
+        let mut logits = self.module.infer(views.tensor(None, device), rig);
         let prior: Vec<f32> = self.class_weights.iter().map(|w| w.ln()).collect();
         let n = logits.len() / CLASSES;
         let mut classes = vec![0u8; n];

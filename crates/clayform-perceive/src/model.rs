@@ -11,8 +11,6 @@
 //! - A 3D deconvolution decoder: each scale's volume is the deconvolved coarser one plus its own;
 //!   the last deconvolution reaches the full 100 × 100 × 40 grid.
 //! - A class head (empty, plasticine, gripper, plane) at every scale, for per-scale supervision.
-//! - Optionally (`finger_history`, not in the paper) the finger history of
-//!   [`crate::history`], projected linearly and added to the finest scale's queries.
 
 use burn::module::{Module, Param};
 use burn::nn::conv::{
@@ -73,10 +71,6 @@ pub struct OccNetConfig {
     pub points: usize,
     /// The grid, voxels per axis.
     pub grid: [usize; 3],
-    /// Whether the finest scale's queries also read the finger history
-    /// ([`crate::history::FingerHistory`]); files written before it have none.
-    #[serde(default)]
-    pub finger_history: bool,
 }
 
 impl OccNetConfig {
@@ -109,7 +103,6 @@ impl OccNetConfig {
                 full: 8,
                 points: 4,
                 grid: [100, 100, 40],
-                finger_history: false,
             },
             "gpu" => OccNetConfig {
                 preset: name.into(),
@@ -121,7 +114,6 @@ impl OccNetConfig {
                 full: 16,
                 points: 8,
                 grid: [100, 100, 40],
-                finger_history: false,
             },
             other => {
                 return Err(PerceiveError::Input(format!(
@@ -138,11 +130,6 @@ impl OccNetConfig {
             .map(|s| s.factor)
             .chain(std::iter::once(1))
             .collect()
-    }
-
-    /// Downsampling factor of the scale whose queries read the finger history (the finest).
-    pub fn history_factor(&self) -> usize {
-        self.scales.last().map_or(1, |s| s.factor)
     }
 
     /// Downsampling factors of the scales with queries (the rig's reference points), coarse to
@@ -500,13 +487,6 @@ fn deconv_layer(c_in: usize, c_out: usize, device: &Device) -> ConvTranspose3d {
         .init(device)
 }
 
-fn history_layer(c: &OccNetConfig, device: &Device) -> Linear {
-    let channels = c.scales.last().expect("checked").channels;
-    LinearConfig::new(crate::history::HISTORY_CHANNELS, channels)
-        .with_initializer(Initializer::Zeros)
-        .init(device)
-}
-
 fn head(c: usize, device: &Device) -> Conv3d {
     Conv3dConfig::new([c, CLASSES], [1, 1, 1]).init(device)
 }
@@ -519,8 +499,6 @@ pub struct OccNetModule {
     /// Deconvolutions into scales 1.. and into the full grid.
     ups: Vec<ConvTranspose3d>,
     full_head: Conv3d,
-    /// The finger history's projection into the finest scale's queries, if it reads it.
-    history: Option<Linear>,
 }
 
 /// Class logits of every supervised scale, coarse to fine; the last is the full grid.
@@ -569,18 +547,7 @@ impl OccNetModule {
             scales,
             ups,
             full_head: head(c.full, device),
-            history: c.finger_history.then(|| history_layer(c, device)),
         })
-    }
-
-    /// The same network reading the finger history too, its projection zero (so it predicts
-    /// as before until trained): for fine-tuning a network trained without it. Unchanged if it
-    /// already reads it.
-    pub fn with_finger_history(mut self, c: &OccNetConfig, device: &Device) -> Self {
-        if self.history.is_none() {
-            self.history = Some(history_layer(c, device));
-        }
-        self
     }
 
     /// The finest scale's volume, and the coarser scales' logits if `heads`.
@@ -588,24 +555,16 @@ impl OccNetModule {
         &self,
         images: Tensor<4>,
         rig: &Rig,
-        history: Option<Tensor<2>>,
         host: bool,
         heads: bool,
     ) -> (Vec<Tensor<4>>, Tensor<5>) {
         let fpn = self.backbone.forward(images);
         let mut logits = Vec::with_capacity(self.scales.len() + 1);
         let mut volume: Option<Tensor<5>> = None;
-        let last = self.scales.len() - 1;
         for (i, s) in self.scales.iter().enumerate() {
             let refs = &rig.scales[i];
             let [x, y, z] = refs.dims;
-            let queries = match (&self.history, &history) {
-                (Some(layer), Some(h)) if i == last => {
-                    s.queries.val() + layer.forward(h.clone())
-                }
-                _ => s.queries.val(),
-            };
-            let q = s.attention.forward(queries, &fpn, refs, host);
+            let q = s.attention.forward(s.queries.val(), &fpn, refs, host);
             let [n, c] = q.dims();
             let on_host = host
                 .then(|| s.conv.forward_host(&host_vec(q.clone()), [x, y, z]))
@@ -628,11 +587,9 @@ impl OccNetModule {
         (logits, volume.expect("checked: at least one scale"))
     }
 
-    /// Images `[V, 3, H, W]` (normalised) seen from `rig`, and the finger history's features
-    /// `[Q, HISTORY_CHANNELS]` at the finest query scale (used if the network reads them) →
-    /// logits of every scale.
-    pub fn forward(&self, images: Tensor<4>, rig: &Rig, history: Option<Tensor<2>>) -> Outputs {
-        let (mut logits, volume) = self.volume(images, rig, history, false, true);
+    /// Images `[V, 3, H, W]` (normalised) seen from `rig` → logits of every scale.
+    pub fn forward(&self, images: Tensor<4>, rig: &Rig) -> Outputs {
+        let (mut logits, volume) = self.volume(images, rig, false, true);
         let full = relu(deconv(
             volume,
             self.ups.last().expect("one deconvolution per scale"),
@@ -646,8 +603,8 @@ impl OccNetModule {
     /// fastest): [`OccNetModule::forward`]'s last output by a faster path for inference —
     /// samples gathered on the host, no coarse heads, the attention's feed-forward blocks, the
     /// 3D convolution blocks, the last deconvolution and the head on the host.
-    pub fn infer(&self, images: Tensor<4>, rig: &Rig, history: Option<Tensor<2>>) -> Vec<f32> {
-        let (_, volume) = self.volume(images, rig, history, true, false);
+    pub fn infer(&self, images: Tensor<4>, rig: &Rig) -> Vec<f32> {
+        let (_, volume) = self.volume(images, rig, true, false);
         host::full_grid(
             volume,
             self.ups.last().expect("one deconvolution per scale"),

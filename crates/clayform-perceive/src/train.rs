@@ -30,18 +30,16 @@ pub fn learning_rate(peak: f64, step: usize, total: usize) -> f64 {
     peak * (0.1 + 0.9 * 0.5 * (1.0 + (std::f64::consts::PI * t.min(1.0)).cos()))
 }
 
-/// One optimisation step on one frame (its images and, for a network that reads it, its
-/// finger history's features): the model and the frame's loss.
+/// One optimisation step on one frame: the model and the frame's loss.
 pub fn train_step(
     mut net: OccNet,
     optim: &mut ModuleOptimizer,
     images: Tensor<4>,
     rig: &Rig,
-    history: Option<Tensor<2>>,
     targets: &Targets,
     lr: f64,
 ) -> Result<(OccNet, f64)> {
-    let out = net.module.forward(images, rig, history);
+    let out = net.module.forward(images, rig);
     let (loss, _) = total_loss(&out, targets);
     let value: Vec<f32> = loss
         .clone()

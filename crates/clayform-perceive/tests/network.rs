@@ -3,11 +3,10 @@
 
 use burn::optim::AdamConfig;
 use burn::tensor::{Device, Distribution, Tensor};
-use clayform_geom::{Camera, Capsule};
+use clayform_geom::Camera;
 use clayform_perceive::OccNet;
 use clayform_perceive::file::{self, TrainingRecord};
 use clayform_perceive::geometry::tabletop_like_cameras;
-use clayform_perceive::history::FingerHistory;
 use clayform_perceive::loss::{Targets, flat, total_loss};
 use clayform_perceive::model::{CLASSES, OccNetConfig};
 use clayform_perceive::train::train_step;
@@ -38,12 +37,12 @@ fn inference_equals_the_training_graph() {
     let images = Tensor::<4>::random([4, 3, 120, 160], Distribution::Default, &d);
     let full = net
         .module
-        .forward(images.clone(), &rig, None)
+        .forward(images.clone(), &rig)
         .logits
         .pop()
         .unwrap();
     let a = host(flat(&full));
-    let b = net.module.infer(images, &rig, None);
+    let b = net.module.infer(images, &rig);
     assert_eq!(a.len(), 100 * 100 * 40 * CLASSES);
     let worst = a
         .iter()
@@ -77,11 +76,11 @@ fn a_training_step_lowers_the_loss_of_its_frame() {
     let mut optim = AdamConfig::new().init();
     let mut losses = Vec::new();
     for _ in 0..6 {
-        let (n, l) = train_step(net, &mut optim, images.clone(), &rig, None, &targets, 2e-3).unwrap();
+        let (n, l) = train_step(net, &mut optim, images.clone(), &rig, &targets, 2e-3).unwrap();
         net = n;
         losses.push(l);
     }
-    let (after, _) = total_loss(&net.module.forward(images, &rig, None), &targets);
+    let (after, _) = total_loss(&net.module.forward(images, &rig), &targets);
     let after = host(after)[0] as f64;
     losses.push(after);
     assert!(losses.windows(2).all(|w| w[1] < w[0]), "{losses:?}");
@@ -107,8 +106,8 @@ fn files_round_trip_and_refuse_others() {
     let rig = net.rig(&cameras(), &d).unwrap();
     let images = Tensor::<4>::random([4, 3, 120, 160], Distribution::Default, &d);
     assert_eq!(
-        net.module.infer(images.clone(), &rig, None),
-        l.net.module.infer(images, &rig, None)
+        net.module.infer(images.clone(), &rig),
+        l.net.module.infer(images, &rig)
     );
     let bytes = std::fs::read(&p).unwrap();
     let cut = dir.join("cut.mpk");
@@ -136,66 +135,4 @@ fn presets_build_and_unknown_ones_are_refused() {
     }
     let e = OccNetConfig::preset("tpu").unwrap_err().to_string();
     assert!(e.contains("unknown preset `tpu`"), "{e}");
-}
-
-/// A finger pressing in at the slab's centre, in the second of two grips.
-fn pressing() -> FingerHistory {
-    let at = |x: f64| Capsule::vertical([x, 0.0, 0.03], 0.007, 0.08);
-    FingerHistory {
-        fingers: vec![at(-0.01), at(0.01)],
-        grip: (0..10).map(|t| at(-0.03 + 0.002 * t as f64)).collect(),
-        earlier: vec![at(0.0), at(0.02)],
-    }
-}
-
-#[test]
-fn the_finger_history_starts_neutral_is_learnt_and_round_trips() {
-    let _device = lock();
-    let d = Device::flex().autodiff();
-    d.seed(7);
-    let cfg = OccNetConfig::preset("cpu").unwrap();
-    let plain = OccNet::new(cfg.clone(), &d).unwrap();
-    let mut net = plain.clone().with_finger_history(&d);
-    assert!(net.config.finger_history && !plain.config.finger_history);
-    let rig = net.rig(&cameras(), &d).unwrap();
-    let images = Tensor::<4>::random([4, 3, 120, 160], Distribution::Default, &d);
-    let hist = pressing();
-    let h = net.history_tensor(&hist, &d);
-    assert_eq!(h.as_ref().unwrap().dims(), [50 * 50 * 20, 3]);
-    assert!(plain.history_tensor(&hist, &d).is_none());
-    // A zero projection: the history changes nothing until trained.
-    let last = |n: &OccNet, h| host(flat(&n.module.forward(images.clone(), &rig, h).logits.pop().unwrap()));
-    assert_eq!(last(&net, h.clone()), last(&plain, None));
-    // Labels: a slab with a groove where the fingers went.
-    let mut labels = vec![0u8; 400_000];
-    for i in 30..70 {
-        for j in 40..60 {
-            for k in 5..15 {
-                labels[(i * 100 + j) * 40 + k] = if (34..52).contains(&i) { 0 } else { 1 };
-            }
-        }
-    }
-    let targets = Targets::new(&labels, cfg.grid, &cfg.factors(), &[1.0; CLASSES], &d);
-    let mut optim = AdamConfig::new().init();
-    for _ in 0..2 {
-        let h = net.history_tensor(&hist, &d);
-        net = train_step(net, &mut optim, images.clone(), &rig, h, &targets, 2e-3).unwrap().0;
-    }
-    let h = net.history_tensor(&hist, &d);
-    let with = last(&net, h.clone());
-    let none = last(&net, net.history_tensor(&FingerHistory::none(), &d));
-    let moved = with.iter().zip(&none).filter(|(a, b)| (*a - *b).abs() > 1e-6).count();
-    assert!(moved > 1000, "only {moved} logits depend on the history");
-    // The inference path reads it the same way.
-    let b = net.module.infer(images.clone(), &rig, h.clone());
-    let worst = with.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
-    assert!(worst < 1e-4, "largest difference {worst}");
-    // And a file keeps it.
-    let dir = std::env::temp_dir().join(format!("clayform-occnet-hist-{}", std::process::id()));
-    let p = dir.join("h.mpk");
-    file::save(&p, &net, &TrainingRecord::default(), None).unwrap();
-    let l = file::load(&p, &d).unwrap();
-    assert!(l.net.config.finger_history);
-    assert_eq!(l.net.module.infer(images, &rig, h), b);
-    std::fs::remove_dir_all(dir).unwrap();
 }

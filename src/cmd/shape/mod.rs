@@ -16,9 +16,8 @@ use clayform_dynamics::{Dynamics, Variant, file};
 use clayform_geom::io::npy::{read_points, write_points_f32};
 use clayform_geom::io::png::write_rgb;
 use clayform_geom::metrics::{DcdParams, LossWeights, SetDistances, distances};
-use clayform_geom::{Capsule, GridSpec, Point, farthest_points};
+use clayform_geom::{GridSpec, Point, farthest_points};
 use clayform_occgt::OccGtConfig;
-use clayform_perceive::history::FingerHistory;
 use clayform_plan::goal::{Placement, stamp_heights};
 use clayform_plan::mpc::{
     Bounds, Cem, GripParams, PlanOptions, Problem, Timing, cem, goal_loss, plan, refine,
@@ -401,25 +400,14 @@ impl Loop<'_> {
     }
 
     /// What the planner sees of the object in `capture` (`--state`'s method, with the CNN's
-    /// voxels where the model has one) after the grips whose finger poses are `sweeps` (the
-    /// occupancy network's finger history).
-    fn observe(
-        &self,
-        world: &World,
-        capture: &Capture,
-        sweeps: &[Vec<Capsule>],
-    ) -> anyhow::Result<Observation> {
-        let history = FingerHistory {
-            fingers: capture.fingers.clone(),
-            grip: sweeps.last().cloned().unwrap_or_default(),
-            earlier: sweeps[..sweeps.len().saturating_sub(1)].concat(),
-        };
+    /// voxels where the model has one).
+    fn observe(&self, world: &World, capture: &Capture) -> anyhow::Result<Observation> {
         world.observe(
             capture,
             self.method,
             self.variant.uses_cnn(),
             self.cfg,
-            self.occnet.map(|n| (n, &history)),
+            self.occnet,
         )
     }
 
@@ -438,7 +426,7 @@ impl Loop<'_> {
         }
         let first = match seen.take() {
             Some(o) => o,
-            None => self.observe(world, capture, &[])?,
+            None => self.observe(world, capture)?,
         };
         let loss = |o: &Observation| {
             goal_loss(
@@ -455,7 +443,7 @@ impl Loop<'_> {
                 .cameras()
                 .capture()
                 .context("observing the object again (the observation's noise)")?;
-            losses.push(loss(&self.observe(world, &again, &[])?)?);
+            losses.push(loss(&self.observe(world, &again)?)?);
         }
         *seen = Some(first);
         let n = losses.len() as f64;
@@ -482,15 +470,13 @@ impl Loop<'_> {
         let mut pictures: Vec<(String, String)> = Vec::new();
         let mut stop_reason = format!("{} grips done", args.grips);
         let mut executed: Vec<serde_json::Value> = Vec::new();
-        // The finger poses of every executed grip (the occupancy network's finger history).
-        let mut sweeps: Vec<Vec<Capsule>> = Vec::new();
         let pb = progress::bar(args.grips as u64, "shape");
         let t_run = Instant::now();
         for k in 0..args.grips {
             pb.set_message(format!("grip {}: observing", k + 1));
             let obs = match seen.take() {
                 Some(o) => o,
-                None => self.observe(world, &capture, &sweeps)?,
+                None => self.observe(world, &capture)?,
             };
             let top = format!("grip{k}_before_top.png");
             write_rgb(&out.join(&top), &obs.top)?;
@@ -596,15 +582,6 @@ impl Loop<'_> {
                 .robot()
                 .execute(&grip, k)
                 .with_context(|| format!("executing grip {}", k + 1))?;
-            let (radius, length) = (scene.fingers.radius, scene.fingers.length);
-            sweeps.push(
-                done.fingers
-                    .iter()
-                    .flat_map(|f| {
-                        [f.left, f.right].map(|c| Capsule::vertical(c, radius, length))
-                    })
-                    .collect(),
-            );
             capture = world
                 .cameras()
                 .capture()

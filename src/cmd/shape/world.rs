@@ -9,7 +9,6 @@ use clayform_geom::{Camera, GridSpec, Point, farthest_points};
 use clayform_occgt::OccGtConfig;
 use clayform_occgt::segment::View;
 use clayform_perceive::OccNet;
-use clayform_perceive::history::FingerHistory;
 use clayform_perceive::views::Views;
 use clayform_robot::ros::RosRig;
 use clayform_robot::sim::SimWorld;
@@ -58,15 +57,15 @@ impl World {
 
     /// The object as `method` sees it in `capture` (`oracle`: the simulator's particles; `gt`:
     /// the RGB-D views → the occupancy pipeline; `pred`: the upper RGB views → the occupancy
-    /// network `occnet`, with the finger history it reads if trained with it; `crop`: the upper
-    /// views → RoboCraft's points), and the CNN's voxels if `voxels`.
+    /// network `occnet`; `crop`: the upper views → RoboCraft's points), and the CNN's voxels if
+    /// `voxels`.
     pub(super) fn observe(
         &self,
         capture: &Capture,
         method: &str,
         voxels: bool,
         cfg: &OccGtConfig,
-        occnet: Option<(&OccNet, &FingerHistory)>,
+        occnet: Option<&OccNet>,
     ) -> anyhow::Result<Observation> {
         let frames = &capture.frames;
         let upper: Vec<usize> = (0..frames.len())
@@ -104,8 +103,7 @@ impl World {
                 anyhow::bail!(ORACLE_NEEDS_SIM)
             }
             ("pred", _) => {
-                let (net, history) =
-                    occnet.context("--state pred needs the occupancy network")?;
+                let net = occnet.context("--state pred needs the occupancy network")?;
                 let device = burn::tensor::Device::flex();
                 let up: Vec<&CameraFrame> = upper.iter().map(|&c| &frames[c]).collect();
                 let cams: Vec<Camera> = up.iter().map(|f| f.camera.clone()).collect();
@@ -113,7 +111,7 @@ impl World {
                 let v = Views::new(&images, &cams, net.config.views, net.config.image)
                     .context("the occupancy network's views")?;
                 let rig = net.rig(&cams, &device)?;
-                let mut p = net.predict(&v, &rig, history, &device)?;
+                let mut p = net.predict(&v, &rig, &device)?;
                 clayform_occgt::state::clear_fingers(&spec, &mut p.classes, &capture.fingers);
                 let s = clayform_occgt::state::occupancy_state(&spec, &p.classes, K)
                     .context("the predicted occupancy")?;
