@@ -216,6 +216,30 @@ mod tests {
     use super::*;
 
     #[test]
+    fn for_each_inside_finds_what_testing_every_voxel_finds() {
+        let g = GridSpec::occupancy();
+        let capsules = [
+            // A vertical finger, an oblique one, one reaching past the grid's edge, one outside.
+            crate::Capsule::vertical([0.013, -0.021, 0.03], 0.007, 0.08),
+            crate::Capsule {
+                a: Point::new(-0.03, 0.0, 0.0),
+                b: Point::new(0.02, 0.015, 0.05),
+                radius: 0.0045,
+            },
+            crate::Capsule::vertical([0.097, 0.099, 0.0], 0.006, 0.03),
+            crate::Capsule::vertical([0.3, 0.0, 0.0], 0.01, 0.03),
+        ];
+        for c in &capsules {
+            let mut found = Vec::new();
+            g.for_each_inside(c, |l| found.push(l));
+            let every: Vec<usize> = (0..g.len())
+                .filter(|&l| c.contains(&g.centre(g.unlinear(l))))
+                .collect();
+            assert_eq!(found, every, "{c:?}");
+        }
+    }
+
+    #[test]
     fn covering_lattice() {
         let g = GridSpec::covering([0.0, 0.0, 0.0], [0.01, 0.0045, 0.001], 0.002).unwrap();
         assert_eq!(g.dims, [5, 2, 1]);
