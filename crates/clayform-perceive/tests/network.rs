@@ -136,3 +136,75 @@ fn presets_build_and_unknown_ones_are_refused() {
     let e = OccNetConfig::preset("tpu").unwrap_err().to_string();
     assert!(e.contains("unknown preset `tpu`"), "{e}");
 }
+
+#[test]
+fn the_views_variance_starts_neutral_is_learnt_and_round_trips() {
+    let _device = lock();
+    let d = Device::flex().autodiff();
+    d.seed(7);
+    let cfg = OccNetConfig::preset("cpu").unwrap();
+    let plain = OccNet::new(cfg.clone(), &d).unwrap();
+    let mut net = plain.clone().with_view_variance(&d);
+    assert!(net.config.view_variance && !plain.config.view_variance);
+    let rig = net.rig(&cameras(), &d).unwrap();
+    let images = Tensor::<4>::random([4, 3, 120, 160], Distribution::Default, &d);
+    let last = |n: &OccNet| {
+        host(flat(
+            &n.module.forward(images.clone(), &rig).logits.pop().unwrap(),
+        ))
+    };
+    // Zero projections: the variance changes nothing until trained.
+    assert_eq!(last(&net), last(&plain));
+    let mut labels = vec![0u8; 400_000];
+    for i in 30..70 {
+        for j in 40..60 {
+            for k in 5..15 {
+                labels[(i * 100 + j) * 40 + k] = 1;
+            }
+        }
+    }
+    let targets = Targets::new(&labels, cfg.grid, &cfg.factors(), &[1.0; CLASSES], &d);
+    let mut optim = AdamConfig::new().init();
+    let mut trained_plain = plain.clone();
+    let mut optim_plain = AdamConfig::new().init();
+    for _ in 0..2 {
+        net = train_step(net, &mut optim, images.clone(), &rig, &targets, 2e-3)
+            .unwrap()
+            .0;
+        trained_plain = train_step(
+            trained_plain,
+            &mut optim_plain,
+            images.clone(),
+            &rig,
+            &targets,
+            2e-3,
+        )
+        .unwrap()
+        .0;
+    }
+    // The same steps from the same start without it end elsewhere: the variance was read.
+    let with = last(&net);
+    let without = last(&trained_plain);
+    let moved = with
+        .iter()
+        .zip(&without)
+        .filter(|(a, b)| (*a - *b).abs() > 1e-6)
+        .count();
+    assert!(moved > 1000, "only {moved} logits depend on the variance");
+    // The inference path reads it the same way.
+    let b = net.module.infer(images.clone(), &rig);
+    let worst = with
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0f32, f32::max);
+    assert!(worst < 1e-4, "largest difference {worst}");
+    // And a file keeps it.
+    let dir = std::env::temp_dir().join(format!("clayform-occnet-var-{}", std::process::id()));
+    let p = dir.join("v.mpk");
+    file::save(&p, &net, &TrainingRecord::default(), None).unwrap();
+    let l = file::load(&p, &d).unwrap();
+    assert!(l.net.config.view_variance);
+    assert_eq!(l.net.module.infer(images, &rig), b);
+    std::fs::remove_dir_all(dir).unwrap();
+}
