@@ -404,8 +404,7 @@ impl CrossAttention {
                     let out = features.nearest_sum(&refs.uv, &refs.mean_weight);
                     if self.spread.is_some() {
                         let sq = features.squared().nearest_sum(&refs.uv, &refs.mean_weight);
-                        let var: Vec<f32> =
-                            sq.iter().zip(&out).map(|(s, m)| s - m * m).collect();
+                        let var: Vec<f32> = sq.iter().zip(&out).map(|(s, m)| s - m * m).collect();
                         let var = Tensor::<2>::from_data(TensorData::new(var, [q, c]), &device);
                         spread = Some(match spread {
                             Some(a) => a + var,
