@@ -290,11 +290,6 @@ pub struct TrainOccnetArgs {
     /// Start from this network's weights (fine-tuning, e.g. on real data).
     #[arg(long, value_name = "FILE")]
     pub init: Option<PathBuf>,
-    /// Let the attention's reference-point scales read how the views disagree (the variance of
-    /// their features at the point) too: a fresh network, or one read with `--init` (the new
-    /// projections start at zero). Not in SurroundOcc (docs/ARCHITECTURE.md).
-    #[arg(long, conflicts_with = "resume")]
-    pub view_variance: bool,
 }
 
 /// `clayform eval occnet --data DIR --model FILE`.

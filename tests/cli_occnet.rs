@@ -54,10 +54,8 @@ fn train_resume_eval_predict() {
         a.extend_from_slice(extra);
         run(&a)
     };
-    // With the views' variance (as the shipped network): a checkpoint resumes with it.
-    let first = ok(&train(&["--epochs", "1", "--view-variance"]));
+    let first = ok(&train(&["--epochs", "1"]));
     assert_eq!(first["epochs"], 1);
-    assert_eq!(first["view_variance"], true);
     assert_eq!(first["train_episodes"], serde_json::json!([0]));
     assert_eq!(first["held_out"], serde_json::json!([1]));
     assert_eq!(first["frames"], 5);
@@ -66,7 +64,6 @@ fn train_resume_eval_predict() {
     let second = ok(&train(&["--epochs", "2", "--resume"]));
     assert_eq!(second["epochs"], 2);
     assert_eq!(second["loss"][0], first["loss"][0]);
-    assert_eq!(second["view_variance"], true);
 
     // Held-out frames only: episode 1's five labelled frames.
     let e = eval(&d, s(&model), &[]);

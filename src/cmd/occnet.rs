@@ -171,13 +171,10 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
         (l.net, resumed_optimizer(&ckpt, l.optimizer)?, l.training)
     } else {
         device.seed(args.seed);
-        let mut net = match &args.init {
+        let net = match &args.init {
             Some(p) => file::load(p, &device)?.net,
             None => OccNet::new(OccNetConfig::preset(&args.preset)?, &device)?,
         };
-        if args.view_variance {
-            net = net.with_view_variance(&device);
-        }
         let record = TrainingRecord {
             command: command_line(),
             dataset: ds.dir.display().to_string(),
@@ -227,13 +224,8 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
     let rig = net.rig(&ds.upper_cameras(), &device)?;
     let factors = cfg.factors();
     eprintln!(
-        "train occnet: {} preset{} on {} ({} frames of {} training episodes, {} held out), views {:?} at {}x{}, {epochs} epochs, class weights {:?}",
+        "train occnet: {} preset on {} ({} frames of {} training episodes, {} held out), views {:?} at {}x{}, {epochs} epochs, class weights {:?}",
         cfg.preset,
-        if cfg.view_variance {
-            " with the views' variance"
-        } else {
-            ""
-        },
         ds.dir.display(),
         data.len(),
         train_eps.len(),
@@ -300,7 +292,7 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
         "{}",
         serde_json::json!({"out": args.out, "epochs": record.epochs_done, "seconds": record.seconds,
             "loss": record.loss_history, "frames": data.len(), "train_episodes": train_eps,
-            "held_out": held, "loss_png": png, "view_variance": cfg.view_variance})
+            "held_out": held, "loss_png": png})
     );
     Ok(())
 }

@@ -77,14 +77,6 @@ impl OccNet {
         )
     }
 
-    /// The same network reading the views' disagreement too (its new projections zero: it
-    /// predicts as before until fine-tuned).
-    pub fn with_view_variance(mut self, device: &Device) -> OccNet {
-        self.config.view_variance = true;
-        self.module = self.module.with_view_variance(device);
-        self
-    }
-
     /// Logits of every supervised scale.
     pub fn forward(&self, views: &Views, rig: &Rig, device: &Device) -> Outputs {
         self.module.forward(views.tensor(None, device), rig)

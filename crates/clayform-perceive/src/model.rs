@@ -71,11 +71,6 @@ pub struct OccNetConfig {
     pub points: usize,
     /// The grid, voxels per axis.
     pub grid: [usize; 3],
-    /// Whether the reference-point scales' attention also reads how the views disagree (the
-    /// weighted variance of their features at the point; not in SurroundOcc, which averages
-    /// them); files written before it have none.
-    #[serde(default)]
-    pub view_variance: bool,
 }
 
 impl OccNetConfig {
@@ -108,7 +103,6 @@ impl OccNetConfig {
                 full: 8,
                 points: 4,
                 grid: [100, 100, 40],
-                view_variance: false,
             },
             "gpu" => OccNetConfig {
                 preset: name.into(),
@@ -120,7 +114,6 @@ impl OccNetConfig {
                 full: 16,
                 points: 8,
                 grid: [100, 100, 40],
-                view_variance: false,
             },
             other => {
                 return Err(PerceiveError::Input(format!(
@@ -300,12 +293,10 @@ pub struct CrossAttention {
     levels: Vec<usize>,
     points: usize,
     deformable: bool,
-    /// The views' disagreement (the variance of their features) into the query, if read.
-    spread: Option<Linear>,
 }
 
 impl CrossAttention {
-    fn new(s: &ScaleConfig, fpn: usize, points: usize, variance: bool, device: &Device) -> Self {
+    fn new(s: &ScaleConfig, fpn: usize, points: usize, device: &Device) -> Self {
         let c = s.channels;
         let l = s.levels.len();
         // Offsets start as a ring of `points` points one feature pixel around the reference
@@ -343,7 +334,6 @@ impl CrossAttention {
             levels: s.levels.clone(),
             points,
             deformable: s.deformable,
-            spread: (variance && !s.deformable).then(|| spread_layer(c, device)),
         }
     }
 
@@ -362,7 +352,6 @@ impl CrossAttention {
         let device = query.device();
         let v = refs.mean_weight.len() / q;
         let mut acc: Option<Tensor<2>> = None;
-        let mut spread: Option<Tensor<2>> = None;
         // Offsets `[Q, L, P, 2]` and weights `[Q, L, P]`, for a deformable attention.
         let deform = self.deformable.then(|| {
             (
@@ -400,31 +389,10 @@ impl CrossAttention {
                     sampled.reshape([q, p, c]).sum_dim(1).reshape([q, c])
                 }
                 None if host => {
-                    let features = HostFeatures::new(values);
-                    let out = features.nearest_sum(&refs.uv, &refs.mean_weight);
-                    if self.spread.is_some() {
-                        let sq = features.squared().nearest_sum(&refs.uv, &refs.mean_weight);
-                        let var: Vec<f32> = sq.iter().zip(&out).map(|(s, m)| s - m * m).collect();
-                        let var = Tensor::<2>::from_data(TensorData::new(var, [q, c]), &device);
-                        spread = Some(match spread {
-                            Some(a) => a + var,
-                            None => var,
-                        });
-                    }
+                    let out = HostFeatures::new(values).nearest_sum(&refs.uv, &refs.mean_weight);
                     Tensor::<2>::from_data(TensorData::new(out, [q, c]), &device)
                 }
-                None => {
-                    let mean = nearest_sum(values.clone(), &refs.uv, &refs.mean_weight);
-                    if self.spread.is_some() {
-                        let sq = nearest_sum(values.clone() * values, &refs.uv, &refs.mean_weight);
-                        let var = sq - mean.clone() * mean.clone();
-                        spread = Some(match spread {
-                            Some(a) => a + var,
-                            None => var,
-                        });
-                    }
-                    mean
-                }
+                None => nearest_sum(values, &refs.uv, &refs.mean_weight),
             };
             acc = Some(match acc {
                 Some(a) => a + r,
@@ -432,11 +400,6 @@ impl CrossAttention {
             });
         }
         let mean = acc.expect("a scale reads at least one level");
-        // The disagreement enters where the query does (x = norm1(query + out(mean))).
-        let query = match (&self.spread, spread) {
-            (Some(layer), Some(var)) => query + layer.forward(var),
-            _ => query,
-        };
         if host {
             let out = self.host_block(&host_vec(query), &host_vec(mean), c);
             return Tensor::<2>::from_data(TensorData::new(out, [q, c]), &device);
@@ -524,14 +487,6 @@ fn deconv_layer(c_in: usize, c_out: usize, device: &Device) -> ConvTranspose3d {
         .init(device)
 }
 
-/// The views' disagreement into a query: zero at first, so that a network given it predicts
-/// as before until trained.
-fn spread_layer(c: usize, device: &Device) -> Linear {
-    LinearConfig::new(c, c)
-        .with_initializer(Initializer::Zeros)
-        .init(device)
-}
-
 fn head(c: usize, device: &Device) -> Conv3d {
     Conv3dConfig::new([c, CLASSES], [1, 1, 1]).init(device)
 }
@@ -572,7 +527,7 @@ impl OccNetModule {
                         std: 1.0,
                     }
                     .init([d[0] * d[1] * d[2], s.channels], device),
-                    attention: CrossAttention::new(s, c.fpn, c.points, c.view_variance, device),
+                    attention: CrossAttention::new(s, c.fpn, c.points, device),
                     conv: Conv3dBlock::new(s.channels, device),
                     head: head(s.channels, device),
                 }
@@ -593,19 +548,6 @@ impl OccNetModule {
             ups,
             full_head: head(c.full, device),
         })
-    }
-
-    /// The same network reading the views' disagreement too at its reference-point scales, the
-    /// new projections zero (it predicts as before until fine-tuned); unchanged where it
-    /// already does.
-    pub fn with_view_variance(mut self, device: &Device) -> Self {
-        for s in &mut self.scales {
-            let a = &mut s.attention;
-            if !a.deformable && a.spread.is_none() {
-                a.spread = Some(spread_layer(a.out.weight.dims()[0], device));
-            }
-        }
-        self
     }
 
     /// The finest scale's volume, and the coarser scales' logits if `heads`.

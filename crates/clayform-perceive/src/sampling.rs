@@ -54,14 +54,6 @@ pub struct HostFeatures {
 }
 
 impl HostFeatures {
-    /// The features squared, element by element (for the views' second moment).
-    pub fn squared(&self) -> HostFeatures {
-        HostFeatures {
-            dims: self.dims,
-            rows: self.rows.par_iter().map(|x| x * x).collect(),
-        }
-    }
-
     /// From a tensor.
     pub fn new(features: Tensor<4>) -> HostFeatures {
         let [v, c, h, w] = features.dims();

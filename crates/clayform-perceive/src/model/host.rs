@@ -431,7 +431,7 @@ mod tests {
                 levels: vec![0],
                 deformable: false,
             };
-            let mut a = CrossAttention::new(&s, 8, 4, false, &d);
+            let mut a = CrossAttention::new(&s, 8, 4, &d);
             // Norms away from their initial identity, so that gamma and beta are exercised.
             let random = |n: usize| Tensor::<1>::random([n], Distribution::Uniform(-1.5, 1.5), &d);
             for norm in [&mut a.norm1, &mut a.norm2] {
