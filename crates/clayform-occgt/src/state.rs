@@ -31,16 +31,12 @@ pub fn occupancy_state(
 /// poses; a network that reads colour alone marks some of the finger's volume plasticine where
 /// a finger presses into the object, and nothing can be there.
 pub fn clear_fingers(spec: &clayform_geom::GridSpec, classes: &mut [u8], fingers: &[Capsule]) {
-    if fingers.is_empty() {
-        return;
-    }
-    for (l, c) in classes.iter_mut().enumerate() {
-        if *c == crate::class::PLASTICINE {
-            let q = spec.centre(spec.unlinear(l));
-            if fingers.iter().any(|f| f.contains(&q)) {
-                *c = crate::class::GRIPPER;
+    for f in fingers {
+        spec.for_each_inside(f, |l| {
+            if classes[l] == crate::class::PLASTICINE {
+                classes[l] = crate::class::GRIPPER;
             }
-        }
+        });
     }
 }
 
