@@ -466,9 +466,7 @@ pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
         })?;
     }
     let stat = |v: Vec<f64>| {
-        let n = v.len() as f64;
-        let m = v.iter().sum::<f64>() / n;
-        let sd = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).sqrt();
+        let (m, sd) = clayform_geom::math::mean_std(&v);
         serde_json::json!({"mean": m, "std": sd})
     };
     println!(

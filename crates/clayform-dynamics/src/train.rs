@@ -165,13 +165,14 @@ pub struct Stat {
 impl Stat {
     /// Of `v`.
     pub fn of(v: &[f64]) -> Stat {
-        let n = v.len().max(1) as f64;
-        let mean = v.iter().sum::<f64>() / n;
-        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
-        Stat {
-            mean,
-            std: var.sqrt(),
+        if v.is_empty() {
+            return Stat {
+                mean: 0.0,
+                std: 0.0,
+            };
         }
+        let (mean, std) = clayform_geom::math::mean_std(v);
+        Stat { mean, std }
     }
 }
 

@@ -49,9 +49,26 @@ pub fn bounds<'a>(points: impl IntoIterator<Item = &'a Point>) -> ([Real; 3], [R
     (lo, hi)
 }
 
+/// Mean and population standard deviation (divided by n) of `values`; NaN for none. The one
+/// formula every crate's summaries use (two passes: the mean, then the squared deviations).
+pub fn mean_std(values: &[Real]) -> (Real, Real) {
+    let n = values.len() as Real;
+    let mean = values.iter().sum::<Real>() / n;
+    let var = values.iter().map(|x| (x - mean).powi(2)).sum::<Real>() / n;
+    (mean, var.sqrt())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mean_std_of_a_known_sample() {
+        // 2, 4, 4, 4, 5, 5, 7, 9: mean 5, population standard deviation 2.
+        let (m, s) = mean_std(&[2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0]);
+        assert_eq!((m, s), (5.0, 2.0));
+        assert!(mean_std(&[]).0.is_nan());
+    }
 
     #[test]
     fn rz_rotates_about_world_z() {

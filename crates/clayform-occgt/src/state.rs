@@ -117,9 +117,7 @@ pub fn remove_outliers(points: &[Point], k: usize, std_ratio: f64) -> Vec<Point>
             nb.iter().skip(1).map(|n| n.distance).sum::<f64>() / k as f64
         })
         .collect();
-    let n = mean_d.len() as f64;
-    let mu = mean_d.iter().sum::<f64>() / n;
-    let sd = (mean_d.iter().map(|d| (d - mu).powi(2)).sum::<f64>() / n).sqrt();
+    let (mu, sd) = clayform_geom::math::mean_std(&mean_d);
     points
         .iter()
         .zip(&mean_d)

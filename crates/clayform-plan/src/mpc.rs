@@ -480,10 +480,10 @@ pub fn cem(
             break;
         }
         for i in 0..5 {
-            let m = top.iter().map(|(p, _)| p[i]).sum::<f64>() / top.len() as f64;
-            let v = top.iter().map(|(p, _)| (p[i] - m).powi(2)).sum::<f64>() / top.len() as f64;
+            let column: Vec<f64> = top.iter().map(|(p, _)| p[i]).collect();
+            let (m, s) = clayform_geom::math::mean_std(&column);
             mean[i] = m;
-            spread[i] = v.sqrt().max(1e-4);
+            spread[i] = s.max(1e-4);
         }
         if spent {
             break;

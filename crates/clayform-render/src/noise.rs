@@ -104,10 +104,8 @@ mod tests {
     use super::*;
 
     fn stats(v: &[u16]) -> (f64, f64) {
-        let n = v.len() as f64;
-        let m = v.iter().map(|&x| x as f64).sum::<f64>() / n;
-        let s = (v.iter().map(|&x| (x as f64 - m).powi(2)).sum::<f64>() / n).sqrt();
-        (m, s)
+        let v: Vec<f64> = v.iter().map(|&x| x as f64).collect();
+        clayform_geom::math::mean_std(&v)
     }
 
     #[test]

@@ -446,9 +446,10 @@ impl Loop<'_> {
             losses.push(loss(&self.observe(world, &again)?)?);
         }
         *seen = Some(first);
+        // The sample standard deviation (n − 1): a few observations of an unknown mean.
         let n = losses.len() as f64;
-        let mean = losses.iter().sum::<f64>() / n;
-        Ok((losses.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt())
+        let (_, population) = clayform_geom::math::mean_std(&losses);
+        Ok(population * (n / (n - 1.0)).sqrt())
     }
 
     /// Observe → plan → grip → re-observe until the grips are spent or a grip no longer helps.
