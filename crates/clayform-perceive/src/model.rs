@@ -400,8 +400,9 @@ impl CrossAttention {
             });
         }
         let mean = acc.expect("a scale reads at least one level");
-        if host {
-            let out = self.host_block(&host_vec(query), &host_vec(mean), c);
+        if host
+            && let Some(out) = self.host_block(&host_vec(query.clone()), &host_vec(mean.clone()), c)
+        {
             return Tensor::<2>::from_data(TensorData::new(out, [q, c]), &device);
         }
         let x = self.norm1.forward(query + self.out.forward(mean));

@@ -15,9 +15,15 @@ use super::{CLASSES, Conv3dBlock, CrossAttention, host_vec};
 impl CrossAttention {
     /// The residual output and feed-forward block after the sampling, one query at a time on
     /// the host: `norm2(x + ffn2(relu(ffn1(x))))` with `x = norm1(query + out(mean))`, queries
-    /// and means `[Q, C]` row-major. Equal to the tensor path (test); on 50 000 queries the
+    /// and means `[Q, C]` row-major. `None` for a width without a compiled kernel (16, 32 and
+    /// 64 channels with a feed-forward block twice as wide have one: every preset's), as
+    /// [`Conv3dBlock::forward_host`]. Equal to the tensor path (test); on 50 000 queries the
     /// tensor path's ten passes over the whole `[Q, 2C]` take 9–11 ms, this 5 ms.
-    pub(super) fn host_block(&self, query: &[f32], mean: &[f32], c: usize) -> Vec<f32> {
+    pub(super) fn host_block(&self, query: &[f32], mean: &[f32], c: usize) -> Option<Vec<f32>> {
+        let hidden = self.ffn1.weight.dims()[1];
+        if !matches!((c, hidden), (16, 32) | (32, 64) | (64, 128)) {
+            return None;
+        }
         let out = HostLinear::of(&self.out);
         let (ffn1, ffn2) = (HostLinear::of(&self.ffn1), HostLinear::of(&self.ffn2));
         let (norm1, norm2) = (
@@ -36,14 +42,13 @@ impl CrossAttention {
             .par_chunks_mut(256 * c)
             .zip(query.par_chunks(256 * c).zip(mean.par_chunks(256 * c)))
             .for_each(|(res, (qs, ms))| {
-                wide(|| match (c, ffn1.d_out) {
-                    (16, 32) => block_rows::<16, 32>(&p, res, qs, ms),
-                    (32, 64) => block_rows::<32, 64>(&p, res, qs, ms),
-                    (64, 128) => block_rows::<64, 128>(&p, res, qs, ms),
-                    _ => block_rows_any(&p, c, res, qs, ms),
+                wide(|| match c {
+                    16 => block_rows::<16, 32>(&p, res, qs, ms),
+                    32 => block_rows::<32, 64>(&p, res, qs, ms),
+                    _ => block_rows::<64, 128>(&p, res, qs, ms),
                 })
             });
-        result
+        Some(result)
     }
 }
 
@@ -58,7 +63,7 @@ struct BlockParams<'a> {
 
 /// [`CrossAttention::host_block`] on rows of `C` channels with `H` hidden ones, sizes known
 /// at compile time: each row's vectors stay in registers (with AVX2, 4.5–5.6 ms for 50 000 rows
-/// of 16 channels, where the general loops of [`block_rows_any`] without it took 8.6–9.5 ms).
+/// of 16 channels, where general loops over slices without it took 8.6–9.5 ms).
 #[inline(always)]
 fn block_rows<const C: usize, const H: usize>(
     p: &BlockParams<'_>,
@@ -100,29 +105,6 @@ fn block_rows<const C: usize, const H: usize>(
     }
 }
 
-/// [`block_rows`] for any width.
-#[inline(always)]
-fn block_rows_any(p: &BlockParams<'_>, c: usize, res: &mut [f32], qs: &[f32], ms: &[f32]) {
-    let mut hidden = vec![0f32; p.ffn1.d_out];
-    let mut y = vec![0f32; c];
-    for ((r, q), m) in res.chunks_mut(c).zip(qs.chunks(c)).zip(ms.chunks(c)) {
-        p.out.apply(m, r);
-        for (r, q) in r.iter_mut().zip(q) {
-            *r += q;
-        }
-        p.norm1.apply(r);
-        p.ffn1.apply(r, &mut hidden);
-        for h in hidden.iter_mut() {
-            *h = h.max(0.0);
-        }
-        p.ffn2.apply(&hidden, &mut y);
-        for (r, y) in r.iter_mut().zip(&y) {
-            *r += y;
-        }
-        p.norm2.apply(r);
-    }
-}
-
 /// Runs `f` compiled for AVX2 where the processor has it (the build targets baseline x86-64,
 /// whose 4-lane SSE halves the host kernels' speed), else as built. The same operations in
 /// the same order either way: the results are identical.
@@ -147,7 +129,6 @@ fn wide<R>(f: impl FnOnce() -> R) -> R {
 struct HostLinear {
     weight: Vec<f32>,
     bias: Vec<f32>,
-    d_out: usize,
 }
 
 impl HostLinear {
@@ -160,18 +141,6 @@ impl HostLinear {
                 .bias
                 .as_ref()
                 .map_or_else(|| vec![0.0; d_out], |b| host_vec(b.val())),
-            d_out,
-        }
-    }
-
-    /// `out = x · W + b`.
-    #[inline(always)]
-    fn apply(&self, x: &[f32], out: &mut [f32]) {
-        out.copy_from_slice(&self.bias);
-        for (&xi, row) in x.iter().zip(self.weight.chunks_exact(self.d_out)) {
-            for (o, &w) in out.iter_mut().zip(row) {
-                *o += xi * w;
-            }
         }
     }
 }
@@ -423,7 +392,7 @@ mod tests {
     fn the_host_block_equals_the_tensor_path() {
         let d = Device::flex();
         d.seed(11);
-        // 16 and 32 channels take fixed-width kernels, 24 the general one.
+        // 16 and 32 channels take fixed-width kernels; 24 has none (the tensor path runs).
         for c in [16, 24, 32] {
             let s = ScaleConfig {
                 factor: 2,
@@ -443,7 +412,11 @@ mod tests {
             let x = a.norm1.forward(query.clone() + a.out.forward(mean.clone()));
             let y = a.ffn2.forward(relu(a.ffn1.forward(x.clone())));
             let want = host_vec(a.norm2.forward(x + y));
-            let got = a.host_block(&host_vec(query), &host_vec(mean), c);
+            let Some(got) = a.host_block(&host_vec(query), &host_vec(mean), c) else {
+                assert_eq!(c, 24, "no host kernel for {c} channels");
+                continue;
+            };
+            assert_ne!(c, 24, "a host kernel for 24 channels");
             let worst = largest_difference(&want, &got);
             assert!(worst < 1e-4, "{c} channels: largest difference {worst}");
         }
