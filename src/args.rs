@@ -290,6 +290,11 @@ pub struct TrainOccnetArgs {
     /// Start from this network's weights (fine-tuning, e.g. on real data).
     #[arg(long, value_name = "FILE")]
     pub init: Option<PathBuf>,
+    /// How the 4 mm queries sample the image features at their reference points: bilinear
+    /// (the presets') or nearest (the networks trained before). Default: the preset's, or
+    /// with --init the initial network's.
+    #[arg(long, value_parser = ["nearest", "bilinear"], conflicts_with = "resume")]
+    pub sampling: Option<String>,
 }
 
 /// `clayform eval occnet --data DIR --model FILE`.

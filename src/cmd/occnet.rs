@@ -16,7 +16,7 @@ use clayform_geom::io::png::{RgbImage, read_rgb, write_rgb};
 use clayform_occgt::iou::{FrameScores, score, summarise};
 use clayform_perceive::file::{self, TrainingRecord};
 use clayform_perceive::loss::Targets;
-use clayform_perceive::model::{CLASSES, OccNetConfig};
+use clayform_perceive::model::{CLASSES, OccNetConfig, Sampling};
 use clayform_perceive::train::{class_weights, learning_rate, train_step};
 use clayform_perceive::views::{Jitter, Views};
 use clayform_perceive::{OccNet, Prediction};
@@ -171,10 +171,15 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
         (l.net, resumed_optimizer(&ckpt, l.optimizer)?, l.training)
     } else {
         device.seed(args.seed);
-        let net = match &args.init {
+        let mut net = match &args.init {
             Some(p) => file::load(p, &device)?.net,
             None => OccNet::new(OccNetConfig::preset(&args.preset)?, &device)?,
         };
+        match args.sampling.as_deref() {
+            Some("nearest") => net = net.with_sampling(Sampling::Nearest),
+            Some("bilinear") => net = net.with_sampling(Sampling::Bilinear),
+            _ => {}
+        }
         let record = TrainingRecord {
             command: command_line(),
             dataset: ds.dir.display().to_string(),

@@ -9,7 +9,7 @@ use clayform_geom::io::png::RgbImage;
 use clayform_perceive::OccNet;
 use clayform_perceive::geometry::tabletop_like_cameras;
 use clayform_perceive::loss::Targets;
-use clayform_perceive::model::OccNetConfig;
+use clayform_perceive::model::{OccNetConfig, Sampling};
 use clayform_perceive::train::train_step;
 use clayform_perceive::views::Views;
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -49,6 +49,15 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let v = Views::new(&refs, &cams, cfg.views, cfg.image).unwrap();
             net.predict(&v, &rig, &device).unwrap()
+        })
+    });
+    // The same weights sampling the 4 mm features at the nearest pixel (the networks before
+    // bilinear sampling): what the bilinear samples cost, in the same run.
+    let nearest = net.clone().with_sampling(Sampling::Nearest);
+    g.bench_function("inference, nearest-pixel 4 mm samples", |b| {
+        b.iter(|| {
+            let v = Views::new(&refs, &cams, cfg.views, cfg.image).unwrap();
+            nearest.predict(&v, &rig, &device).unwrap()
         })
     });
     let views = Views::new(&refs, &cams, cfg.views, cfg.image).unwrap();

@@ -59,6 +59,18 @@ impl OccNet {
         })
     }
 
+    /// The same network with its reference-point attentions sampling by `sampling`: how a
+    /// network trained on the nearest pixel is fine-tuned to sample bilinearly. Sampling has no
+    /// parameters, so the weights carry over unchanged (the deformable scales sample
+    /// bilinearly whatever it says).
+    pub fn with_sampling(mut self, sampling: model::Sampling) -> OccNet {
+        for s in &mut self.config.scales {
+            s.sampling = sampling;
+        }
+        self.module = self.module.with_sampling(sampling);
+        self
+    }
+
     /// The reference points of `cameras` (the views' cameras, in order) for this network.
     pub fn rig(&self, cameras: &[Camera], device: &Device) -> Result<Rig> {
         if cameras.len() != self.config.views {

@@ -6,7 +6,8 @@
 //!   view, is the reference point of a spatial cross-attention averaged over the views that see
 //!   the point: deformable (learned offsets around it on each FPN level it reads, learned
 //!   softmax weights, bilinear samples — `grid_sample`'s, by row gathers) or, where 50 000
-//!   queries make that too dear for two cores, the reference point's nearest feature pixel.
+//!   queries make that too dear for two cores, the reference point alone: bilinear between
+//!   its four feature pixels (the networks trained before that: its nearest pixel).
 //!   Then a residual feed-forward block and a 3D convolution block.
 //! - A 3D deconvolution decoder: each scale's volume is the deconvolved coarser one plus its own;
 //!   the last deconvolution reaches the full 100 × 100 × 40 grid.
@@ -44,10 +45,27 @@ pub struct ScaleConfig {
     pub channels: usize,
     /// FPN levels its attention reads (0: stride 2, 1: stride 4, 2: stride 8).
     pub levels: Vec<usize>,
-    /// Deformable (learned offsets and weights, bilinear) or reference-point attention (the
-    /// nearest feature pixel of each view's reference point only: what 50 000 queries afford
-    /// on two cores).
+    /// Deformable (learned offsets and weights, bilinear) or reference-point attention (each
+    /// view's reference point only: what 50 000 queries afford on two cores).
     pub deformable: bool,
+    /// How a reference-point attention samples the features at the point. Files written
+    /// before the field have none: their networks were trained on the nearest pixel.
+    #[serde(default)]
+    pub sampling: Sampling,
+}
+
+/// A reference-point attention's sample of a feature map at a projected point.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Sampling {
+    /// The pixel nearest to the point. A pixel of the `cpu` preset's stride-2 level (80 × 60)
+    /// spans about 3 mm at the tabletop's slab, more than a 2 mm layer, so where a 4 mm
+    /// query's centre falls inside it is lost.
+    #[default]
+    Nearest,
+    /// Bilinear between the four pixels around the point (`grid_sample`'s): four times the
+    /// gathers, and where the point lies inside the pixel reaches the query.
+    Bilinear,
 }
 
 /// The network's shape.
@@ -83,12 +101,14 @@ impl OccNetConfig {
                     channels: c[0],
                     levels: levels.0.clone(),
                     deformable: true,
+                    sampling: Sampling::Bilinear,
                 },
                 ScaleConfig {
                     factor: 2,
                     channels: c[1],
                     levels: levels.1.clone(),
                     deformable: false,
+                    sampling: Sampling::Bilinear,
                 },
             ]
         };
@@ -293,6 +313,8 @@ pub struct CrossAttention {
     levels: Vec<usize>,
     points: usize,
     deformable: bool,
+    #[module(skip)]
+    sampling: Sampling,
 }
 
 impl CrossAttention {
@@ -334,6 +356,7 @@ impl CrossAttention {
             levels: s.levels.clone(),
             points,
             deformable: s.deformable,
+            sampling: s.sampling,
         }
     }
 
@@ -388,6 +411,17 @@ impl CrossAttention {
                     };
                     sampled.reshape([q, p, c]).sum_dim(1).reshape([q, c])
                 }
+                None if self.sampling == Sampling::Bilinear => {
+                    let [_, _, h, wd] = values.dims();
+                    let pos = pixel_positions(&refs.uv, wd, h);
+                    if host {
+                        let out = HostFeatures::new(values).bilinear_sum(&pos, &refs.mean_weight);
+                        Tensor::<2>::from_data(TensorData::new(out, [q, c]), &device)
+                    } else {
+                        let pos = Tensor::<3>::from_data(TensorData::new(pos, [v, q, 2]), &device);
+                        bilinear_sum(values, pos, refs.mean_weight_tensor.clone())
+                    }
+                }
                 None if host => {
                     let out = HostFeatures::new(values).nearest_sum(&refs.uv, &refs.mean_weight);
                     Tensor::<2>::from_data(TensorData::new(out, [q, c]), &device)
@@ -409,6 +443,15 @@ impl CrossAttention {
         let y = self.ffn2.forward(relu(self.ffn1.forward(x.clone())));
         self.norm2.forward(x + y)
     }
+}
+
+/// Normalised positions (`grid_sample`'s convention, x and y interleaved) → pixel positions of
+/// a `w × h` map (pixel centres at integers), as the deformable attention's reference points.
+fn pixel_positions(uv: &[f32], w: usize, h: usize) -> Vec<f32> {
+    let (sx, sy) = (w as f32 / 2.0, h as f32 / 2.0);
+    uv.chunks_exact(2)
+        .flat_map(|p| [(p[0] + 1.0) * sx - 0.5, (p[1] + 1.0) * sy - 0.5])
+        .collect()
 }
 
 fn host_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
@@ -480,6 +523,17 @@ pub struct Scale {
     attention: CrossAttention,
     conv: Conv3dBlock,
     head: Conv3d,
+}
+
+impl OccNetModule {
+    /// The same parameters, every reference-point attention sampling by `sampling` (the
+    /// configuration's `scales[i].sampling` must be set to match: [`crate::OccNet::with_sampling`]).
+    pub(crate) fn with_sampling(mut self, sampling: Sampling) -> OccNetModule {
+        for s in &mut self.scales {
+            s.attention.sampling = sampling;
+        }
+        self
+    }
 }
 
 fn deconv_layer(c_in: usize, c_out: usize, device: &Device) -> ConvTranspose3d {
@@ -628,6 +682,39 @@ mod tests {
         assert_eq!(a.len(), b.len());
         for (x, y) in a.iter().zip(&b) {
             assert!((x - y).abs() < 1e-5, "{x} vs {y}");
+        }
+    }
+
+    #[test]
+    fn files_without_sampling_sample_the_nearest_pixel() {
+        // A scale as the files written before `sampling` existed store it.
+        let old: ScaleConfig = serde_json::from_str(
+            r#"{"factor": 2, "channels": 16, "levels": [0], "deformable": false}"#,
+        )
+        .unwrap();
+        assert_eq!(old.sampling, Sampling::Nearest);
+        let new = OccNetConfig::preset("cpu").unwrap();
+        let text = serde_json::to_string(&new).unwrap();
+        assert!(text.contains(r#""sampling":"bilinear""#), "{text}");
+        assert_eq!(serde_json::from_str::<OccNetConfig>(&text).unwrap(), new);
+    }
+
+    #[test]
+    fn pixel_centres_map_to_integer_positions() {
+        // grid_sample's normalised centre of pixel x in a map of width w: (2x + 1) / w − 1.
+        let (w, h) = (80, 60);
+        let uv = [
+            1.0 / w as f32 - 1.0,
+            1.0 / h as f32 - 1.0,
+            0.0,
+            0.0,
+            1.0,
+            59.0 / 60.0,
+        ];
+        let pos = pixel_positions(&uv, w, h);
+        let want = [0.0, 0.0, 39.5, 29.5, 79.5, 59.0];
+        for (p, q) in pos.iter().zip(want) {
+            assert!((p - q).abs() < 1e-4, "{pos:?}");
         }
     }
 }

@@ -8,7 +8,7 @@ use clayform_perceive::OccNet;
 use clayform_perceive::file::{self, TrainingRecord};
 use clayform_perceive::geometry::tabletop_like_cameras;
 use clayform_perceive::loss::{Targets, flat, total_loss};
-use clayform_perceive::model::{CLASSES, OccNetConfig};
+use clayform_perceive::model::{CLASSES, OccNetConfig, Sampling};
 use clayform_perceive::train::train_step;
 
 /// The tests share one flex device, its random generator and burn's autodiff graph: each holds
@@ -32,24 +32,31 @@ fn inference_equals_the_training_graph() {
     let _device = lock();
     let d = Device::flex();
     d.seed(3);
-    let net = OccNet::new(OccNetConfig::preset("cpu").unwrap(), &d).unwrap();
-    let rig = net.rig(&cameras(), &d).unwrap();
+    let bilinear = OccNet::new(OccNetConfig::preset("cpu").unwrap(), &d).unwrap();
+    let rig = bilinear.rig(&cameras(), &d).unwrap();
     let images = Tensor::<4>::random([4, 3, 120, 160], Distribution::Default, &d);
-    let full = net
-        .module
-        .forward(images.clone(), &rig)
-        .logits
-        .pop()
-        .unwrap();
-    let a = host(flat(&full));
-    let b = net.module.infer(images, &rig);
-    assert_eq!(a.len(), 100 * 100 * 40 * CLASSES);
-    let worst = a
-        .iter()
-        .zip(&b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0f32, f32::max);
-    assert!(worst < 1e-4, "largest difference {worst}");
+    let mut outputs = Vec::new();
+    // The presets' bilinear 4 mm samples, and the nearest pixel of the networks before them.
+    for net in [bilinear.clone(), bilinear.with_sampling(Sampling::Nearest)] {
+        let full = net
+            .module
+            .forward(images.clone(), &rig)
+            .logits
+            .pop()
+            .unwrap();
+        let a = host(flat(&full));
+        let b = net.module.infer(images.clone(), &rig);
+        assert_eq!(a.len(), 100 * 100 * 40 * CLASSES);
+        let worst = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0f32, f32::max);
+        assert!(worst < 1e-4, "largest difference {worst}");
+        outputs.push(b);
+    }
+    // The same weights: the two samplings differ, so the flag reaches both paths.
+    assert_ne!(outputs[0], outputs[1]);
 }
 
 #[test]

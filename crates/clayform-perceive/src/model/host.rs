@@ -399,6 +399,7 @@ mod tests {
                 channels: c,
                 levels: vec![0],
                 deformable: false,
+                sampling: Sampling::Nearest,
             };
             let mut a = CrossAttention::new(&s, 8, 4, &d);
             // Norms away from their initial identity, so that gamma and beta are exercised.
