@@ -18,8 +18,6 @@ pub struct ScaleRefs {
     /// (`grid_sample`'s convention, `align_corners = false`); points a view does not see lie
     /// outside `[-1, 1]`.
     pub uv: Vec<f32>,
-    /// The same as a tensor `[V, Q, 2]`.
-    pub uv_tensor: Tensor<3>,
     /// Each view's share of the mean over the views that see the voxel centre: 1/n where the
     /// view is one of n that see it, else 0; `[V, Q]` flattened.
     pub mean_weight: Vec<f32>,
@@ -109,7 +107,6 @@ impl Rig {
                 .collect();
             scales.push(ScaleRefs {
                 dims,
-                uv_tensor: Tensor::from_data(TensorData::new(uv.clone(), [v, q, 2]), device),
                 uv,
                 mean_weight_tensor: Tensor::from_data(
                     TensorData::new(mean_weight.clone(), [v, q]),

@@ -388,11 +388,10 @@ impl CrossAttention {
                 Some((off, w)) => {
                     let [_, _, h, wd] = values.dims();
                     // Reference points in this level's pixels, plus the offsets (in pixels).
-                    let scale = Tensor::<3>::from_data(
-                        TensorData::new(vec![wd as f32 / 2.0, h as f32 / 2.0], [1, 1, 2]),
+                    let at = Tensor::<4>::from_data(
+                        TensorData::new(pixel_positions(&refs.uv, wd, h), [v, q, 1, 2]),
                         &device,
                     );
-                    let at = ((refs.uv_tensor.clone() + 1.0) * scale - 0.5).reshape([v, q, 1, 2]);
                     let o = off
                         .clone()
                         .slice([0..q, i..i + 1, 0..p, 0..2])
@@ -446,7 +445,7 @@ impl CrossAttention {
 }
 
 /// Normalised positions (`grid_sample`'s convention, x and y interleaved) → pixel positions of
-/// a `w × h` map (pixel centres at integers), as the deformable attention's reference points.
+/// a `w × h` map (pixel centres at integers): the reference points of both attentions.
 fn pixel_positions(uv: &[f32], w: usize, h: usize) -> Vec<f32> {
     let (sx, sy) = (w as f32 / 2.0, h as f32 / 2.0);
     uv.chunks_exact(2)
