@@ -295,6 +295,11 @@ pub struct TrainOccnetArgs {
     /// with --init the initial network's.
     #[arg(long, value_parser = ["nearest", "bilinear"], conflicts_with = "resume")]
     pub sampling: Option<String>,
+    /// The part of each view the network reads: the tabletop's workspace (the presets': the
+    /// smallest window around the box where the plasticine can be) or the full image (the
+    /// networks trained before). Default: the preset's, or with --init the initial network's.
+    #[arg(long, value_parser = ["workspace", "full"], conflicts_with = "resume")]
+    pub window: Option<String>,
 }
 
 /// `clayform eval occnet --data DIR --model FILE`.

@@ -16,7 +16,7 @@ use clayform_geom::io::png::{RgbImage, read_rgb, write_rgb};
 use clayform_occgt::iou::{FrameScores, score, summarise};
 use clayform_perceive::file::{self, TrainingRecord};
 use clayform_perceive::loss::Targets;
-use clayform_perceive::model::{CLASSES, OccNetConfig, Sampling};
+use clayform_perceive::model::{CLASSES, OccNetConfig, Sampling, Window};
 use clayform_perceive::train::{class_weights, learning_rate, train_step};
 use clayform_perceive::views::{Jitter, Views};
 use clayform_perceive::{OccNet, Prediction};
@@ -117,8 +117,7 @@ impl Dataset {
             .map(|&c| read_rgb(&fdir.join(rgb_name(c))))
             .collect::<Result<Vec<_>, _>>()?;
         let refs: Vec<&RgbImage> = images.iter().collect();
-        Views::new(&refs, &self.upper_cameras(), cfg.views, cfg.image)
-            .with_context(|| fdir.display().to_string())
+        Views::new(&refs, &self.upper_cameras(), cfg).with_context(|| fdir.display().to_string())
     }
 
     fn grid(&self, e: usize, f: usize, name: &str) -> anyhow::Result<Vec<u8>> {
@@ -178,6 +177,11 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
         match args.sampling.as_deref() {
             Some("nearest") => net = net.with_sampling(Sampling::Nearest),
             Some("bilinear") => net = net.with_sampling(Sampling::Bilinear),
+            _ => {}
+        }
+        match args.window.as_deref() {
+            Some("workspace") => net = net.with_window(Window::TABLETOP),
+            Some("full") => net = net.with_window(Window::Full),
             _ => {}
         }
         let record = TrainingRecord {

@@ -38,13 +38,26 @@ impl Intrinsics {
 
     /// The same camera rendered at another resolution (focal lengths and principal point scaled).
     pub fn scaled(&self, width: u32, height: u32) -> Self {
-        let sx = width as Real / self.width as Real;
-        let sy = height as Real / self.height as Real;
+        self.windowed(
+            [0.0, 0.0, self.width as Real, self.height as Real],
+            width,
+            height,
+        )
+    }
+
+    /// The camera of a window of this one's image resampled to `width × height`: `window` =
+    /// `[u0, v0, w, h]` in pixel-edge coordinates (pixel `(c, r)` covers `[c, c + 1) × [r, r +
+    /// 1)` there, its centre at `(c + ½, r + ½)`), so the whole image is `[0, 0, width,
+    /// height]`. The window may reach outside the image.
+    pub fn windowed(&self, window: [Real; 4], width: u32, height: u32) -> Self {
+        let [u0, v0, w, h] = window;
+        let sx = width as Real / w;
+        let sy = height as Real / h;
         Intrinsics {
             fx: self.fx * sx,
             fy: self.fy * sy,
-            cx: (self.cx + 0.5) * sx - 0.5,
-            cy: (self.cy + 0.5) * sy - 0.5,
+            cx: (self.cx + 0.5 - u0) * sx - 0.5,
+            cy: (self.cy + 0.5 - v0) * sy - 0.5,
             width,
             height,
         }
@@ -191,6 +204,33 @@ mod tests {
         // A point above the target appears higher in the image (smaller v).
         let above = c.project(&Point::new(0.0, 0.0, 0.05)).unwrap();
         assert!(above.v < t.v);
+    }
+
+    #[test]
+    fn a_window_maps_its_edges_to_the_new_image_edges() {
+        // The rays through the window's corners (pixel-edge coordinates, so pixel coordinates
+        // half a pixel less) are the new image's corners: −½ and size − ½.
+        let c = cam();
+        let window = [100.0, 60.0, 320.0, 240.0];
+        let win = Camera {
+            intrinsics: c.intrinsics.windowed(window, 160, 120),
+            extrinsics: c.extrinsics,
+        };
+        for (eu, ev, wu, wv) in [
+            (100.0, 60.0, -0.5, -0.5),
+            (420.0, 300.0, 159.5, 119.5),
+            (260.0, 180.0, 79.5, 59.5),
+        ] {
+            let p = c.back_project(eu - 0.5, ev - 0.5, 0.3);
+            let q = win.project(&p).unwrap();
+            assert!((q.u - wu).abs() < 1e-9 && (q.v - wv).abs() < 1e-9, "{q:?}");
+        }
+        // The whole image is the window of `scaled`.
+        let k = c.intrinsics;
+        assert_eq!(
+            k.scaled(160, 120),
+            k.windowed([0.0, 0.0, 640.0, 480.0], 160, 120)
+        );
     }
 
     #[test]

@@ -47,7 +47,7 @@ fn bench(c: &mut Criterion) {
     g.sample_size(20);
     g.bench_function("inference (four 320x240 views -> 100x100x40)", |b| {
         b.iter(|| {
-            let v = Views::new(&refs, &cams, cfg.views, cfg.image).unwrap();
+            let v = Views::new(&refs, &cams, &cfg).unwrap();
             net.predict(&v, &rig, &device).unwrap()
         })
     });
@@ -56,13 +56,13 @@ fn bench(c: &mut Criterion) {
     let nearest = net.clone().with_sampling(Sampling::Nearest);
     g.bench_function("inference, nearest-pixel 4 mm samples", |b| {
         b.iter(|| {
-            let v = Views::new(&refs, &cams, cfg.views, cfg.image).unwrap();
+            let v = Views::new(&refs, &cams, &cfg).unwrap();
             nearest.predict(&v, &rig, &device).unwrap()
         })
     });
-    let views = Views::new(&refs, &cams, cfg.views, cfg.image).unwrap();
+    let views = Views::new(&refs, &cams, &cfg).unwrap();
     g.bench_function("resampling the views", |b| {
-        b.iter(|| Views::new(&refs, &cams, cfg.views, cfg.image).unwrap())
+        b.iter(|| Views::new(&refs, &cams, &cfg).unwrap())
     });
     g.bench_function("network forward (all scales' logits)", |b| {
         b.iter(|| {

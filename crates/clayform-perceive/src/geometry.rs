@@ -8,6 +8,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use clayform_geom::{Camera, GridSpec, Point};
 
 use crate::error::{PerceiveError, Result};
+use crate::model::Window;
 
 /// One scale's reference points.
 #[derive(Clone, Debug)]
@@ -32,30 +33,103 @@ pub struct Rig {
     pub scales: Vec<ScaleRefs>,
 }
 
-/// The cameras as the network sees them: intrinsics scaled to the network's input size.
-pub fn scaled_cameras(cameras: &[Camera], image: [usize; 2]) -> Vec<Camera> {
+/// Pixels of margin around a workspace's projection: the box's faces are where the object
+/// can reach, and the image features near a window's edge see zero padding.
+const WINDOW_MARGIN: f64 = 4.0;
+
+/// Each camera's window (`[u0, v0, w, h]` in pixel-edge coordinates,
+/// [`clayform_geom::camera::Intrinsics::windowed`]) for a network of input `image` =
+/// `[width, height]`: the whole image, or the smallest window of the input's aspect ratio
+/// around the workspace's projection (plus a margin), moved inside the image (and no larger
+/// than it). Refuses a camera that sees none of the workspace.
+pub fn windows(cameras: &[Camera], window: &Window, image: [usize; 2]) -> Result<Vec<[f64; 4]>> {
+    let aspect = image[0] as f64 / image[1] as f64;
     cameras
         .iter()
-        .map(|c| Camera {
-            intrinsics: c.intrinsics.scaled(image[0] as u32, image[1] as u32),
+        .enumerate()
+        .map(|(c, cam)| {
+            let (iw, ih) = (cam.intrinsics.width as f64, cam.intrinsics.height as f64);
+            let full = [0.0, 0.0, iw, ih];
+            let Window::Workspace { min, max } = window else {
+                return Ok(full);
+            };
+            let mut corners = Vec::with_capacity(8);
+            for i in 0..8 {
+                let pick = |a: usize| if i >> a & 1 == 0 { min[a] } else { max[a] };
+                corners.push(cam.project(&Point::new(pick(0), pick(1), pick(2))));
+            }
+            if corners.iter().all(Option::is_none) {
+                return Err(PerceiveError::Input(format!(
+                    "camera {c} looks away from the network's workspace {min:?}..{max:?} m \
+                     (check its extrinsics)"
+                )));
+            }
+            if corners.iter().any(Option::is_none) {
+                // The box reaches behind the camera: its projection is unbounded.
+                return Ok(full);
+            }
+            let (mut u0, mut v0, mut u1, mut v1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+            for p in corners.into_iter().flatten() {
+                // Pixel coordinates to pixel-edge coordinates.
+                u0 = u0.min(p.u + 0.5);
+                v0 = v0.min(p.v + 0.5);
+                u1 = u1.max(p.u + 0.5);
+                v1 = v1.max(p.v + 0.5);
+            }
+            let (u0, v0) = ((u0 - WINDOW_MARGIN).max(0.0), (v0 - WINDOW_MARGIN).max(0.0));
+            let (u1, v1) = ((u1 + WINDOW_MARGIN).min(iw), (v1 + WINDOW_MARGIN).min(ih));
+            if u1 <= u0 || v1 <= v0 {
+                return Err(PerceiveError::Input(format!(
+                    "camera {c} sees none of the network's workspace {min:?}..{max:?} m \
+                     (check its extrinsics)"
+                )));
+            }
+            let w = (u1 - u0).max((v1 - v0) * aspect).min(iw).min(ih * aspect);
+            let h = w / aspect;
+            let place = |lo: f64, hi: f64, size: f64, limit: f64| {
+                (0.5 * (lo + hi) - 0.5 * size).clamp(0.0, (limit - size).max(0.0))
+            };
+            Ok([place(u0, u1, w, iw), place(v0, v1, h, ih), w, h])
+        })
+        .collect()
+}
+
+/// The cameras as the network sees them: each camera's window (see [`windows`]) resampled to
+/// the network's input size.
+pub fn network_cameras(cameras: &[Camera], windows: &[[f64; 4]], image: [usize; 2]) -> Vec<Camera> {
+    cameras
+        .iter()
+        .zip(windows)
+        .map(|(c, &win)| Camera {
+            intrinsics: c.intrinsics.windowed(win, image[0] as u32, image[1] as u32),
             extrinsics: c.extrinsics,
         })
         .collect()
 }
 
 impl Rig {
-    /// The reference points of `grid` downsampled by each of `factors`, seen by `cameras` (at
-    /// the network's input size `image` = `[width, height]`). Refuses a camera that sees none
-    /// of the grid: it would only ever add zeros.
+    /// The reference points of `grid` downsampled by each of `factors`, seen by `cams`: the
+    /// cameras of the network's input images ([`network_cameras`]), all of one size. Refuses a
+    /// camera that sees none of the grid: it would only ever add zeros.
     pub fn new(
-        cameras: &[Camera],
-        image: [usize; 2],
+        cams: &[Camera],
         grid: &GridSpec,
         factors: &[usize],
         device: &Device,
     ) -> Result<Rig> {
-        let cams = scaled_cameras(cameras, image);
-        let (w, h) = (image[0] as f64, image[1] as f64);
+        let Some(first) = cams.first() else {
+            return Err(PerceiveError::Input("no cameras".into()));
+        };
+        let (w, h) = (first.intrinsics.width, first.intrinsics.height);
+        if let Some(c) = cams
+            .iter()
+            .position(|c| (c.intrinsics.width, c.intrinsics.height) != (w, h))
+        {
+            return Err(PerceiveError::Input(format!(
+                "camera {c}'s input is not {w}x{h} like camera 0's"
+            )));
+        }
+        let (w, h) = (w as f64, h as f64);
         let v = cams.len();
         let mut scales = Vec::with_capacity(factors.len());
         for &f in factors {
@@ -164,7 +238,7 @@ mod tests {
         // A 2 x 2 x 2 grid centred on the optical axis: its centre is not a voxel centre, but
         // the mean of the eight projections of a symmetric grid is the image centre.
         let grid = GridSpec::new(Point::new(-0.01, -0.01, -0.01), 0.01, [2, 2, 2]).unwrap();
-        let rig = Rig::new(&[top()], [64, 48], &grid, &[1], &Device::flex()).unwrap();
+        let rig = Rig::new(&[top()], &grid, &[1], &Device::flex()).unwrap();
         let g = &rig.scales[0].uv;
         let (mut sx, mut sy) = (0.0, 0.0);
         for p in g.chunks(2) {
@@ -177,6 +251,34 @@ mod tests {
     }
 
     #[test]
+    fn a_workspace_window_holds_the_box_at_the_network_aspect() {
+        let cams = tabletop_like_cameras(320, 240);
+        let wins = windows(&cams, &Window::TABLETOP, [160, 120]).unwrap();
+        let Window::Workspace { min, max } = Window::TABLETOP else {
+            unreachable!()
+        };
+        for (cam, &[u0, v0, w, h]) in cams.iter().zip(&wins) {
+            assert!((w / h - 4.0 / 3.0).abs() < 1e-12, "{w} x {h}");
+            assert!(u0 >= 0.0 && v0 >= 0.0 && u0 + w <= 320.0 && v0 + h <= 240.0);
+            // More pixels per millimetre than the whole image, and every corner of the box
+            // inside the window with its margin.
+            assert!(w < 0.8 * 320.0, "{w}");
+            for i in 0..8 {
+                let pick = |a: usize| if i >> a & 1 == 0 { min[a] } else { max[a] };
+                let p = cam.project(&Point::new(pick(0), pick(1), pick(2))).unwrap();
+                let (eu, ev) = (p.u + 0.5, p.v + 0.5);
+                assert!(eu >= u0 + WINDOW_MARGIN - 1e-9 && eu <= u0 + w - WINDOW_MARGIN + 1e-9);
+                assert!(ev >= v0 + WINDOW_MARGIN - 1e-9 && ev <= v0 + h - WINDOW_MARGIN + 1e-9);
+            }
+        }
+        // The whole image: the cameras `scaled` to the input.
+        let full = windows(&cams, &Window::Full, [160, 120]).unwrap();
+        for (c, n) in cams.iter().zip(network_cameras(&cams, &full, [160, 120])) {
+            assert_eq!(n.intrinsics, c.intrinsics.scaled(160, 120));
+        }
+    }
+
+    #[test]
     fn a_camera_looking_away_is_refused() {
         let away = Camera::look_at(
             Intrinsics::from_fov(64, 48, 1.0),
@@ -186,13 +288,14 @@ mod tests {
         )
         .unwrap();
         let err = Rig::new(
-            &[top(), away],
-            [64, 48],
+            &[top(), away.clone()],
             &GridSpec::occupancy(),
             &[4],
             &Device::flex(),
         )
         .unwrap_err();
         assert!(err.to_string().contains("camera 1 sees none"), "{err}");
+        let err = windows(&[top(), away], &Window::TABLETOP, [64, 48]).unwrap_err();
+        assert!(err.to_string().contains("camera 1 looks away"), "{err}");
     }
 }

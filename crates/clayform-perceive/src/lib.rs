@@ -18,6 +18,7 @@ pub mod train;
 pub mod views;
 
 use burn::tensor::Device;
+use clayform_geom::io::png::RgbImage;
 use clayform_geom::{Camera, GridSpec};
 use rayon::prelude::*;
 
@@ -80,13 +81,27 @@ impl OccNet {
                 cameras.len()
             )));
         }
+        let windows = geometry::windows(cameras, &self.config.window, self.config.image)?;
         Rig::new(
-            cameras,
-            self.config.image,
+            &geometry::network_cameras(cameras, &windows, self.config.image),
             &GridSpec::occupancy(),
             &self.config.query_factors(),
             device,
         )
+    }
+
+    /// The network's input from `images` seen by `cameras` (checked against them; each
+    /// camera's window of its configuration resampled to its input size).
+    pub fn views(&self, images: &[&RgbImage], cameras: &[Camera]) -> Result<Views> {
+        Views::new(images, cameras, &self.config)
+    }
+
+    /// The same network reading each view's `window`: how a network trained on whole images
+    /// is fine-tuned on a workspace window. Windows have no parameters; the features the
+    /// weights learnt are of another scale until it is.
+    pub fn with_window(mut self, window: model::Window) -> OccNet {
+        self.config.window = window;
+        self
     }
 
     /// Logits of every supervised scale.

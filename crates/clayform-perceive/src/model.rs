@@ -89,6 +89,39 @@ pub struct OccNetConfig {
     pub points: usize,
     /// The grid, voxels per axis.
     pub grid: [usize; 3],
+    /// The part of each view the network reads. Files written before the field have none:
+    /// their networks read the whole image.
+    #[serde(default)]
+    pub window: Window,
+}
+
+/// The part of each camera's image resampled to the network's input.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Window {
+    /// The whole image.
+    #[default]
+    Full,
+    /// The smallest window of the network's aspect ratio around the projection of a world box
+    /// (m; a small margin added), inside the image: the pixels where the object can be, at
+    /// more pixels per millimetre than the whole image resampled. Voxels outside every view's
+    /// window are seen by none.
+    Workspace {
+        /// The box's lower corner.
+        min: [f64; 3],
+        /// The box's upper corner.
+        max: [f64; 3],
+    },
+}
+
+impl Window {
+    /// The tabletop's workspace: ±60 mm about the plane's centre, 40 mm high — the plasticine
+    /// of every frame of the generated datasets lies inside it (its voxels reach ±59 mm and
+    /// 39 mm over `data/occ4` and `data/table1`), which the fingers' tips enter as they grip.
+    pub const TABLETOP: Window = Window::Workspace {
+        min: [-0.06, -0.06, 0.0],
+        max: [0.06, 0.06, 0.04],
+    };
 }
 
 impl OccNetConfig {
@@ -123,6 +156,7 @@ impl OccNetConfig {
                 full: 8,
                 points: 4,
                 grid: [100, 100, 40],
+                window: Window::TABLETOP,
             },
             "gpu" => OccNetConfig {
                 preset: name.into(),
@@ -134,6 +168,7 @@ impl OccNetConfig {
                 full: 16,
                 points: 8,
                 grid: [100, 100, 40],
+                window: Window::TABLETOP,
             },
             other => {
                 return Err(PerceiveError::Input(format!(
@@ -170,7 +205,11 @@ impl OccNetConfig {
             && self.grid.iter().all(|d| d % f[0] == 0)
             && self.views > 0
             && self.points > 0
-            && self.image.iter().all(|&d| d % 8 == 0 && d > 0);
+            && self.image.iter().all(|&d| d % 8 == 0 && d > 0)
+            && match self.window {
+                Window::Full => true,
+                Window::Workspace { min, max } => (0..3).all(|i| min[i] < max[i]),
+            };
         if ok {
             Ok(())
         } else {
@@ -696,6 +735,28 @@ mod tests {
         let text = serde_json::to_string(&new).unwrap();
         assert!(text.contains(r#""sampling":"bilinear""#), "{text}");
         assert_eq!(serde_json::from_str::<OccNetConfig>(&text).unwrap(), new);
+    }
+
+    #[test]
+    fn files_without_a_window_read_the_whole_image() {
+        // A configuration as the files written before `window` existed store it.
+        let preset = OccNetConfig::preset("cpu").unwrap();
+        let mut value = serde_json::to_value(&preset).unwrap();
+        assert_eq!(
+            value["window"],
+            serde_json::json!({"workspace": {"min": [-0.06, -0.06, 0.0], "max": [0.06, 0.06, 0.04]}})
+        );
+        value.as_object_mut().unwrap().remove("window");
+        let old: OccNetConfig = serde_json::from_value(value).unwrap();
+        assert_eq!(old.window, Window::Full);
+        let bad = OccNetConfig {
+            window: Window::Workspace {
+                min: [0.0; 3],
+                max: [0.1, 0.1, 0.0],
+            },
+            ..preset
+        };
+        assert!(bad.check().is_err());
     }
 
     #[test]

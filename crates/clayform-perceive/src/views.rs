@@ -8,6 +8,7 @@ use rand::Rng;
 use rayon::prelude::*;
 
 use crate::error::{PerceiveError, Result};
+use crate::model::OccNetConfig;
 
 /// Views resampled to the network's size, 8-bit, `[V, 3, H, W]` flattened (planar per view).
 #[derive(Clone, Debug, PartialEq)]
@@ -43,13 +44,15 @@ impl Jitter {
     }
 }
 
-/// Box-filter resampling of one image to `[w, h]` (each output pixel the mean of the input
-/// pixels its footprint covers, in proportion): planar RGB.
-fn resample(img: &RgbImage, w: usize, h: usize) -> Vec<u8> {
+/// Box-filter resampling of the `window` (`[u0, v0, w, h]`, pixel-edge coordinates) of one
+/// image to `[w, h]` (each output pixel the mean of the input pixels its footprint covers, in
+/// proportion; where it reaches outside the image, of the part inside): planar RGB.
+fn resample(img: &RgbImage, window: [f64; 4], w: usize, h: usize) -> Vec<u8> {
     let (iw, ih) = (img.width as usize, img.height as usize);
-    let (sx, sy) = (iw as f64 / w as f64, ih as f64 / h as f64);
+    let [u0, v0, ww, wh] = window;
+    let (sx, sy) = (ww / w as f64, wh / h as f64);
     let mut out = vec![0u8; 3 * w * h];
-    if iw % w == 0 && ih % h == 0 {
+    if window == [0.0, 0.0, iw as f64, ih as f64] && iw % w == 0 && ih % h == 0 {
         // Whole blocks (a camera at a multiple of the network's size): the same means, without
         // the fractional footprints.
         let (kx, ky) = (iw / w, ih / h);
@@ -72,13 +75,13 @@ fn resample(img: &RgbImage, w: usize, h: usize) -> Vec<u8> {
         }
         return out;
     }
-    // Overlap of [a, a + s) with [i, i + 1).
-    let spans = |n: usize, s: f64, limit: usize| -> Vec<Vec<(usize, f64)>> {
+    // Overlap of [a, a + s) with [i, i + 1), for the pixels i inside the image.
+    let spans = |n: usize, start: f64, s: f64, limit: usize| -> Vec<Vec<(usize, f64)>> {
         (0..n)
             .map(|o| {
-                let (a, b) = (o as f64 * s, (o + 1) as f64 * s);
+                let (a, b) = (start + o as f64 * s, start + (o + 1) as f64 * s);
                 let mut v = Vec::new();
-                let mut i = a.floor() as usize;
+                let mut i = a.max(0.0).floor() as usize;
                 while (i as f64) < b && i < limit {
                     let cover = (b.min(i as f64 + 1.0) - a.max(i as f64)).max(0.0);
                     if cover > 0.0 {
@@ -90,8 +93,8 @@ fn resample(img: &RgbImage, w: usize, h: usize) -> Vec<u8> {
             })
             .collect()
     };
-    let xs = spans(w, sx, iw);
-    let ys = spans(h, sy, ih);
+    let xs = spans(w, u0, sx, iw);
+    let ys = spans(h, v0, sy, ih);
     for (oy, yspan) in ys.iter().enumerate() {
         for (ox, xspan) in xs.iter().enumerate() {
             let mut acc = [0f64; 3];
@@ -105,8 +108,10 @@ fn resample(img: &RgbImage, w: usize, h: usize) -> Vec<u8> {
                     total += wx * wy;
                 }
             }
-            for (c, a) in acc.iter().enumerate() {
-                out[(c * h + oy) * w + ox] = (a / total).round().clamp(0.0, 255.0) as u8;
+            if total > 0.0 {
+                for (c, a) in acc.iter().enumerate() {
+                    out[(c * h + oy) * w + ox] = (a / total).round().clamp(0.0, 255.0) as u8;
+                }
             }
         }
     }
@@ -115,13 +120,10 @@ fn resample(img: &RgbImage, w: usize, h: usize) -> Vec<u8> {
 
 impl Views {
     /// Checks the views against their cameras — as many as the network takes, each the size its
-    /// camera's intrinsics say, the network's aspect ratio — and resamples them to `size`.
-    pub fn new(
-        images: &[&RgbImage],
-        cameras: &[Camera],
-        views: usize,
-        size: [usize; 2],
-    ) -> Result<Views> {
+    /// camera's intrinsics say, the network's aspect ratio — and resamples each one's window
+    /// ([`crate::geometry::windows`] of the configuration's) to the network's input size.
+    pub fn new(images: &[&RgbImage], cameras: &[Camera], config: &OccNetConfig) -> Result<Views> {
+        let (views, size) = (config.views, config.image);
         if images.len() != views || cameras.len() != views {
             return Err(PerceiveError::Input(format!(
                 "the occupancy network takes {views} views, got {} images and {} cameras",
@@ -154,9 +156,11 @@ impl Views {
                 )));
             }
         }
+        let windows = crate::geometry::windows(cameras, &config.window, size)?;
         let data = images
             .par_iter()
-            .flat_map_iter(|img| resample(img, size[0], size[1]))
+            .zip(windows)
+            .flat_map_iter(|(img, win)| resample(img, win, size[0], size[1]))
             .collect();
         Ok(Views {
             size,
@@ -208,6 +212,16 @@ mod tests {
         .unwrap()
     }
 
+    /// A network configuration of `views` views of `size`, reading whole images.
+    fn config(views: usize, size: [usize; 2]) -> OccNetConfig {
+        OccNetConfig {
+            views,
+            image: size,
+            window: crate::model::Window::Full,
+            ..OccNetConfig::preset("cpu").unwrap()
+        }
+    }
+
     fn image(w: u32, h: u32, f: impl Fn(u32, u32) -> [u8; 3]) -> RgbImage {
         let mut data = Vec::new();
         for y in 0..h {
@@ -226,7 +240,7 @@ mod tests {
     fn halving_averages_blocks() {
         // 4x2 → 2x1: each output pixel the mean of a 2x2 block.
         let img = image(4, 2, |x, y| [(10 * x + 100 * y) as u8, 0, 255]);
-        let v = Views::new(&[&img], &[cam(4, 2)], 1, [2, 1]).unwrap();
+        let v = Views::new(&[&img], &[cam(4, 2)], &config(1, [2, 1])).unwrap();
         assert_eq!(v.data, vec![55, 75, 0, 0, 255, 255]);
     }
 
@@ -236,7 +250,7 @@ mod tests {
         let img = image(12, 9, |x, y| {
             [(x * 20 + y) as u8, (y * 25) as u8, (x * y) as u8]
         });
-        let fast = resample(&img, 4, 3);
+        let fast = resample(&img, [0.0, 0.0, 12.0, 9.0], 4, 3);
         for (oy, ox, c) in [(0, 0, 0), (2, 3, 1), (1, 2, 2)] {
             let mut sum = 0.0;
             for y in oy * 3..oy * 3 + 3 {
@@ -248,28 +262,103 @@ mod tests {
         }
         // A non-integer factor goes through the footprints: 3 → 2 columns, 1 row.
         let strip = image(3, 2, |x, _| [(x * 90) as u8, 0, 0]);
-        assert_eq!(resample(&strip, 2, 1)[..2], [30, 150]);
+        assert_eq!(resample(&strip, [0.0, 0.0, 3.0, 2.0], 2, 1)[..2], [30, 150]);
+    }
+
+    #[test]
+    fn a_window_is_resampled_alone() {
+        // The 6 × 4 window at (2, 1) of a 12 × 9 image → 3 × 2: each output pixel the mean of
+        // the 2 × 2 block of the window it covers.
+        let img = image(12, 9, |x, y| {
+            [(x * 20 + y) as u8, (y * 25) as u8, (x * y) as u8]
+        });
+        let out = resample(&img, [2.0, 1.0, 6.0, 4.0], 3, 2);
+        for oy in 0..2 {
+            for ox in 0..3 {
+                for c in 0..3 {
+                    let mut sum = 0.0;
+                    for y in 1 + 2 * oy..3 + 2 * oy {
+                        for x in 2 + 2 * ox..4 + 2 * ox {
+                            sum += img.data[(y * 12 + x) * 3 + c] as f64;
+                        }
+                    }
+                    assert_eq!(out[(c * 2 + oy) * 3 + ox], (sum / 4.0).round() as u8);
+                }
+            }
+        }
+        // Half a pixel in: each output pixel straddles three columns, ¼ ½ ¼.
+        let strip = image(4, 1, |x, _| [(x * 40) as u8, 0, 0]);
+        assert_eq!(resample(&strip, [0.5, 0.0, 2.0, 1.0], 1, 1)[0], 40);
+    }
+
+    #[test]
+    fn a_point_lands_where_the_network_cameras_project_it() {
+        // A bright square around a world point's projection in each 320 × 240 view: in the
+        // workspace windows resampled to 160 × 120, the bright square's centroid is where the network's
+        // cameras (the windows' intrinsics, which the rig's reference points use) put it.
+        use crate::geometry::{network_cameras, tabletop_like_cameras, windows};
+        let cams = tabletop_like_cameras(320, 240);
+        let cfg = OccNetConfig {
+            views: 4,
+            ..OccNetConfig::preset("cpu").unwrap()
+        };
+        let p = Point::new(0.031, -0.022, 0.012);
+        let images: Vec<RgbImage> = cams
+            .iter()
+            .map(|c| {
+                let q = c.project(&p).unwrap();
+                image(320, 240, |x, y| {
+                    let near = (x as f64 - q.u).abs() < 2.5 && (y as f64 - q.v).abs() < 2.5;
+                    if near { [255, 255, 255] } else { [0, 0, 0] }
+                })
+            })
+            .collect();
+        let refs: Vec<&RgbImage> = images.iter().collect();
+        let v = Views::new(&refs, &cams, &cfg).unwrap();
+        let net_cams = network_cameras(
+            &cams,
+            &windows(&cams, &cfg.window, cfg.image).unwrap(),
+            cfg.image,
+        );
+        let (w, h) = (cfg.image[0], cfg.image[1]);
+        for (i, c) in net_cams.iter().enumerate() {
+            let q = c.project(&p).unwrap();
+            let red = &v.data[i * 3 * w * h..i * 3 * w * h + w * h];
+            let (mut sx, mut sy, mut sum) = (0.0, 0.0, 0.0);
+            for (k, &r) in red.iter().enumerate() {
+                sx += r as f64 * (k % w) as f64;
+                sy += r as f64 * (k / w) as f64;
+                sum += r as f64;
+            }
+            let (bx, by) = (sx / sum, sy / sum);
+            // The square is centred on the nearest source pixel: half a source pixel off.
+            let tol = 0.5 * 160.0 / windows(&cams, &cfg.window, cfg.image).unwrap()[i][2] + 0.1;
+            assert!(
+                (bx - q.u).abs() <= tol && (by - q.v).abs() <= tol,
+                "view {i}: {bx},{by} vs {q:?}"
+            );
+        }
     }
 
     #[test]
     fn refuses_wrong_counts_and_sizes() {
         let img = image(8, 6, |_, _| [0, 0, 0]);
-        let e = Views::new(&[&img], &[cam(8, 6)], 4, [8, 6]).unwrap_err();
+        let e = Views::new(&[&img], &[cam(8, 6)], &config(4, [8, 6])).unwrap_err();
         assert!(e.to_string().contains("takes 4 views, got 1"), "{e}");
-        let e = Views::new(&[&img], &[cam(16, 12)], 1, [8, 6]).unwrap_err();
+        let e = Views::new(&[&img], &[cam(16, 12)], &config(1, [8, 6])).unwrap_err();
         assert!(
             e.to_string().contains("view 0 is 8x6 but its camera"),
             "{e}"
         );
         let wide = image(16, 6, |_, _| [0, 0, 0]);
-        let e = Views::new(&[&wide], &[cam(16, 6)], 1, [8, 6]).unwrap_err();
+        let e = Views::new(&[&wide], &[cam(16, 6)], &config(1, [8, 6])).unwrap_err();
         assert!(e.to_string().contains("takes 8:6 images"), "{e}");
     }
 
     #[test]
     fn no_jitter_is_identity_jitter() {
         let img = image(8, 6, |x, y| [(x * 30) as u8, (y * 40) as u8, 90]);
-        let v = Views::new(&[&img], &[cam(8, 6)], 1, [8, 6]).unwrap();
+        let v = Views::new(&[&img], &[cam(8, 6)], &config(1, [8, 6])).unwrap();
         let d = Device::flex();
         let one = Jitter {
             brightness: 1.0,

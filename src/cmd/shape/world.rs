@@ -9,7 +9,6 @@ use clayform_geom::{Camera, GridSpec, Point, farthest_points};
 use clayform_occgt::OccGtConfig;
 use clayform_occgt::segment::View;
 use clayform_perceive::OccNet;
-use clayform_perceive::views::Views;
 use clayform_robot::ros::RosRig;
 use clayform_robot::sim::SimWorld;
 use clayform_robot::{CameraFrame, Cameras, Capture, Robot};
@@ -108,7 +107,8 @@ impl World {
                 let up: Vec<&CameraFrame> = upper.iter().map(|&c| &frames[c]).collect();
                 let cams: Vec<Camera> = up.iter().map(|f| f.camera.clone()).collect();
                 let images: Vec<&RgbImage> = up.iter().map(|f| &f.rgb).collect();
-                let v = Views::new(&images, &cams, net.config.views, net.config.image)
+                let v = net
+                    .views(&images, &cams)
                     .context("the occupancy network's views")?;
                 let rig = net.rig(&cams, &device)?;
                 let mut p = net.predict(&v, &rig, &device)?;
