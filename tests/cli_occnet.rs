@@ -175,7 +175,7 @@ fn bad_input_is_refused_in_one_line() {
     std::fs::write(&manifest, serde_json::to_string(&m).unwrap()).unwrap();
     let e = one_line_error(&predict(&bad, shipped, &out));
     assert!(
-        e.contains("camera 0 sees none of the occupancy grid"),
+        e.contains("camera 0 looks away from the network's workspace"),
         "{e}"
     );
     // Three cameras above the plane: the network takes four views.

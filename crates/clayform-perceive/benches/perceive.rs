@@ -9,7 +9,7 @@ use clayform_geom::io::png::RgbImage;
 use clayform_perceive::OccNet;
 use clayform_perceive::geometry::tabletop_like_cameras;
 use clayform_perceive::loss::Targets;
-use clayform_perceive::model::{OccNetConfig, Sampling};
+use clayform_perceive::model::{OccNetConfig, Sampling, Window};
 use clayform_perceive::train::train_step;
 use clayform_perceive::views::Views;
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -58,6 +58,16 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let v = Views::new(&refs, &cams, &cfg).unwrap();
             nearest.predict(&v, &rig, &device).unwrap()
+        })
+    });
+    // The same weights reading the whole images (the networks before the workspace windows):
+    // what the windows cost or save, in the same run.
+    let full = net.clone().with_window(Window::Full);
+    let full_rig = full.rig(&cams, &device).unwrap();
+    g.bench_function("inference, whole images", |b| {
+        b.iter(|| {
+            let v = full.views(&refs, &cams).unwrap();
+            full.predict(&v, &full_rig, &device).unwrap()
         })
     });
     let views = Views::new(&refs, &cams, &cfg).unwrap();
