@@ -37,6 +37,14 @@ pub struct Rig {
 /// can reach, and the image features near a window's edge see zero padding.
 const WINDOW_MARGIN: f64 = 4.0;
 
+/// The eight corners of the box `min..max`.
+fn box_corners(min: [f64; 3], max: [f64; 3]) -> [Point; 8] {
+    std::array::from_fn(|i| {
+        let pick = |a: usize| if i >> a & 1 == 0 { min[a] } else { max[a] };
+        Point::new(pick(0), pick(1), pick(2))
+    })
+}
+
 /// Each camera's window (`[u0, v0, w, h]` in pixel-edge coordinates,
 /// [`clayform_geom::camera::Intrinsics::windowed`]) for a network of input `image` =
 /// `[width, height]`: the whole image, or the smallest window of the input's aspect ratio
@@ -53,11 +61,7 @@ pub fn windows(cameras: &[Camera], window: &Window, image: [usize; 2]) -> Result
             let Window::Workspace { min, max } = window else {
                 return Ok(full);
             };
-            let mut corners = Vec::with_capacity(8);
-            for i in 0..8 {
-                let pick = |a: usize| if i >> a & 1 == 0 { min[a] } else { max[a] };
-                corners.push(cam.project(&Point::new(pick(0), pick(1), pick(2))));
-            }
+            let corners = box_corners(*min, *max).map(|p| cam.project(&p));
             if corners.iter().all(Option::is_none) {
                 return Err(PerceiveError::Input(format!(
                     "camera {c} looks away from the network's workspace {min:?}..{max:?} m \
@@ -263,9 +267,8 @@ mod tests {
             // More pixels per millimetre than the whole image, and every corner of the box
             // inside the window with its margin.
             assert!(w < 0.8 * 320.0, "{w}");
-            for i in 0..8 {
-                let pick = |a: usize| if i >> a & 1 == 0 { min[a] } else { max[a] };
-                let p = cam.project(&Point::new(pick(0), pick(1), pick(2))).unwrap();
+            for corner in box_corners(min, max) {
+                let p = cam.project(&corner).unwrap();
                 let (eu, ev) = (p.u + 0.5, p.v + 0.5);
                 assert!(eu >= u0 + WINDOW_MARGIN - 1e-9 && eu <= u0 + w - WINDOW_MARGIN + 1e-9);
                 assert!(ev >= v0 + WINDOW_MARGIN - 1e-9 && ev <= v0 + h - WINDOW_MARGIN + 1e-9);

@@ -315,11 +315,8 @@ mod tests {
             .collect();
         let refs: Vec<&RgbImage> = images.iter().collect();
         let v = Views::new(&refs, &cams, &cfg).unwrap();
-        let net_cams = network_cameras(
-            &cams,
-            &windows(&cams, &cfg.window, cfg.image).unwrap(),
-            cfg.image,
-        );
+        let wins = windows(&cams, &cfg.window, cfg.image).unwrap();
+        let net_cams = network_cameras(&cams, &wins, cfg.image);
         let (w, h) = (cfg.image[0], cfg.image[1]);
         for (i, c) in net_cams.iter().enumerate() {
             let q = c.project(&p).unwrap();
@@ -332,7 +329,7 @@ mod tests {
             }
             let (bx, by) = (sx / sum, sy / sum);
             // The square is centred on the nearest source pixel: half a source pixel off.
-            let tol = 0.5 * 160.0 / windows(&cams, &cfg.window, cfg.image).unwrap()[i][2] + 0.1;
+            let tol = 0.5 * 160.0 / wins[i][2] + 0.1;
             assert!(
                 (bx - q.u).abs() <= tol && (by - q.v).abs() <= tol,
                 "view {i}: {bx},{by} vs {q:?}"
