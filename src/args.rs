@@ -306,10 +306,6 @@ pub struct TrainOccnetArgs {
     /// have them.
     #[arg(long, conflicts_with = "resume")]
     pub fine: bool,
-    /// Train the fine samples' layers alone (the rest of the network as it is; with --fine or
-    /// an --init network that has them; give it again with --resume).
-    #[arg(long)]
-    pub only_fine: bool,
 }
 
 /// `clayform eval occnet --data DIR --model FILE`.

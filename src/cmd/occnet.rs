@@ -207,9 +207,6 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
         };
         (net, AdamConfig::new().init(), record)
     };
-    if args.only_fine {
-        net = net.only_fine_trainable()?;
-    }
     record.epochs = epochs;
     let cfg = net.config.clone();
     ds.check_views(cfg.views, "the network")?;

@@ -117,15 +117,6 @@ impl OccNet {
         Ok(self)
     }
 
-    /// The same network with only its fine samples' layers trainable (see
-    /// [`OccNet::with_fine`]); refused for a network without them.
-    pub fn only_fine_trainable(mut self) -> Result<OccNet> {
-        self.module = self.module.only_fine_trainable().ok_or_else(|| {
-            PerceiveError::Input("the network has no fine samples to train alone".into())
-        })?;
-        Ok(self)
-    }
-
     /// Logits of every supervised scale.
     pub fn forward(&self, views: &Views, rig: &Rig, device: &Device) -> Outputs {
         self.module.forward(views.tensor(None, device), rig)

@@ -762,20 +762,6 @@ impl OccNetModule {
         self
     }
 
-    /// The same network with gradients for the fine samples' layers only: fine-tuned so, the
-    /// rest of it predicts as before and what changes is the fine samples' alone. `None`
-    /// without fine samples.
-    pub(crate) fn only_fine_trainable(self) -> Option<OccNetModule> {
-        let fine = self.fine?;
-        Some(OccNetModule {
-            backbone: self.backbone.no_grad(),
-            scales: self.scales.no_grad(),
-            ups: self.ups.no_grad(),
-            full_head: self.full_head.no_grad(),
-            fine: Some(fine),
-        })
-    }
-
     /// The fine samples' contribution to the full volume, if the network has them: the box's
     /// first voxel, its size and `[Q, full]`.
     fn fine(
@@ -1001,13 +987,12 @@ mod tests {
         assert!(changed > 60_000, "{changed} of the box's voxels changed");
     }
 
-    /// A fresh network with fresh fine samples on the autodiff device, its rig, a frame of
-    /// random views and a slab's labels.
-    fn fine_training_frame(
-        seed: u64,
-    ) -> (crate::OccNet, Rig, crate::loss::Targets, Tensor<4>, Device) {
+    #[test]
+    fn a_training_step_reaches_fresh_fine_samples() {
+        // The zero-initialised output layer gets a gradient through the sampled features
+        // (the hidden layer's does not until it has left zero).
         let d = Device::flex().autodiff();
-        d.seed(seed);
+        d.seed(22);
         let net = crate::OccNet::new(OccNetConfig::preset("cpu").unwrap(), &d)
             .unwrap()
             .with_fine(FineSamples::TABLETOP, &d)
@@ -1026,14 +1011,6 @@ mod tests {
         let cfg = &net.config;
         let targets = crate::loss::Targets::new(&labels, cfg.grid, &cfg.factors(), &[1.0; 4], &d);
         let images = Tensor::<4>::random([4, 3, 120, 160], Distribution::Default, &d);
-        (net, rig, targets, images, d)
-    }
-
-    #[test]
-    fn a_training_step_reaches_fresh_fine_samples() {
-        // The zero-initialised output layer gets a gradient through the sampled features
-        // (the hidden layer's does not until it has left zero).
-        let (net, rig, targets, images, _) = fine_training_frame(22);
         let mut optim = burn::optim::AdamConfig::new().init();
         let (net, _) =
             crate::train::train_step(net, &mut optim, images, &rig, &targets, 1e-3).unwrap();
@@ -1042,34 +1019,6 @@ mod tests {
             w.iter().any(|&x| x != 0.0),
             "the fine output layer did not move"
         );
-    }
-
-    #[test]
-    fn training_the_fine_samples_alone_leaves_the_rest() {
-        let (net, rig, targets, images, _) = fine_training_frame(23);
-        let before = net.module.infer(images.clone(), &rig);
-        let net = net.only_fine_trainable().unwrap();
-        let mut optim = burn::optim::AdamConfig::new().init();
-        let (net, _) =
-            crate::train::train_step(net, &mut optim, images.clone(), &rig, &targets, 1e-3)
-                .unwrap();
-        let after = net.module.infer(images, &rig);
-        let mut changed = 0;
-        for (n, (a, b)) in after
-            .chunks(CLASSES)
-            .zip(before.chunks(CLASSES))
-            .enumerate()
-        {
-            let (i, j, k) = (n / 4000, n / 40 % 100, n % 40);
-            if (20..80).contains(&i) && (20..80).contains(&j) && (5..25).contains(&k) {
-                changed += usize::from(a != b);
-            } else {
-                assert_eq!(a, b, "voxel ({i}, {j}, {k}) outside the fine box changed");
-            }
-        }
-        assert!(changed > 0, "the fine samples did not train");
-        let plain = crate::OccNet::new(OccNetConfig::preset("cpu").unwrap(), &Device::flex());
-        assert!(plain.unwrap().only_fine_trainable().is_err());
     }
 
     #[test]
