@@ -300,12 +300,6 @@ pub struct TrainOccnetArgs {
     /// networks trained before). Default: the preset's, or with --init the initial network's.
     #[arg(long, value_parser = ["workspace", "full"], conflicts_with = "resume")]
     pub window: Option<String>,
-    /// Add fine samples: the full grid's voxels inside the tabletop's workspace sample the
-    /// stride-2 image features at their own centres (new layers whose output starts at zero,
-    /// so an --init network predicts as before until trained). Kept by --init networks that
-    /// have them.
-    #[arg(long, conflicts_with = "resume")]
-    pub fine: bool,
 }
 
 /// `clayform eval occnet --data DIR --model FILE`.

@@ -84,32 +84,6 @@ fn train_resume_eval_predict() {
     let all = eval(&d, s(&model), &["--all"]);
     assert_eq!(all["frames"], 10);
 
-    // Fine samples added to the trained network: fine-tuned, written with them, scored.
-    let fine = tmp("fine.mpk");
-    let tuned = ok(&run(&[
-        "train",
-        "occnet",
-        "--data",
-        s(&d),
-        "--out",
-        s(&fine),
-        "--holdout",
-        "0.5",
-        "--epochs",
-        "1",
-        "--init",
-        s(&model),
-        "--fine",
-    ]));
-    assert_eq!(tuned["frames"], 5);
-    let header = std::fs::read(&fine).unwrap();
-    let header = String::from_utf8_lossy(&header[..header.len().min(20_000)]);
-    assert!(
-        header.contains(r#""fine":{"level":0,"hidden":16"#),
-        "{header}"
-    );
-    assert_eq!(eval(&d, s(&fine), &[])["frames"], 5);
-
     let out = tmp("occ.npy");
     success(&run(&[
         "predict",

@@ -16,7 +16,7 @@ use clayform_geom::io::png::{RgbImage, read_rgb, write_rgb};
 use clayform_occgt::iou::{FrameScores, score, summarise};
 use clayform_perceive::file::{self, TrainingRecord};
 use clayform_perceive::loss::Targets;
-use clayform_perceive::model::{CLASSES, FineSamples, OccNetConfig, Sampling, Window};
+use clayform_perceive::model::{CLASSES, OccNetConfig, Sampling, Window};
 use clayform_perceive::train::{class_weights, learning_rate, train_step};
 use clayform_perceive::views::{Jitter, Views};
 use clayform_perceive::{OccNet, Prediction};
@@ -183,9 +183,6 @@ pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
             Some("workspace") => net = net.with_window(Window::TABLETOP),
             Some("full") => net = net.with_window(Window::Full),
             _ => {}
-        }
-        if args.fine && net.config.fine.is_none() {
-            net = net.with_fine(FineSamples::TABLETOP, &device)?;
         }
         let record = TrainingRecord {
             command: command_line(),

@@ -9,7 +9,7 @@ use clayform_geom::io::png::RgbImage;
 use clayform_perceive::OccNet;
 use clayform_perceive::geometry::tabletop_like_cameras;
 use clayform_perceive::loss::Targets;
-use clayform_perceive::model::{FineSamples, OccNetConfig, Sampling, Window};
+use clayform_perceive::model::{OccNetConfig, Sampling, Window};
 use clayform_perceive::train::train_step;
 use clayform_perceive::views::Views;
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -70,19 +70,6 @@ fn bench(c: &mut Criterion) {
             full.predict(&v, &full_rig, &device).unwrap()
         })
     });
-    // The same weights with fine samples (`train occnet --fine`): what the 72 000 voxels of
-    // the workspace sampling the stride-2 features cost, in the same run.
-    let fine = net
-        .clone()
-        .with_fine(FineSamples::TABLETOP, &device)
-        .unwrap();
-    let fine_rig = fine.rig(&cams, &device).unwrap();
-    g.bench_function("inference, fine samples", |b| {
-        b.iter(|| {
-            let v = fine.views(&refs, &cams).unwrap();
-            fine.predict(&v, &fine_rig, &device).unwrap()
-        })
-    });
     let views = Views::new(&refs, &cams, &cfg).unwrap();
     g.bench_function("resampling the views", |b| {
         b.iter(|| Views::new(&refs, &cams, &cfg).unwrap())
@@ -112,52 +99,26 @@ fn bench(c: &mut Criterion) {
     }
     let mut optim = AdamConfig::new().init();
     g.sample_size(10);
-    // Built in every step, as the training loop does.
-    let targets = || {
-        Targets::new(
-            &labels,
-            cfg.grid,
-            &cfg.factors(),
-            &[1.0, 3.4, 5.1, 3.9],
-            &ad,
-        )
-    };
     g.bench_function("training step (forward, loss, backward, Adam)", |b| {
         b.iter(|| {
+            let targets = Targets::new(
+                &labels,
+                cfg.grid,
+                &cfg.factors(),
+                &[1.0, 3.4, 5.1, 3.9],
+                &ad,
+            );
             let images = views.tensor(None, &ad);
             let (n, _) = train_step(
                 train_net.take().unwrap(),
                 &mut optim,
                 images,
                 &train_rig,
-                &targets(),
+                &targets,
                 1e-3,
             )
             .unwrap();
             train_net = Some(n);
-        })
-    });
-    let mut fine_net = Some(
-        OccNet::new(cfg.clone(), &ad)
-            .unwrap()
-            .with_fine(FineSamples::TABLETOP, &ad)
-            .unwrap(),
-    );
-    let fine_train_rig = fine_net.as_ref().unwrap().rig(&cams, &ad).unwrap();
-    let mut fine_optim = AdamConfig::new().init();
-    g.bench_function("training step, fine samples", |b| {
-        b.iter(|| {
-            let images = views.tensor(None, &ad);
-            let (n, _) = train_step(
-                fine_net.take().unwrap(),
-                &mut fine_optim,
-                images,
-                &fine_train_rig,
-                &targets(),
-                1e-3,
-            )
-            .unwrap();
-            fine_net = Some(n);
         })
     });
     g.finish();

@@ -31,18 +31,6 @@ pub struct ScaleRefs {
 pub struct Rig {
     /// One entry per downsampling factor asked for, in that order.
     pub scales: Vec<ScaleRefs>,
-    /// The full grid's voxels of the network's fine samples ([`crate::model::FineSamples`]),
-    /// if it has them ([`Rig::with_box`]).
-    pub fine: Option<BoxRefs>,
-}
-
-/// The reference points of a box of the full grid's voxels.
-#[derive(Clone, Debug)]
-pub struct BoxRefs {
-    /// The box's first voxel in the grid.
-    pub start: [usize; 3],
-    /// Its voxels' reference points (`dims`: the box's size).
-    pub refs: ScaleRefs,
 }
 
 /// Pixels of margin around a workspace's projection: the box's faces are where the object
@@ -145,6 +133,8 @@ impl Rig {
                 "camera {c}'s input is not {w}x{h} like camera 0's"
             )));
         }
+        let (w, h) = (w as f64, h as f64);
+        let v = cams.len();
         let mut scales = Vec::with_capacity(factors.len());
         for &f in factors {
             if f == 0 || grid.dims.iter().any(|d| d % f != 0) {
@@ -154,90 +144,57 @@ impl Rig {
                 )));
             }
             let dims = [grid.dims[0] / f, grid.dims[1] / f, grid.dims[2] / f];
-            let (refs, seen) = project(cams, grid, f, [0; 3], dims, device);
+            let q = dims[0] * dims[1] * dims[2];
+            let edge = grid.voxel * f as f64;
+            let mut uv = vec![-2.0f32; v * q * 2];
+            let mut valid = vec![0.0f32; v * q];
+            let mut count = vec![0u8; q];
+            let mut seen = vec![0usize; v];
+            for i in 0..dims[0] {
+                for j in 0..dims[1] {
+                    for k in 0..dims[2] {
+                        let n = (i * dims[1] + j) * dims[2] + k;
+                        let p = Point::new(
+                            grid.origin.x + (i as f64 + 0.5) * edge,
+                            grid.origin.y + (j as f64 + 0.5) * edge,
+                            grid.origin.z + (k as f64 + 0.5) * edge,
+                        );
+                        for (c, cam) in cams.iter().enumerate() {
+                            let Some(pr) = cam.project(&p) else { continue };
+                            if !cam.in_image(pr.u, pr.v) {
+                                continue;
+                            }
+                            uv[(c * q + n) * 2] = ((2.0 * pr.u + 1.0) / w - 1.0) as f32;
+                            uv[(c * q + n) * 2 + 1] = ((2.0 * pr.v + 1.0) / h - 1.0) as f32;
+                            valid[c * q + n] = 1.0;
+                            count[n] += 1;
+                            seen[c] += 1;
+                        }
+                    }
+                }
+            }
             if let Some(c) = seen.iter().position(|&s| s == 0) {
                 return Err(PerceiveError::Input(format!(
                     "camera {c} sees none of the occupancy grid (check its extrinsics)"
                 )));
             }
-            scales.push(refs);
+            let mean_weight: Vec<f32> = valid
+                .iter()
+                .enumerate()
+                .map(|(s, &ok)| ok / count[s % q].max(1) as f32)
+                .collect();
+            scales.push(ScaleRefs {
+                dims,
+                uv,
+                mean_weight_tensor: Tensor::from_data(
+                    TensorData::new(mean_weight.clone(), [v, q]),
+                    device,
+                ),
+                mean_weight,
+            });
         }
-        Ok(Rig { scales, fine: None })
+        Ok(Rig { scales })
     }
-
-    /// The same rig with the reference points of the full grid's voxels `start .. start +
-    /// dims` (the cameras as in [`Rig::new`]).
-    pub fn with_box(
-        mut self,
-        cams: &[Camera],
-        grid: &GridSpec,
-        start: [usize; 3],
-        dims: [usize; 3],
-        device: &Device,
-    ) -> Rig {
-        let (refs, _) = project(cams, grid, 1, start, dims, device);
-        self.fine = Some(BoxRefs { start, refs });
-        self
-    }
-}
-
-/// The centres of `grid`'s voxels downsampled by `f`, `start .. start + dims` at that scale,
-/// projected into `cams` (all of one size); with how many of them each camera sees.
-fn project(
-    cams: &[Camera],
-    grid: &GridSpec,
-    f: usize,
-    start: [usize; 3],
-    dims: [usize; 3],
-    device: &Device,
-) -> (ScaleRefs, Vec<usize>) {
-    let (w, h) = (
-        cams[0].intrinsics.width as f64,
-        cams[0].intrinsics.height as f64,
-    );
-    let v = cams.len();
-    let q = dims[0] * dims[1] * dims[2];
-    let edge = grid.voxel * f as f64;
-    let mut uv = vec![-2.0f32; v * q * 2];
-    let mut valid = vec![0.0f32; v * q];
-    let mut count = vec![0u8; q];
-    let mut seen = vec![0usize; v];
-    for i in 0..dims[0] {
-        for j in 0..dims[1] {
-            for k in 0..dims[2] {
-                let n = (i * dims[1] + j) * dims[2] + k;
-                let at = |a: usize, idx: usize| (start[a] + idx) as f64 + 0.5;
-                let p = Point::new(
-                    grid.origin.x + at(0, i) * edge,
-                    grid.origin.y + at(1, j) * edge,
-                    grid.origin.z + at(2, k) * edge,
-                );
-                for (c, cam) in cams.iter().enumerate() {
-                    let Some(pr) = cam.project(&p) else { continue };
-                    if !cam.in_image(pr.u, pr.v) {
-                        continue;
-                    }
-                    uv[(c * q + n) * 2] = ((2.0 * pr.u + 1.0) / w - 1.0) as f32;
-                    uv[(c * q + n) * 2 + 1] = ((2.0 * pr.v + 1.0) / h - 1.0) as f32;
-                    valid[c * q + n] = 1.0;
-                    count[n] += 1;
-                    seen[c] += 1;
-                }
-            }
-        }
-    }
-    let mean_weight: Vec<f32> = valid
-        .iter()
-        .enumerate()
-        .map(|(s, &ok)| ok / count[s % q].max(1) as f32)
-        .collect();
-    let refs = ScaleRefs {
-        dims,
-        uv,
-        mean_weight_tensor: Tensor::from_data(TensorData::new(mean_weight.clone(), [v, q]), device),
-        mean_weight,
-    };
-    (refs, seen)
 }
 
 /// A rig like the tabletop scene's four upper cameras at `width × height` (one above, three
@@ -295,37 +252,6 @@ mod tests {
         assert!((sx / 8.0).abs() < 1e-5 && (sy / 8.0).abs() < 1e-5);
         // The one view sees every voxel centre: each one's whole mean.
         assert_eq!(rig.scales[0].mean_weight, vec![1.0; 8]);
-    }
-
-    #[test]
-    fn a_box_has_the_full_grid_reference_points_of_its_voxels() {
-        let cams = tabletop_like_cameras(160, 120);
-        let grid = GridSpec::occupancy();
-        let d = Device::flex();
-        let full = Rig::new(&cams, &grid, &[1], &d).unwrap();
-        let (start, dims) = ([20, 30, 5], [7, 4, 9]);
-        let rig = Rig::new(&cams, &grid, &[4], &d)
-            .unwrap()
-            .with_box(&cams, &grid, start, dims, &d);
-        let b = rig.fine.unwrap();
-        assert_eq!((b.start, b.refs.dims), (start, dims));
-        let (q, n) = (dims.iter().product::<usize>(), 100 * 100 * 40);
-        for view in 0..cams.len() {
-            for i in 0..dims[0] {
-                for j in 0..dims[1] {
-                    for k in 0..dims[2] {
-                        let s = view * q + (i * dims[1] + j) * dims[2] + k;
-                        let g = ((start[0] + i) * 100 + start[1] + j) * 40 + start[2] + k;
-                        let t = view * n + g;
-                        assert_eq!(
-                            b.refs.uv[2 * s..2 * s + 2],
-                            full.scales[0].uv[2 * t..2 * t + 2]
-                        );
-                        assert_eq!(b.refs.mean_weight[s], full.scales[0].mean_weight[t]);
-                    }
-                }
-            }
-        }
     }
 
     #[test]

@@ -82,14 +82,11 @@ impl OccNet {
             )));
         }
         let windows = geometry::windows(cameras, &self.config.window, self.config.image)?;
-        let cams = geometry::network_cameras(cameras, &windows, self.config.image);
-        let grid = GridSpec::occupancy();
-        let rig = Rig::new(&cams, &grid, &self.config.query_factors(), device)?;
-        Ok(
-            match self.config.fine.as_ref().and_then(|f| f.voxels(&grid)) {
-                Some((start, dims)) => rig.with_box(&cams, &grid, start, dims, device),
-                None => rig,
-            },
+        Rig::new(
+            &geometry::network_cameras(cameras, &windows, self.config.image),
+            &GridSpec::occupancy(),
+            &self.config.query_factors(),
+            device,
         )
     }
 
@@ -105,16 +102,6 @@ impl OccNet {
     pub fn with_window(mut self, window: model::Window) -> OccNet {
         self.config.window = window;
         self
-    }
-
-    /// The same network with fresh `fine` samples ([`model::FineSamples`]): the full grid's
-    /// voxels in its box sample the image features at their own centres. The new layers'
-    /// output starts at zero, so the network predicts as before until it is fine-tuned.
-    pub fn with_fine(mut self, fine: model::FineSamples, device: &Device) -> Result<OccNet> {
-        self.config.fine = Some(fine);
-        self.config.check()?;
-        self.module = self.module.with_fine(&self.config, device);
-        Ok(self)
     }
 
     /// Logits of every supervised scale.

@@ -27,8 +27,6 @@ use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
 use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
-use clayform_geom::GridSpec;
-
 use crate::error::{PerceiveError, Result};
 use crate::geometry::{Rig, ScaleRefs};
 use crate::sampling::{HostFeatures, bilinear_sum, nearest_sum};
@@ -95,60 +93,6 @@ pub struct OccNetConfig {
     /// their networks read the whole image.
     #[serde(default)]
     pub window: Window,
-    /// Image samples at the full grid's own voxel centres, inside a box. Files written before
-    /// the field have none: their full grid is the 4 mm volume deconvolved alone.
-    #[serde(default)]
-    pub fine: Option<FineSamples>,
-}
-
-/// The full grid's voxels inside a box sample one FPN level at their own centres (averaged
-/// over the views that see them, as the queries' reference points are), and a two-layer
-/// projection of that adds to their channels before the head. Without it a 2 mm voxel knows
-/// only its 4 mm parent's volume and its place among the parent's eight children, which is
-/// where the slab's column tops went wrong by a layer (RESULTS.md, Table I).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct FineSamples {
-    /// The FPN level sampled (0: stride 2).
-    pub level: usize,
-    /// Hidden channels of the projection.
-    pub hidden: usize,
-    /// The box's lower corner (m).
-    pub min: [f64; 3],
-    /// The box's upper corner (m).
-    pub max: [f64; 3],
-}
-
-impl FineSamples {
-    /// The tabletop's workspace ([`Window::TABLETOP`]'s box) sampling the stride-2 level:
-    /// 60 × 60 × 20 of the full grid's voxels, a sixth of them.
-    pub const TABLETOP: FineSamples = FineSamples {
-        level: 0,
-        hidden: 16,
-        min: [-0.06, -0.06, 0.0],
-        max: [0.06, 0.06, 0.04],
-    };
-
-    /// The voxels of `grid` whose centres lie inside the box: the first index and the count
-    /// along each axis; `None` if there are none.
-    pub fn voxels(&self, grid: &GridSpec) -> Option<([usize; 3], [usize; 3])> {
-        let origin = [grid.origin.x, grid.origin.y, grid.origin.z];
-        let mut start = [0; 3];
-        let mut count = [0; 3];
-        for a in 0..3 {
-            let lo = ((self.min[a] - origin[a]) / grid.voxel - 0.5)
-                .ceil()
-                .max(0.0);
-            let hi = ((self.max[a] - origin[a]) / grid.voxel - 0.5)
-                .floor()
-                .min(grid.dims[a] as f64 - 1.0);
-            if !(lo.is_finite() && hi.is_finite()) || hi < lo {
-                return None;
-            }
-            start[a] = lo as usize;
-            count[a] = (hi - lo) as usize + 1;
-        }
-        Some((start, count))
-    }
 }
 
 /// The part of each camera's image resampled to the network's input.
@@ -213,7 +157,6 @@ impl OccNetConfig {
                 points: 4,
                 grid: [100, 100, 40],
                 window: Window::TABLETOP,
-                fine: None,
             },
             "gpu" => OccNetConfig {
                 preset: name.into(),
@@ -226,7 +169,6 @@ impl OccNetConfig {
                 points: 8,
                 grid: [100, 100, 40],
                 window: Window::TABLETOP,
-                fine: None,
             },
             other => {
                 return Err(PerceiveError::Input(format!(
@@ -267,13 +209,7 @@ impl OccNetConfig {
             && match self.window {
                 Window::Full => true,
                 Window::Workspace { min, max } => (0..3).all(|i| min[i] < max[i]),
-            }
-            && self.fine.as_ref().is_none_or(|f| {
-                f.level < 3
-                    && f.hidden > 0
-                    && (0..3).all(|i| f.min[i] < f.max[i])
-                    && f.voxels(&GridSpec::occupancy()).is_some()
-            });
+            };
         if ok {
             Ok(())
         } else {
@@ -627,46 +563,6 @@ pub struct Scale {
     head: Conv3d,
 }
 
-/// [`FineSamples`]' layers: the sampled level's channels → `hidden` → the full volume's
-/// channels, the last layer zero-initialised, so that a network given them predicts as
-/// before until it is trained.
-#[derive(Module, Debug)]
-pub struct FineBranch {
-    hidden: Linear,
-    out: Linear,
-    level: usize,
-}
-
-impl FineBranch {
-    fn new(f: &FineSamples, fpn: usize, full: usize, device: &Device) -> Self {
-        FineBranch {
-            hidden: LinearConfig::new(fpn, f.hidden).init(device),
-            out: LinearConfig::new(f.hidden, full)
-                .with_initializer(Initializer::Zeros)
-                .init(device),
-            level: f.level,
-        }
-    }
-
-    /// The box's voxels `[Q, full]`, from the FPN levels and the box's reference points; with
-    /// `host`, the samples gathered on the host.
-    fn forward(&self, fpn: &[Tensor<4>], refs: &ScaleRefs, host: bool) -> Tensor<2> {
-        let values = fpn[self.level].clone();
-        let [v, c, h, w] = values.dims();
-        let q = refs.mean_weight.len() / v;
-        let device = values.device();
-        let pos = pixel_positions(&refs.uv, w, h);
-        let sampled = if host {
-            let out = HostFeatures::new(values).bilinear_sum(&pos, &refs.mean_weight);
-            Tensor::<2>::from_data(TensorData::new(out, [q, c]), &device)
-        } else {
-            let pos = Tensor::<3>::from_data(TensorData::new(pos, [v, q, 2]), &device);
-            bilinear_sum(values, pos, refs.mean_weight_tensor.clone())
-        };
-        self.out.forward(relu(self.hidden.forward(sampled)))
-    }
-}
-
 impl OccNetModule {
     /// The same parameters, every reference-point attention sampling by `sampling` (the
     /// configuration's `scales[i].sampling` must be set to match: [`crate::OccNet::with_sampling`]).
@@ -696,7 +592,6 @@ pub struct OccNetModule {
     /// Deconvolutions into scales 1.. and into the full grid.
     ups: Vec<ConvTranspose3d>,
     full_head: Conv3d,
-    fine: Option<FineBranch>,
 }
 
 /// Class logits of every supervised scale, coarse to fine; the last is the full grid.
@@ -745,37 +640,7 @@ impl OccNetModule {
             scales,
             ups,
             full_head: head(c.full, device),
-            fine: c
-                .fine
-                .as_ref()
-                .map(|f| FineBranch::new(f, c.fpn, c.full, device)),
         })
-    }
-
-    /// The same parameters with fresh [`FineSamples`] layers for `c` (whose `fine` is set):
-    /// they add nothing until trained.
-    pub(crate) fn with_fine(mut self, c: &OccNetConfig, device: &Device) -> OccNetModule {
-        self.fine = c
-            .fine
-            .as_ref()
-            .map(|f| FineBranch::new(f, c.fpn, c.full, device));
-        self
-    }
-
-    /// The fine samples' contribution to the full volume, if the network has them: the box's
-    /// first voxel, its size and `[Q, full]`.
-    fn fine(
-        &self,
-        fpn: &[Tensor<4>],
-        rig: &Rig,
-        host: bool,
-    ) -> Option<([usize; 3], [usize; 3], Tensor<2>)> {
-        let branch = self.fine.as_ref()?;
-        let b = rig
-            .fine
-            .as_ref()
-            .expect("a network with fine samples runs on its own rig (OccNet::rig)");
-        Some((b.start, b.refs.dims, branch.forward(fpn, &b.refs, host)))
     }
 
     /// The finest scale's volume, and the coarser scales' logits if `heads`.
@@ -785,7 +650,7 @@ impl OccNetModule {
         rig: &Rig,
         host: bool,
         heads: bool,
-    ) -> (Vec<Tensor<4>>, Tensor<5>, Vec<Tensor<4>>) {
+    ) -> (Vec<Tensor<4>>, Tensor<5>) {
         let fpn = self.backbone.forward(images);
         let mut logits = Vec::with_capacity(self.scales.len() + 1);
         let mut volume: Option<Tensor<5>> = None;
@@ -812,25 +677,16 @@ impl OccNetModule {
             }
             volume = Some(v);
         }
-        (logits, volume.expect("checked: at least one scale"), fpn)
+        (logits, volume.expect("checked: at least one scale"))
     }
 
     /// Images `[V, 3, H, W]` (normalised) seen from `rig` → logits of every scale.
     pub fn forward(&self, images: Tensor<4>, rig: &Rig) -> Outputs {
-        let (mut logits, volume, fpn) = self.volume(images, rig, false, true);
-        let mut full = deconv(
+        let (mut logits, volume) = self.volume(images, rig, false, true);
+        let full = relu(deconv(
             volume,
             self.ups.last().expect("one deconvolution per scale"),
-        );
-        if let Some((start, [bx, by, bz], add)) = self.fine(&fpn, rig, false) {
-            let c = add.dims()[1];
-            let [x0, y0, z0] = start;
-            let at = [0..1, 0..c, x0..x0 + bx, y0..y0 + by, z0..z0 + bz];
-            let inner =
-                full.clone().slice(at.clone()) + add.transpose().reshape([1, c, bx, by, bz]);
-            full = full.slice_assign(at, inner);
-        }
-        let full = relu(full);
+        ));
         let [_, _, x, y, z] = full.dims();
         logits.push(self.full_head.forward(full).reshape([CLASSES, x, y, z]));
         Outputs { logits }
@@ -841,19 +697,11 @@ impl OccNetModule {
     /// samples gathered on the host, no coarse heads, the attention's feed-forward blocks, the
     /// 3D convolution blocks, the last deconvolution and the head on the host.
     pub fn infer(&self, images: Tensor<4>, rig: &Rig) -> Vec<f32> {
-        let (_, volume, fpn) = self.volume(images, rig, true, false);
-        let fine = self
-            .fine(&fpn, rig, true)
-            .map(|(start, dims, add)| host::Fine {
-                start,
-                dims,
-                add: host_vec(add),
-            });
+        let (_, volume) = self.volume(images, rig, true, false);
         host::full_grid(
             volume,
             self.ups.last().expect("one deconvolution per scale"),
             &self.full_head,
-            fine.as_ref(),
         )
     }
 }
@@ -861,7 +709,6 @@ impl OccNetModule {
 mod tests {
     use super::*;
     use burn::tensor::Distribution;
-    use clayform_geom::GridSpec;
 
     #[test]
     fn deconv_is_the_transposed_convolution() {
@@ -910,115 +757,6 @@ mod tests {
             ..preset
         };
         assert!(bad.check().is_err());
-    }
-
-    #[test]
-    fn the_tabletop_fine_box_is_the_workspace_voxels() {
-        // ±60 mm about the centre of a grid from −100 mm at 2 mm: voxels 20..80 (centres
-        // −59 … +59 mm); 0–40 mm above a grid from −10 mm: voxels 5..25 (centres 1 … 39 mm).
-        let grid = GridSpec::occupancy();
-        assert_eq!(
-            FineSamples::TABLETOP.voxels(&grid),
-            Some(([20, 20, 5], [60, 60, 20]))
-        );
-        let outside = FineSamples {
-            min: [0.2, 0.2, 0.0],
-            max: [0.3, 0.3, 0.04],
-            ..FineSamples::TABLETOP
-        };
-        assert_eq!(outside.voxels(&grid), None);
-        let c = OccNetConfig {
-            fine: Some(outside),
-            ..OccNetConfig::preset("cpu").unwrap()
-        };
-        assert!(c.check().is_err());
-        // Files written before the field have no fine samples.
-        let mut value = serde_json::to_value(OccNetConfig::preset("cpu").unwrap()).unwrap();
-        value.as_object_mut().unwrap().remove("fine");
-        let old: OccNetConfig = serde_json::from_value(value).unwrap();
-        assert_eq!(old.fine, None);
-    }
-
-    #[test]
-    fn fine_samples_change_their_box_alone_in_both_paths() {
-        let d = Device::flex();
-        d.seed(21);
-        let config = OccNetConfig::preset("cpu").unwrap();
-        let plain = crate::OccNet::new(config, &d).unwrap();
-        let cams = crate::geometry::tabletop_like_cameras(320, 240);
-        let images = Tensor::<4>::random([4, 3, 120, 160], Distribution::Default, &d);
-        let before = plain
-            .module
-            .infer(images.clone(), &plain.rig(&cams, &d).unwrap());
-        let mut fine = plain.with_fine(FineSamples::TABLETOP, &d).unwrap();
-        let rig = fine.rig(&cams, &d).unwrap();
-        // Fresh, they add zeros: the same logits to the bit.
-        assert_eq!(fine.module.infer(images.clone(), &rig), before);
-        // Trained (here: random output weights), they change the voxels of their box only,
-        // the same in the training graph and the host path.
-        let branch = fine.module.fine.as_mut().unwrap();
-        branch.out.weight =
-            Param::from_tensor(Tensor::random([16, 8], Distribution::Normal(0.0, 1.0), &d));
-        let after = fine.module.infer(images.clone(), &rig);
-        let graph = fine.module.forward(images, &rig).logits.pop().unwrap();
-        let graph = host_vec(crate::loss::flat(&graph));
-        let worst = graph
-            .iter()
-            .zip(&after)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0f32, f32::max);
-        assert!(worst < 1e-4, "largest difference {worst}");
-        let (mut inside, mut changed) = (0, 0);
-        for (n, (a, b)) in after
-            .chunks(CLASSES)
-            .zip(before.chunks(CLASSES))
-            .enumerate()
-        {
-            let (i, j, k) = (n / 4000, n / 40 % 100, n % 40);
-            let boxed = (20..80).contains(&i) && (20..80).contains(&j) && (5..25).contains(&k);
-            if boxed {
-                inside += 1;
-                changed += usize::from(a != b);
-            } else {
-                assert_eq!(a, b, "voxel ({i}, {j}, {k}) outside the box changed");
-            }
-        }
-        assert_eq!(inside, 72_000);
-        assert!(changed > 60_000, "{changed} of the box's voxels changed");
-    }
-
-    #[test]
-    fn a_training_step_reaches_fresh_fine_samples() {
-        // The zero-initialised output layer gets a gradient through the sampled features
-        // (the hidden layer's does not until it has left zero).
-        let d = Device::flex().autodiff();
-        d.seed(22);
-        let net = crate::OccNet::new(OccNetConfig::preset("cpu").unwrap(), &d)
-            .unwrap()
-            .with_fine(FineSamples::TABLETOP, &d)
-            .unwrap();
-        let rig = net
-            .rig(&crate::geometry::tabletop_like_cameras(320, 240), &d)
-            .unwrap();
-        let mut labels = vec![0u8; 400_000];
-        for i in 40..60 {
-            for j in 40..60 {
-                for k in 5..12 {
-                    labels[(i * 100 + j) * 40 + k] = 1;
-                }
-            }
-        }
-        let cfg = &net.config;
-        let targets = crate::loss::Targets::new(&labels, cfg.grid, &cfg.factors(), &[1.0; 4], &d);
-        let images = Tensor::<4>::random([4, 3, 120, 160], Distribution::Default, &d);
-        let mut optim = burn::optim::AdamConfig::new().init();
-        let (net, _) =
-            crate::train::train_step(net, &mut optim, images, &rig, &targets, 1e-3).unwrap();
-        let w = host_vec(net.module.fine.as_ref().unwrap().out.weight.val());
-        assert!(
-            w.iter().any(|&x| x != 0.0),
-            "the fine output layer did not move"
-        );
     }
 
     #[test]

@@ -299,24 +299,10 @@ fn conv3_slab<const C: usize>(
     }
 }
 
-/// The fine samples' contribution to a box of the full grid: its first voxel, its size and
-/// `[Q, C_out]` row-major (the box's voxels x-major, z fastest).
-pub(super) struct Fine {
-    pub start: [usize; 3],
-    pub dims: [usize; 3],
-    pub add: Vec<f32>,
-}
-
 /// [`OccNetModule::infer`](super::OccNetModule::infer)'s last stage: the finest scale's `volume` `[1, C_in, X, Y, Z]`
-/// through the last deconvolution `up` (plus the `fine` samples' contribution inside their
-/// box), the ReLU and the 1 × 1 × 1 `head`, to the full grid's logits `[N, CLASSES]` in grid
-/// order (x-major, z fastest).
-pub(super) fn full_grid(
-    volume: Tensor<5>,
-    up: &ConvTranspose3d,
-    head: &Conv3d,
-    fine: Option<&Fine>,
-) -> Vec<f32> {
+/// through the last deconvolution `up`, the ReLU and the 1 × 1 × 1 `head`, to the full grid's
+/// logits `[N, CLASSES]` in grid order (x-major, z fastest).
+pub(super) fn full_grid(volume: Tensor<5>, up: &ConvTranspose3d, head: &Conv3d) -> Vec<f32> {
     let [_, ci, nx, ny, nz] = volume.dims();
     // The finest scale's voxels `[C_in, Q]` on the host; for each, the last deconvolution
     // (`[C_in] · [C_in, C_out·8]`, ReLU) gives its eight children's channels and the
@@ -358,9 +344,6 @@ pub(super) fn full_grid(
                                 *ch += v * w;
                             }
                         }
-                        if let Some(f) = fine {
-                            add_fine(f, &mut children, co, [2 * i, 2 * j, 2 * k]);
-                        }
                         for ch in children.iter_mut() {
                             *ch = ch.max(0.0);
                         }
@@ -388,32 +371,6 @@ pub(super) fn full_grid(
             })
         });
     out
-}
-
-/// Adds `fine`'s rows to the eight children (`children[o·8 + child]`) of the finest-scale
-/// voxel whose first child is the full grid's voxel `first`, where they lie inside its box.
-#[inline(always)]
-fn add_fine(fine: &Fine, children: &mut [f32], co: usize, first: [usize; 3]) {
-    let [x0, y0, z0] = fine.start;
-    let [bx, by, bz] = fine.dims;
-    for child in 0..8 {
-        let at = [
-            first[0] + child / 4,
-            first[1] + (child / 2) % 2,
-            first[2] + child % 2,
-        ];
-        if at[0] < x0 || at[1] < y0 || at[2] < z0 {
-            continue;
-        }
-        let (x, y, z) = (at[0] - x0, at[1] - y0, at[2] - z0);
-        if x >= bx || y >= by || z >= bz {
-            continue;
-        }
-        let row = &fine.add[((x * by + y) * bz + z) * co..][..co];
-        for (o, &a) in row.iter().enumerate() {
-            children[o * 8 + child] += a;
-        }
-    }
 }
 
 #[cfg(test)]
