@@ -8,9 +8,43 @@ use clap::{Parser, Subcommand};
 #[derive(Debug, Parser)]
 #[command(name = "clayform", version, about, long_about = None)]
 pub struct Cli {
+    /// Where the networks run: cpu (burn's flex backend), or cuda / cuda:N (the N-th NVIDIA
+    /// GPU) in a build with `--features cuda`.
+    #[arg(
+        long,
+        global = true,
+        default_value = "cpu",
+        value_name = "cpu|cuda[:N]"
+    )]
+    pub device: DeviceChoice,
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
+}
+
+/// The device of `--device`, as written (checked against the build in `cmd::device`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DeviceChoice {
+    /// burn's flex backend on the CPU's threads.
+    Cpu,
+    /// The given CUDA device.
+    Cuda(usize),
+}
+
+impl std::str::FromStr for DeviceChoice {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "cpu" => Ok(DeviceChoice::Cpu),
+            "cuda" => Ok(DeviceChoice::Cuda(0)),
+            _ => s
+                .strip_prefix("cuda:")
+                .and_then(|n| n.parse().ok())
+                .map(DeviceChoice::Cuda)
+                .ok_or_else(|| format!("`{s}`: expected cpu, cuda or cuda:N")),
+        }
+    }
 }
 
 /// The subcommands.

@@ -16,7 +16,7 @@ fn main() -> ExitCode {
     // Before any thread starts (see its docs for what it buys).
     clayform_nn::alloc::keep_freed_memory();
     let cli = args::Cli::parse();
-    match cmd::run(cli.command) {
+    match cmd::run(cli.command, cli.device) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             // `{:#}` prints the context chain on one line: "reading a.npy: shape [3, 2], …".

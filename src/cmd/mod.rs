@@ -13,10 +13,26 @@ mod shape;
 mod sim;
 mod training;
 
-use crate::args::Command;
+use burn::tensor::Device;
 
-/// Dispatches a parsed command.
-pub fn run(command: Command) -> anyhow::Result<()> {
+use crate::args::{Command, DeviceChoice};
+
+/// The device of `--device`: refuses a CUDA device in a build without CUDA.
+pub fn device(choice: DeviceChoice) -> anyhow::Result<Device> {
+    match choice {
+        DeviceChoice::Cpu => Ok(Device::flex()),
+        #[cfg(feature = "cuda")]
+        DeviceChoice::Cuda(n) => Ok(Device::cuda(n)),
+        #[cfg(not(feature = "cuda"))]
+        DeviceChoice::Cuda(n) => anyhow::bail!(
+            "--device cuda:{n}: this clayform was built without CUDA \
+             (rebuild with `cargo build --release --features cuda`)"
+        ),
+    }
+}
+
+/// Dispatches a parsed command; the networks run on `device`.
+pub fn run(command: Command, device: DeviceChoice) -> anyhow::Result<()> {
     match command {
         Command::Metrics(a) => metrics::run(a),
         Command::Fps(a) => fps::run(a),
@@ -26,14 +42,14 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::View(a) => data::view(a),
         Command::Occgt(a) => occgt::run(a),
         Command::Eval(crate::args::EvalCommand::Occgt(a)) => occgt::eval(a),
-        Command::Eval(crate::args::EvalCommand::State(a)) => occgt::state(a),
-        Command::Eval(crate::args::EvalCommand::Dynamics(a)) => dynamics::eval(a),
-        Command::Train(crate::args::TrainCommand::Dynamics(a)) => dynamics::train(a),
-        Command::Train(crate::args::TrainCommand::Occnet(a)) => occnet::train(a),
-        Command::Eval(crate::args::EvalCommand::Occnet(a)) => occnet::eval(a),
-        Command::Predict(a) => occnet::predict(a),
+        Command::Eval(crate::args::EvalCommand::State(a)) => occgt::state(a, device),
+        Command::Eval(crate::args::EvalCommand::Dynamics(a)) => dynamics::eval(a, device),
+        Command::Train(crate::args::TrainCommand::Dynamics(a)) => dynamics::train(a, device),
+        Command::Train(crate::args::TrainCommand::Occnet(a)) => occnet::train(a, device),
+        Command::Eval(crate::args::EvalCommand::Occnet(a)) => occnet::eval(a, device),
+        Command::Predict(a) => occnet::predict(a, device),
         Command::Goal(a) => goal::run(a),
-        Command::Shape(a) => shape::run(a),
+        Command::Shape(a) => shape::run(a, device),
         Command::Rig(a) => rig::run(a),
         Command::Bench(crate::args::BenchCommand::Sim(a)) => bench::sim(a),
     }

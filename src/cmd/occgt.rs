@@ -15,7 +15,7 @@ use clayform_occgt::iou::{score, summarise};
 use clayform_occgt::{OccGtConfig, Stages, View, occupancy_gt};
 use rayon::prelude::*;
 
-use crate::args::{EvalOccgtArgs, EvalStateArgs, OccgtArgs};
+use crate::args::{DeviceChoice, EvalOccgtArgs, EvalStateArgs, OccgtArgs};
 use crate::{progress, scenes};
 
 /// Output file names for a camera subset (`None`: all cameras).
@@ -357,7 +357,7 @@ pub(crate) fn scaled_alpha(scene: &clayform_sim::Scene, paper: f64) -> f64 {
 const DENSE_LATTICE: f64 = 0.0015;
 
 /// Scores a state representation over every frame.
-pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
+pub fn state(args: EvalStateArgs, device: DeviceChoice) -> anyhow::Result<()> {
     use clayform_geom::metrics::{DcdParams, distances};
     let dir = &args.dir;
     let manifest = load_manifest(dir)?;
@@ -384,7 +384,7 @@ pub fn state(args: EvalStateArgs) -> anyhow::Result<()> {
     // Dense points (crop, patch) or the state itself, per frame.
     let per_frame: Vec<Vec<clayform_geom::Point>> = if method == "occ-pred" {
         // One frame at a time: the network uses both cores itself.
-        let net = super::occnet::Predictor::new(dir, &args.model)?;
+        let net = super::occnet::Predictor::new(dir, &args.model, super::device(device)?)?;
         jobs.iter()
             .map(|j| {
                 let e = parse_episode_name(&j.episode)

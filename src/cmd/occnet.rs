@@ -29,7 +29,7 @@ use super::training::{
     checkpoint_path, command_line, loss_png_path, optimizer_state, resumed_optimizer, split,
     write_loss_png,
 };
-use crate::args::{EvalOccnetArgs, PredictArgs, TrainOccnetArgs};
+use crate::args::{DeviceChoice, EvalOccnetArgs, PredictArgs, TrainOccnetArgs};
 use crate::progress;
 
 const GRID: [usize; 3] = [100, 100, 40];
@@ -147,10 +147,10 @@ impl Dataset {
 }
 
 /// `clayform train occnet`.
-pub fn train(args: TrainOccnetArgs) -> anyhow::Result<()> {
+pub fn train(args: TrainOccnetArgs, device: DeviceChoice) -> anyhow::Result<()> {
     let ds = open(&args.data)?;
     let (train_eps, held) = split(&ds.episodes, args.holdout)?;
-    let device = Device::flex().autodiff();
+    let device = super::device(device)?.autodiff();
     let ckpt = checkpoint_path(&args.out);
     let epochs = args.epochs.unwrap_or_else(|| preset_epochs(&args.preset));
     let frames = ds.labelled(&train_eps)?;
@@ -365,8 +365,8 @@ fn iou_json(scores: &[FrameScores]) -> serde_json::Value {
 }
 
 /// `clayform eval occnet`.
-pub fn eval(args: EvalOccnetArgs) -> anyhow::Result<()> {
-    let p = Predictor::new(&args.data, &args.model)?;
+pub fn eval(args: EvalOccnetArgs, device: DeviceChoice) -> anyhow::Result<()> {
+    let p = Predictor::new(&args.data, &args.model, super::device(device)?)?;
     let (ds, loaded) = (&p.ds, &p.loaded);
     let same = loaded.training.dataset_sha256 == ds.sha256;
     let episodes: Vec<usize> = if same && !args.all {
@@ -444,9 +444,8 @@ pub(crate) struct Predictor {
 }
 
 impl Predictor {
-    pub(crate) fn new(dir: &Path, model: &Path) -> anyhow::Result<Predictor> {
+    pub(crate) fn new(dir: &Path, model: &Path, device: Device) -> anyhow::Result<Predictor> {
         let ds = open(dir)?;
-        let device = Device::flex();
         let loaded = file::load(model, &device)?;
         ds.check_views(loaded.net.config.views, &model.display().to_string())?;
         let rig = loaded.net.rig(&ds.upper_cameras(), &device)?;
@@ -466,8 +465,8 @@ impl Predictor {
 }
 
 /// `clayform predict`.
-pub fn predict(args: PredictArgs) -> anyhow::Result<()> {
-    let p = Predictor::new(&args.data, &args.model)?;
+pub fn predict(args: PredictArgs, device: DeviceChoice) -> anyhow::Result<()> {
+    let p = Predictor::new(&args.data, &args.model, super::device(device)?)?;
     if !p.ds.episodes.contains(&args.episode) {
         anyhow::bail!("{}: no episode {}", args.data.display(), args.episode);
     }

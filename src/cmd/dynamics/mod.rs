@@ -8,7 +8,6 @@ use std::path::Path;
 use std::time::Instant;
 
 use burn::optim::AdamConfig;
-use burn::tensor::Device;
 use clayform_data::layout::*;
 use clayform_dynamics::file::{self, DatasetUse, TrainingRecord};
 use clayform_dynamics::states::{ADVECT_NEIGHBOURS, advect};
@@ -27,7 +26,7 @@ use super::training::{
     checkpoint_path, command_line, loss_png_path, optimizer_state, resumed_optimizer,
     write_loss_png,
 };
-use crate::args::{EvalDynamicsArgs, TrainDynamicsArgs};
+use crate::args::{DeviceChoice, EvalDynamicsArgs, TrainDynamicsArgs};
 use crate::preview::{Panel, write_panels};
 use crate::progress;
 use dataset::{Dataset, Targets, TrainingSet, open, open_training_sets, sequences};
@@ -86,7 +85,7 @@ fn symmetry(seed: u64, epoch: usize, n: usize) -> usize {
 }
 
 /// `clayform train dynamics`.
-pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
+pub fn train(args: TrainDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()> {
     let variant = Variant::parse(&args.variant)?;
     let sets = open_training_sets(&args.data, args.holdout)?;
     let uses: Vec<DatasetUse> = sets.iter().map(TrainingSet::used).collect();
@@ -98,7 +97,7 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
         alpha: args.alpha.unwrap_or_else(|| scaled_alpha(&ds.scene, 20.0)),
         lambda: args.lambda,
     };
-    let device = Device::flex().autodiff();
+    let device = super::device(device)?.autodiff();
     let ckpt = checkpoint_path(&args.out);
     let (mut model, mut optim, mut record) = if args.resume {
         if !ckpt.is_file() {
@@ -298,9 +297,9 @@ pub fn train(args: TrainDynamicsArgs) -> anyhow::Result<()> {
 }
 
 /// `clayform eval dynamics`.
-pub fn eval(args: EvalDynamicsArgs) -> anyhow::Result<()> {
+pub fn eval(args: EvalDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()> {
     let ds = open(&args.data)?;
-    let device = Device::flex();
+    let device = super::device(device)?;
     let mut models = Vec::new();
     for v in Variant::ALL {
         let p = args.models.join(format!("dyn-{v}.mpk"));

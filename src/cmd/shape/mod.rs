@@ -33,8 +33,8 @@ use serde_json::json;
 
 use super::goal::{Dims, Shape, make};
 use super::occgt::scaled_alpha;
-use crate::args::ShapeArgs;
 use crate::args::parse_ratio;
+use crate::args::{DeviceChoice, ShapeArgs};
 use crate::{progress, scenes};
 
 mod report;
@@ -136,7 +136,7 @@ struct GripRecord {
 }
 
 /// Runs `clayform shape`.
-pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
+pub fn run(args: ShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
     let (text, path) = scenes::load_text(&args.scene).context("--scene")?;
     let spec = DatasetSpec::new(text.clone(), &path, args.seed, 1, None, true)?;
     let scene = spec.scene.clone();
@@ -163,17 +163,19 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
         anyhow::bail!("--plan-budget {}: must be > 0 seconds", args.plan_budget);
     }
     let model_path = args.models.join(format!("dyn-{}.mpk", variant.name()));
-    let device = Device::flex().autodiff();
+    let base = super::device(device)?;
+    let device = base.clone().autodiff();
     let mut model: Dynamics = file::load(&model_path, Some(variant), &device)
         .with_context(|| format!("the {} planner's model", args.planner))?
         .model;
     let occnet = if method == "pred" {
         let p = args.models.join("occnet.mpk");
-        Some(
-            clayform_perceive::file::load(&p, &Device::flex())
+        Some((
+            clayform_perceive::file::load(&p, &base)
                 .context("--state pred: the occupancy network")?
                 .net,
-        )
+            base.clone(),
+        ))
     } else {
         None
     };
@@ -243,7 +245,7 @@ pub fn run(args: ShapeArgs) -> anyhow::Result<()> {
         fingers: fm,
         min_gap: spec.generate.min_gap,
         device: &device,
-        occnet: occnet.as_ref(),
+        occnet: occnet.as_ref().map(|(n, d)| (n, d)),
         stamp: stamp.as_ref(),
     };
     // The layers of a stamp goal, measured on the simulator's particles (a real rig: on the
@@ -357,7 +359,7 @@ struct Loop<'a> {
     min_gap: f64,
     device: &'a Device,
     /// The occupancy network of `--state pred`.
-    occnet: Option<&'a clayform_perceive::OccNet>,
+    occnet: Option<(&'a clayform_perceive::OccNet, &'a Device)>,
     /// A stamp goal's layout (its layers are measured after every grip).
     stamp: Option<&'a StampLayout>,
 }

@@ -64,7 +64,7 @@ impl World {
         method: &str,
         voxels: bool,
         cfg: &OccGtConfig,
-        occnet: Option<&OccNet>,
+        occnet: Option<(&OccNet, &burn::tensor::Device)>,
     ) -> anyhow::Result<Observation> {
         let frames = &capture.frames;
         let upper: Vec<usize> = (0..frames.len())
@@ -102,16 +102,15 @@ impl World {
                 anyhow::bail!(ORACLE_NEEDS_SIM)
             }
             ("pred", _) => {
-                let net = occnet.context("--state pred needs the occupancy network")?;
-                let device = burn::tensor::Device::flex();
+                let (net, device) = occnet.context("--state pred needs the occupancy network")?;
                 let up: Vec<&CameraFrame> = upper.iter().map(|&c| &frames[c]).collect();
                 let cams: Vec<Camera> = up.iter().map(|f| f.camera.clone()).collect();
                 let images: Vec<&RgbImage> = up.iter().map(|f| &f.rgb).collect();
                 let v = net
                     .views(&images, &cams)
                     .context("the occupancy network's views")?;
-                let rig = net.rig(&cams, &device)?;
-                let mut p = net.predict(&v, &rig, &device)?;
+                let rig = net.rig(&cams, device)?;
+                let mut p = net.predict(&v, &rig, device)?;
                 clayform_occgt::state::clear_fingers(&spec, &mut p.classes, &capture.fingers);
                 let s = clayform_occgt::state::occupancy_state(&spec, &p.classes, K)
                     .context("the predicted occupancy")?;
