@@ -43,10 +43,13 @@ struct Preset {
 
 fn preset(name: &str) -> Preset {
     match name {
-        // The paper's: RoboCraft's width, 24 epochs (Sec. V-B).
+        // The paper's: RoboCraft's width and 24 epochs (Sec. V-B) — its epochs pass over every
+        // step of every grip, eight five-frame steps a grip here, and an epoch here is one
+        // step of each grip, so 24 of the paper's are 192 of these (24 would end on the
+        // plateau the cpu preset's note below describes).
         "gpu" => Preset {
             width: 150,
-            epochs: 24,
+            epochs: 192,
             learning_rate: 1e-3,
             horizon: 1,
             schedule: "cosine",
