@@ -142,23 +142,7 @@ fn bad_input_is_refused_in_one_line() {
     assert!(e.contains("cut.mpk") && e.contains("truncated"), "{e}");
     assert!(!out.exists());
     // A device this build cannot run on (`--device` is global: before or after the command).
-    #[cfg(not(feature = "cuda"))]
-    for a in [
-        vec!["--device", "cuda", "predict", "--data", s(&d)],
-        vec!["predict", "--device", "cuda:1", "--data", s(&d)],
-    ] {
-        let mut a = a;
-        a.extend(["--episode", "0", "--frame", "10", "--out", s(&out)]);
-        let e = one_line_error(&run(&a));
-        assert!(
-            e.contains("built without CUDA") && e.contains("--features cuda"),
-            "{e}"
-        );
-        assert!(!out.exists());
-    }
-    let o = run(&[
-        "--device",
-        "gpu",
+    let args = [
         "predict",
         "--data",
         s(&d),
@@ -168,7 +152,20 @@ fn bad_input_is_refused_in_one_line() {
         "10",
         "--out",
         s(&out),
-    ]);
+    ];
+    #[cfg(not(feature = "cuda"))]
+    for a in [
+        [&["--device", "cuda"][..], &args].concat(),
+        [&args[..], &["--device", "cuda:1"]].concat(),
+    ] {
+        let e = one_line_error(&run(&a));
+        assert!(
+            e.contains("built without CUDA") && e.contains("--features cuda"),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+    let o = run(&[&["--device", "gpu"][..], &args].concat());
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(
         !o.status.success() && e.contains("expected cpu, cuda or cuda:N"),
