@@ -3,6 +3,10 @@
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
+use clayform_dynamics::Variant;
+use clayform_geom::StateMethod;
+use clayform_loop::goal::parse_ratio;
+use clayform_loop::{Init, Planner};
 
 /// Shape elasto-plastic objects with a two-finger gripper: 3D occupancy, learned dynamics, MPC.
 #[derive(Debug, Parser)]
@@ -50,7 +54,8 @@ impl std::str::FromStr for DeviceChoice {
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// EMD, CD and DCD between two point sets (.npy float [N,3] or .ply); prints one JSON line.
+    /// EMD, CD and DCD between two point sets (.npy float [N,3] or .ply), or the sampling-free
+    /// shape scores of two occupancy grids or particle sets; prints one JSON line.
     Metrics(MetricsArgs),
     /// Farthest point sampling of a point set to k points (written as float32 [k,3] .npy).
     Fps(FpsArgs),
@@ -115,6 +120,37 @@ pub struct SimArgs {
 pub enum BenchCommand {
     /// Simulator throughput on the scene's standard grip; prints one JSON line.
     Sim(BenchSimArgs),
+    /// The shaping benchmark: one planner on every goal of a suite (letters, stamps, reachable
+    /// goals); writes DIR/summary.json and DIR/summary.html. Resumable.
+    Shape(BenchShapeArgs),
+}
+
+/// `clayform bench shape --suite FILE.toml --planner P --out DIR`.
+#[derive(Debug, clap::Args)]
+pub struct BenchShapeArgs {
+    /// The suite: `[[goal]]` tables, each with a `name` and one of `goal` (as `shape --goal`),
+    /// `from_grips` (`X,Y,Z,RZ,L;…`) or `random_grips` (+ `seed`), and optionally `grips`
+    /// (allowed; a reachable goal's default is as many as made it).
+    #[arg(long, default_value = "configs/bench-shape.toml")]
+    pub suite: PathBuf,
+    /// The planner scored.
+    #[arg(long, value_enum, default_value_t = Planner::Ours)]
+    pub planner: Planner,
+    /// Output directory: DIR/goals/ (the reachable goals), DIR/NAME/ (each run), DIR/summary.*.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Seconds of planning per grip (default: shape's).
+    #[arg(long)]
+    pub plan_budget: Option<f64>,
+    /// What the planner sees (default: the planner's own).
+    #[arg(long, value_enum)]
+    pub state: Option<StateMethod>,
+    /// Seed of the camera noise and the planners' random draws.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Directory of the trained models.
+    #[arg(long, default_value = "models")]
+    pub models: PathBuf,
 }
 
 /// `clayform bench sim`.
@@ -131,10 +167,16 @@ pub struct BenchSimArgs {
 /// `clayform metrics A B`.
 #[derive(Debug, clap::Args)]
 pub struct MetricsArgs {
-    /// First point set (.npy or .ply).
+    /// First point set (.npy or .ply) or occupancy grid (uint8 [100, 100, 40] .npy: a class
+    /// grid or a goal's .occ.npy). Two grids, or two particle sets (2000 points or more), give
+    /// the sampling-free scores (occupancy IoU at 2 and 4 mm, top-view IoU, heightmap error);
+    /// two smaller point sets EMD, CD and DCD.
     pub a: PathBuf,
-    /// Second point set (.npy or .ply).
+    /// Second point set or occupancy grid.
     pub b: PathBuf,
+    /// The scene whose object two particle sets are of (each particle's share of the volume).
+    #[arg(long, default_value = "tabletop")]
+    pub scene: String,
     /// DCD temperature α (1/m²). The paper's evaluation value at its simulation scale.
     #[arg(long, default_value_t = 500.0)]
     pub alpha: f64,
@@ -301,8 +343,8 @@ pub struct TrainOccnetArgs {
     #[arg(long, default_value = "models/occnet.mpk")]
     pub out: PathBuf,
     /// cpu: sized to train on two cores; gpu: wider, closer to the paper's.
-    #[arg(long, default_value = "cpu", value_parser = ["cpu", "gpu"])]
-    pub preset: String,
+    #[arg(long, value_enum, default_value_t = Preset::Cpu)]
+    pub preset: Preset,
     /// Epochs (default: the preset's).
     #[arg(long)]
     pub epochs: Option<usize>,
@@ -327,13 +369,13 @@ pub struct TrainOccnetArgs {
     /// How the 4 mm queries sample the image features at their reference points: bilinear
     /// (the presets') or nearest (the networks trained before). Default: the preset's, or
     /// with --init the initial network's.
-    #[arg(long, value_parser = ["nearest", "bilinear"], conflicts_with = "resume")]
-    pub sampling: Option<String>,
+    #[arg(long, value_enum, conflicts_with = "resume")]
+    pub sampling: Option<SamplingChoice>,
     /// The part of each view the network reads: the tabletop's workspace (the presets': the
     /// smallest window around the box where the plasticine can be) or the full image (the
     /// networks trained before). Default: the preset's, or with --init the initial network's.
-    #[arg(long, value_parser = ["workspace", "full"], conflicts_with = "resume")]
-    pub window: Option<String>,
+    #[arg(long, value_enum, conflicts_with = "resume")]
+    pub window: Option<WindowChoice>,
 }
 
 /// `clayform eval occnet --data DIR --model FILE`.
@@ -372,9 +414,6 @@ pub struct PredictArgs {
     pub model: PathBuf,
 }
 
-/// Variant names of the dynamics models.
-pub const VARIANTS: [&str; 5] = ["ours", "no-cnn", "no-dcd", "robocraft", "robocook"];
-
 /// `clayform train dynamics --data DIR --variant V --out FILE`.
 #[derive(Debug, clap::Args)]
 pub struct TrainDynamicsArgs {
@@ -384,11 +423,11 @@ pub struct TrainDynamicsArgs {
     pub data: Vec<PathBuf>,
     /// ours (occupancy states, 3D CNN + GNN), no-cnn, no-dcd, robocraft (crop states, GNN),
     /// robocook (surface states, GNN).
-    #[arg(long, value_parser = VARIANTS)]
-    pub variant: String,
+    #[arg(long, value_enum)]
+    pub variant: Variant,
     /// cpu: sized for two cores; gpu: the paper's widths and epochs.
-    #[arg(long, default_value = "cpu", value_parser = ["cpu", "gpu"])]
-    pub preset: String,
+    #[arg(long, value_enum, default_value_t = Preset::Cpu)]
+    pub preset: Preset,
     /// Model file to write (e.g. models/dyn-ours.mpk); checkpoints go to FILE.ckpt.
     #[arg(long)]
     pub out: PathBuf,
@@ -422,8 +461,8 @@ pub struct TrainDynamicsArgs {
     pub seed: u64,
     /// Learning-rate schedule (default: the preset's): constant, or cosine (down to a
     /// twentieth at the last epoch).
-    #[arg(long, value_parser = ["constant", "cosine"])]
-    pub schedule: Option<String>,
+    #[arg(long, value_enum)]
+    pub schedule: Option<Schedule>,
     /// Epochs that train the propagation network alone, the CNN's features held at zero,
     /// before the whole model trains (default: the preset's; CNN variants only).
     #[arg(long)]
@@ -460,8 +499,8 @@ pub struct EvalStateArgs {
     /// have swept through in the current grip), crop and patch (RoboCraft), surface
     /// (RoboCook); oracle (FPS of occ_oracle.npy's plasticine: the floor that voxels and
     /// sampling set).
-    #[arg(long, value_parser = ["occ-gt", "occ-pred", "crop", "patch", "surface", "oracle"])]
-    pub method: String,
+    #[arg(long, value_enum)]
+    pub method: StateMethod,
     /// The occupancy network of occ-pred.
     #[arg(long, default_value = "models/occnet.mpk")]
     pub model: PathBuf,
@@ -492,9 +531,10 @@ pub struct EvalOccgtArgs {
     pub cameras: Option<Vec<usize>>,
 }
 
-/// `clayform goal (--letter C | --text T | --png FILE | --stamp H1/H2 | --mesh FILE) --out goal.npy`.
+/// `clayform goal (--letter C | --text T | --png FILE | --stamp H1/H2 | --mesh FILE |
+/// --from-grips G | --random-grips K) --out goal.npy`.
 #[derive(Debug, clap::Args)]
-#[command(group(clap::ArgGroup::new("shape").required(true).args(["letter", "text", "png", "stamp", "mesh"])))]
+#[command(group(clap::ArgGroup::new("shape").required(true).args(["letter", "text", "png", "stamp", "mesh", "from_grips", "random_grips"])))]
 pub struct GoalArgs {
     /// A letter or digit (A–Z, 0–9).
     #[arg(long)]
@@ -512,7 +552,21 @@ pub struct GoalArgs {
     /// the plane.
     #[arg(long)]
     pub mesh: Option<PathBuf>,
-    /// Output: float32 [N, 3] world metres; the preview goes beside it as .png.
+    /// A reachable goal: the simulator's result of these grips on the scene's object
+    /// (`X,Y,Z,RZ,L;X,Y,Z,RZ,L;…`, metres and radians, as `clayform sim --grip`).
+    #[arg(long, value_name = "GRIPS", allow_hyphen_values = true)]
+    pub from_grips: Option<String>,
+    /// A reachable goal from K grips drawn from the scene's `[generate]` distribution (the
+    /// datasets'), each on the object as the ones before left it.
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..=16))]
+    pub random_grips: Option<u64>,
+    /// Seed of `--random-grips`' draws.
+    #[arg(long, default_value_t = 0, requires = "random_grips")]
+    pub seed: u64,
+    /// Output: float32 [N, 3] world metres. Beside it: the preview (.png), the goal's
+    /// plasticine occupancy (.occ.npy, uint8 [100, 100, 40]: what the sampling-free scores
+    /// compare with), a record (.json: what it is, the grips of a reachable goal) and, for a
+    /// reachable goal, every particle (.particles.npy).
     #[arg(long)]
     pub out: PathBuf,
     /// Scene whose object's volume the goal holds.
@@ -559,17 +613,20 @@ pub struct ShapeArgs {
     /// only if the best plan beats not gripping.
     #[arg(long, default_value_t = 0)]
     pub min_grips: usize,
-    /// What the planner sees: pred (RGB → occupancy network), gt (the RGB-D pipeline), oracle
-    /// (the simulator's particles).
-    #[arg(long, default_value = "gt")]
-    pub state: String,
+    /// What the planner sees (the state methods of `eval state --method`): occ-gt (alias gt:
+    /// the RGB-D occupancy pipeline), occ-pred (alias pred: RGB → the occupancy network),
+    /// crop and surface (RoboCraft's and RoboCook's points from RGB-D), oracle (the
+    /// simulator's particles). Default: the planner's own (occ-gt for ours, crop for
+    /// robocraft).
+    #[arg(long, value_enum)]
+    pub state: Option<StateMethod>,
     /// ours (L-BFGS through the `ours` model from the shape-based start) or robocraft
     /// (RoboCraft's sampling + CEM + gradient refinement through its model).
-    #[arg(long, default_value = "ours")]
-    pub planner: String,
+    #[arg(long, value_enum, default_value_t = Planner::Ours)]
+    pub planner: Planner,
     /// Starts of `ours`: shape (the shape-based initialization) or random.
-    #[arg(long, default_value = "shape")]
-    pub init: String,
+    #[arg(long, value_enum, default_value_t = Init::Shape)]
+    pub init: Init,
     /// Seed of the camera noise and of random starts.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -594,14 +651,79 @@ pub struct ShapeArgs {
     pub iterations: u64,
     /// The world: sim (the simulator and its rendered cameras) or ros (a real robot and
     /// cameras over ROS 1, docs/ROS.md).
-    #[arg(long, default_value = "sim")]
-    pub robot: String,
+    #[arg(long, value_enum, default_value_t = RobotKind::Sim)]
+    pub robot: RobotKind,
     /// The ROS master of `--robot ros` (default: $ROS_MASTER_URI, else http://127.0.0.1:11311).
     #[arg(long)]
     pub ros_master: Option<String>,
     /// The rig of `--robot ros`: camera topics and extrinsics, grip topics (docs/ROS.md).
     #[arg(long, default_value = "configs/rig.toml")]
     pub rig: PathBuf,
+}
+
+/// A network preset: the sizes (and the epochs) it trains with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Preset {
+    /// Sized to train on two cores.
+    Cpu,
+    /// The paper's widths, for a machine with a GPU.
+    Gpu,
+}
+
+impl Preset {
+    /// Its name in the presets' tables and the model files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Cpu => "cpu",
+            Preset::Gpu => "gpu",
+        }
+    }
+}
+
+/// How the occupancy network's 4 mm queries sample the image features.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum SamplingChoice {
+    /// The nearest pixel.
+    Nearest,
+    /// Bilinear between the four pixels around the point.
+    Bilinear,
+}
+
+/// The part of each view the occupancy network reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum WindowChoice {
+    /// The smallest window around the tabletop's workspace.
+    Workspace,
+    /// The whole image.
+    Full,
+}
+
+/// A learning-rate schedule.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Schedule {
+    /// The same rate every epoch.
+    Constant,
+    /// Cosine decay to a twentieth at the last epoch.
+    Cosine,
+}
+
+impl Schedule {
+    /// Its name in the model file's training record.
+    pub fn name(self) -> &'static str {
+        match self {
+            Schedule::Constant => "constant",
+            Schedule::Cosine => "cosine",
+        }
+    }
+}
+
+/// The world of `shape --robot`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum RobotKind {
+    /// The simulator and its rendered cameras.
+    Sim,
+    /// A real robot and cameras over ROS 1.
+    Ros,
 }
 
 /// `clayform rig`.
@@ -613,23 +735,4 @@ pub struct RigArgs {
     /// Output rig file.
     #[arg(long)]
     pub out: PathBuf,
-}
-
-pub(crate) fn parse_ratio(s: &str) -> Result<f64, String> {
-    let bad = || format!("`{s}`: expected H1/H2, e.g. 1/2 or 0.5");
-    let v = match s.split_once('/') {
-        Some((a, b)) => {
-            let (a, b): (f64, f64) = (
-                a.trim().parse().map_err(|_| bad())?,
-                b.trim().parse().map_err(|_| bad())?,
-            );
-            a / b
-        }
-        None => s.trim().parse().map_err(|_| bad())?,
-    };
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(bad())
-    }
 }

@@ -166,3 +166,88 @@ fn mesh_goals() {
     let err = one_line_error(&run(&["shape", "--goal", s(&open), "--out", s(&out)]));
     assert!(err.contains("not closed"), "{err}");
 }
+
+/// A reachable goal is the simulator's own result of its grips: `goal --from-grips` equals
+/// `sim --grip` with the same grips, particle for particle; its occupancy scores 1 against the
+/// particles (`metrics`), and replaying its grips in the closed loop reaches it exactly.
+#[test]
+fn a_goal_from_grips_is_the_simulators_result_and_replay_reaches_it() {
+    let grip = "0,0,0.08,0.4,0.03";
+    let goal = tmp("cli-goal", "reached.npy");
+    let j = ok(&run(&["goal", "--from-grips", grip, "--out", s(&goal)]));
+    assert_eq!(j["grips"][0][3], 0.4, "{j}");
+    let sim = tmp("cli-goal", "reached-sim");
+    common::success(&run(&["sim", "--grip", grip, "--out", s(&sim)]));
+    let a = clayform_geom::io::npy::read_points(&goal.with_extension("particles.npy")).unwrap();
+    let b = clayform_geom::io::npy::read_points(&sim.join("particles_final.npy")).unwrap();
+    assert_eq!(a, b);
+    for f in ["occ.npy", "json", "png"] {
+        assert!(goal.with_extension(f).is_file(), "{f}");
+    }
+    // The particles' occupancy is the goal's: every score at its top.
+    let m = ok(&run(&[
+        "metrics",
+        s(&goal.with_extension("particles.npy")),
+        s(&sim.join("particles_final.npy")),
+    ]));
+    assert_eq!(
+        (m["iou_2mm"].as_f64(), m["height_mae_mm"].as_f64()),
+        (Some(1.0), Some(0.0))
+    );
+    let occ = goal.with_extension("occ.npy");
+    let m = ok(&run(&["metrics", s(&occ), s(&occ)]));
+    assert_eq!(m["silhouette_iou"], 1.0, "{m}");
+    // The untouched slab is further from it.
+    let slab = ok(&run(&[
+        "metrics",
+        s(&sim.join("particles_initial.npy")),
+        s(&goal.with_extension("particles.npy")),
+    ]));
+    assert!(slab["iou_2mm"].as_f64().unwrap() < 0.99, "{slab}");
+
+    let out = tmp("cli-goal", "replay");
+    let r = ok(&run(&[
+        "shape",
+        "--goal",
+        s(&goal),
+        "--planner",
+        "replay",
+        "--state",
+        "oracle",
+        "--out",
+        s(&out),
+    ]));
+    assert_eq!(r["per_grip"].as_array().unwrap().len(), 1, "{r}");
+    assert_eq!(r["scores"]["final"]["iou_2mm"], 1.0, "{r}");
+    assert_eq!(r["scores"]["final"]["iou_4mm"], 1.0, "{r}");
+    assert_eq!(r["gap_closed"], 1.0, "{r}");
+    let fin = clayform_geom::io::npy::read_points(&out.join("final_particles.npy")).unwrap();
+    assert_eq!(fin, a);
+}
+
+#[test]
+fn bad_grip_lists_are_refused_in_one_line_and_write_nothing() {
+    let out = tmp("cli-goal", "bad-grips.npy");
+    let _ = std::fs::remove_file(&out);
+    let refused = |args: &[&str], want: &str| common::refused("goal", args, &out, want);
+    refused(&["--from-grips", "0,0,0.08,0"], "grip 1");
+    refused(&["--from-grips", "0,0,0.08,0,0.03;x"], "grip 2");
+    // A grip outside the simulated domain.
+    refused(&["--from-grips", "0.5,0,0.08,0,0.03"], "domain");
+    refused(&["--random-grips", "2", "--size", "0.05"], "do not apply");
+    assert!(!out.exists());
+    assert!(!out.with_extension("occ.npy").exists());
+    // --replay needs a goal with grips.
+    let letter = tmp("cli-goal", "letter-for-replay.npy");
+    ok(&run(&["goal", "--letter", "T", "--out", s(&letter)]));
+    let e = one_line_error(&run(&[
+        "shape",
+        "--goal",
+        s(&letter),
+        "--planner",
+        "replay",
+        "--out",
+        s(&tmp("cli-goal", "replay-bad")),
+    ]));
+    assert!(e.contains("has no grips of its own"), "{e}");
+}

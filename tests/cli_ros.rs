@@ -384,7 +384,10 @@ fn bad_rigs_are_refused_in_one_line() {
         "--out",
         s(&out),
     ]));
-    assert!(err.contains("--robot ur5: expected sim or ros"), "{err}");
+    assert!(
+        err.contains("invalid value 'ur5' for '--robot <ROBOT>' [possible values: sim, ros]"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -72,7 +72,7 @@ fn one_grip_of_the_closed_loop() {
 fn one_grip_seen_by_the_occupancy_network() {
     let out = tmp("cli-shape", "pred");
     let j = one_grip("X", "pred", &out);
-    assert_eq!(j["state"], "pred");
+    assert_eq!(j["state"], "occ-pred");
     assert_eq!(j["per_grip"].as_array().unwrap().len(), 1);
     assert!(j["final_cd"].as_f64().unwrap().is_finite());
     assert!(out.join("grip0_before_state.png").is_file());
@@ -142,7 +142,10 @@ fn bad_input_is_refused_in_one_line() {
         &["--goal", "X", "--state", "pred", "--models", s(&models)],
         "--state pred: the occupancy network",
     );
-    refused(&["--goal", "X", "--planner", "cem"], "--planner cem");
+    refused(
+        &["--goal", "X", "--planner", "cem"],
+        "invalid value 'cem' for '--planner <PLANNER>' [possible values: ours, robocraft]",
+    );
     refused(
         &["--goal", "X", "--models", "no/such/dir"],
         "no/such/dir/dyn-ours.mpk",

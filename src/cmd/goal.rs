@@ -1,192 +1,17 @@
 //! `clayform goal`: a goal shape holding the scene's object volume, as points and a picture.
 
 use anyhow::Context;
-use clayform_geom::io::npy::write_points_f32;
-use clayform_geom::io::png::read_rgb;
-use clayform_geom::io::read_mesh;
-use clayform_plan::goal::{Goal, MAX_STROKE, Placement, Silhouette, extruded, stamp, stroke_for};
+use std::path::Path;
+
+use clayform_geom::OCCUPANCY_DIMS;
+use clayform_geom::io::npy::{write_array, write_points_f32};
+use clayform_loop::goal::object;
+use clayform_loop::goal::{GoalRecord, Reached, parse_grips, sidecars, solid_occupancy};
+use clayform_plan::goal::{Dims, Shape, SizedGoal, make};
 
 use crate::args::GoalArgs;
 use crate::preview::{Panel, write_panels};
-use crate::scenes;
-
-/// Tallest goal the occupancy grid holds with a margin (its z range ends at 0.07 m).
-const MAX_HEIGHT: f64 = 0.06;
-/// Widest goal the 0.2 m workspace holds with a margin.
-const MAX_SIZE: f64 = 0.19;
-
-/// What a goal is made from.
-pub(crate) enum Shape {
-    Letter(char),
-    Text(String),
-    Png(std::path::PathBuf),
-    /// A two-layer stamp of this height ratio.
-    Stamp(f64),
-    /// A closed mesh (.ply or .obj), scaled to the object's volume.
-    Mesh(std::path::PathBuf),
-}
-
-/// How large a goal is asked to be; what is not given follows from the object.
-#[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct Dims {
-    /// The longer side on the plane (m).
-    pub size: Option<f64>,
-    /// Extrusion height (m).
-    pub height: Option<f64>,
-    /// A letter's stroke width in glyph cells (1: the font's own).
-    pub stroke: Option<f64>,
-}
-
-/// How much taller than the object a letter stands by default: a gripper squeezes material in
-/// and up, so a letter it can pinch out of the object fits the object's footprint and is
-/// taller than it.
-const LETTER_RISE: f64 = 1.5;
-
-/// The goal of `shape` holding the volume of `scene`'s object, `k` points: its name, the goal
-/// and its size across.
-///
-/// A letter is as wide as the object's footprint (the side of a square of its area) and
-/// [`LETTER_RISE`] times as tall, its strokes as thick as that takes (then taller, up to
-/// [`MAX_HEIGHT`], where even the widest strokes do not hold the volume). Any two of `--size`,
-/// `--height` and `--stroke` fix the third. A word keeps the font's strokes and the object's
-/// height (no word fits a slab's footprint); a PNG is drawn as given, as tall as the object by
-/// default; a stamp is as wide as the object; a mesh is scaled by the volume alone.
-pub(crate) fn make(
-    scene: &clayform_sim::Scene,
-    shape: &Shape,
-    dims: Dims,
-    centre: [f64; 2],
-    k: usize,
-) -> anyhow::Result<(String, Goal, f64)> {
-    let object = &scene.object.shape;
-    let volume = object.area() * object.height();
-    let footprint = object.area().sqrt();
-    let given = |what: &str| anyhow::anyhow!("{what}: --stroke applies to --letter and --text");
-    if let Shape::Mesh(p) = shape {
-        // The volume fixes a mesh's scale: there is no size or height to choose.
-        if dims.size.is_some() || dims.height.is_some() || dims.stroke.is_some() {
-            anyhow::bail!(
-                "--mesh {}: a mesh is scaled to the object's volume; --size, --height and --stroke do not apply",
-                p.display()
-            );
-        }
-        let (vertices, faces) = read_mesh(p)?;
-        let place = Placement {
-            size: MAX_SIZE,
-            centre,
-            max_height: MAX_HEIGHT,
-        };
-        let (goal, size) = clayform_plan::goal::mesh(&vertices, &faces, place, volume, k)
-            .with_context(|| p.display().to_string())?;
-        return Ok((format!("mesh {}", p.display()), goal, size));
-    }
-    let (name, sil) = match shape {
-        Shape::Letter(c) => {
-            let name = format!("letter {c}");
-            let glyph = Silhouette::letter(*c)?;
-            let sil = bold_letter(&glyph, dims, footprint, object.height(), volume)
-                .with_context(|| name.clone())?;
-            (name, Some(sil))
-        }
-        Shape::Text(t) => {
-            let name = format!("text {t}");
-            let glyphs = Silhouette::text(t)?;
-            let sil = match dims.stroke {
-                Some(w) => glyphs.bold(w).with_context(|| name.clone())?,
-                None => glyphs,
-            };
-            (name, Some(sil))
-        }
-        Shape::Png(p) => {
-            if dims.stroke.is_some() {
-                return Err(given(&format!("--png {}", p.display())));
-            }
-            let img = read_rgb(p)?;
-            (
-                format!("png {}", p.display()),
-                Some(Silhouette::from_image(&img).with_context(|| p.display().to_string())?),
-            )
-        }
-        Shape::Stamp(r) => {
-            if dims.stroke.is_some() {
-                return Err(given(&format!("--stamp {r}")));
-            }
-            (format!("stamp {r}"), None)
-        }
-        Shape::Mesh(_) => unreachable!("handled above"),
-    };
-    match shape {
-        Shape::Stamp(_) if dims.height.is_some() => anyhow::bail!(
-            "{name}: a stamp's heights follow from its ratio and the object's volume; give --size, not --height"
-        ),
-        Shape::Text(_) | Shape::Png(_) if dims.size.is_some() && dims.height.is_some() => {
-            anyhow::bail!(
-                "{name}: --size and --height: give one (the object's volume fixes the other)"
-            )
-        }
-        _ => {}
-    }
-    // A letter is as wide as the object unless its stroke and height fix its size.
-    let letter =
-        matches!(shape, Shape::Letter(_)) && !(dims.stroke.is_some() && dims.height.is_some());
-    let size = match (&sil, dims.size) {
-        (_, Some(s)) => s,
-        (None, None) => footprint,
-        (Some(_), None) if letter => footprint,
-        // The size at which the extrusion is `h` tall: area(size) · h = volume, area ∝ size².
-        (Some(s), None) => {
-            let h = dims.height.unwrap_or(object.height());
-            (volume / (h * s.area(1.0))).sqrt()
-        }
-    };
-    if !(size > 0.0 && size <= MAX_SIZE) {
-        anyhow::bail!(
-            "{name}: {:.0} mm across does not fit the {:.0} mm workspace (give a smaller --size or a larger --height)",
-            size * 1e3,
-            MAX_SIZE * 1e3
-        );
-    }
-    let place = Placement {
-        size,
-        centre,
-        max_height: MAX_HEIGHT,
-    };
-    let goal = match (&sil, shape) {
-        (Some(s), _) => extruded(s, place, volume, k),
-        (None, Shape::Stamp(r)) => stamp(place, *r, volume, k),
-        (None, _) => unreachable!("every other shape has a silhouette"),
-    }
-    .with_context(|| name.clone())?;
-    Ok((name, goal, size))
-}
-
-/// A letter's glyph with the strokes `dims` asks for, or that hold `volume` at its size and
-/// height (defaults: `footprint` across, [`LETTER_RISE`] × `height` tall, then as tall as the
-/// widest strokes need, up to [`MAX_HEIGHT`]). With a stroke and a height but no size, the
-/// size follows later (in [`make`]), as for any silhouette.
-fn bold_letter(
-    glyph: &Silhouette,
-    dims: Dims,
-    footprint: f64,
-    height: f64,
-    volume: f64,
-) -> anyhow::Result<Silhouette> {
-    let stroke = match (dims.stroke, dims.size, dims.height) {
-        (Some(_), Some(_), Some(_)) => anyhow::bail!(
-            "--size, --height and --stroke: give at most two (the object's volume fixes the third)"
-        ),
-        (Some(w), _, _) => w,
-        (None, s, Some(h)) => stroke_for(glyph, s.unwrap_or(footprint), h, volume)?,
-        (None, s, None) => {
-            let size = s.unwrap_or(footprint);
-            // Too little room at the usual height: as tall as the widest strokes need.
-            let thick = volume / glyph.bold(MAX_STROKE)?.area(size);
-            let h = (LETTER_RISE * height).max(thick.min(MAX_HEIGHT));
-            stroke_for(glyph, size, h, volume)?
-        }
-    };
-    Ok(glyph.bold(stroke)?)
-}
+use crate::{progress, scenes};
 
 /// Whether `a` and `b` name one existing file (a path that does not exist names none).
 fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
@@ -196,9 +21,25 @@ fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
     }
 }
 
+/// Writes `path` through a temporary file beside it (nothing half-written looks complete).
+fn write_atomic(
+    path: &Path,
+    write: impl FnOnce(&Path) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let tmp = path.with_extension("partial");
+    write(&tmp)?;
+    std::fs::rename(&tmp, path).with_context(|| path.display().to_string())
+}
+
 /// Runs `clayform goal`.
 pub fn run(args: GoalArgs) -> anyhow::Result<()> {
-    let (scene, _) = scenes::load(&args.scene)?;
+    let (text, scene_path) = scenes::load_text(&args.scene)?;
+    let scene = clayform_sim::Scene::from_toml(&text, &scene_path)?;
+    let render = clayform_render::RenderSetup::from_toml(&text, &scene_path)?;
+    let cell = render.render.surface_cell;
+    if args.from_grips.is_some() || args.random_grips.is_some() {
+        return reachable(&args, &text, &scene_path, &scene, cell);
+    }
     let volume = scene.object.shape.area() * scene.object.shape.height();
     let centre = [args.centre[0], args.centre[1]];
     let shape = if let Some(c) = args.letter {
@@ -227,13 +68,26 @@ pub fn run(args: GoalArgs) -> anyhow::Result<()> {
         height: args.height,
         stroke: args.stroke,
     };
-    let (name, goal, size) = make(&scene, &shape, dims, centre, args.points)?;
-    let tmp = args.out.with_extension("partial");
+    let SizedGoal { name, goal, size } = make(object(&scene), &shape, dims, centre, args.points)?;
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
     }
-    write_points_f32(&tmp, &goal.points)?;
-    std::fs::rename(&tmp, &args.out).with_context(|| args.out.display().to_string())?;
+    let (_, occ_path, record_path) = sidecars(&args.out);
+    let occ = solid_occupancy(&goal, volume, cell);
+    write_atomic(&occ_path, |p| Ok(write_array(p, &OCCUPANCY_DIMS, &occ)?))?;
+    let record = GoalRecord {
+        goal: name.clone(),
+        scene: scene.name.clone(),
+        grips: Vec::new(),
+        seed: None,
+        points: goal.points.len(),
+        particles: 0,
+    };
+    write_atomic(&record_path, |p| {
+        Ok(std::fs::write(p, serde_json::to_string_pretty(&record)?)?)
+    })?;
+    // The points last: a goal .npy with its sidecars beside it is complete.
+    write_atomic(&args.out, |p| Ok(write_points_f32(p, &goal.points)?))?;
     let h = size / 2.0 + 0.005;
     write_panels(
         &preview,
@@ -254,19 +108,144 @@ pub fn run(args: GoalArgs) -> anyhow::Result<()> {
         320,
     )?;
     eprintln!(
-        "goal {name}: {} points, {:.0} mm across, {:.1} mm tall, {:.1} cm³ (the {} object's); wrote {} and {}",
+        "goal {name}: {} points, {:.0} mm across, {:.1} mm tall, {:.1} cm³ (the {} object's); wrote {} (and {}, {}, {})",
         goal.points.len(),
         size * 1e3,
         goal.height * 1e3,
         volume * 1e6,
         scene.name,
         args.out.display(),
+        occ_path.display(),
+        record_path.display(),
         preview.display()
     );
     println!(
         "{}",
         serde_json::json!({"goal": name, "points": goal.points.len(), "size": size,
-            "height": goal.height, "volume": volume, "out": args.out, "preview": preview})
+            "height": goal.height, "volume": volume, "out": args.out, "preview": preview,
+            "occupancy": occ_path, "record": record_path})
+    );
+    Ok(())
+}
+
+/// Writes a reachable goal `out` (the points last: a goal `.npy` with its sidecars beside it is
+/// complete) and returns its record.
+pub(crate) fn write_reachable(
+    out: &Path,
+    name: &str,
+    reached: &Reached,
+    seed: Option<u64>,
+    scene: &clayform_sim::Scene,
+) -> anyhow::Result<GoalRecord> {
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
+    }
+    let (particles_path, occ_path, record_path) = sidecars(out);
+    write_atomic(&particles_path, |p| {
+        Ok(write_points_f32(p, &reached.particles)?)
+    })?;
+    write_atomic(&occ_path, |p| {
+        Ok(write_array(p, &OCCUPANCY_DIMS, &reached.occupancy)?)
+    })?;
+    let record = GoalRecord {
+        goal: name.to_string(),
+        scene: scene.name.clone(),
+        grips: reached.grips.iter().map(|g| g.to_array()).collect(),
+        seed,
+        points: reached.points.len(),
+        particles: reached.particles.len(),
+    };
+    write_atomic(&record_path, |p| {
+        Ok(std::fs::write(p, serde_json::to_string_pretty(&record)?)?)
+    })?;
+    write_atomic(out, |p| Ok(write_points_f32(p, &reached.points)?))?;
+    Ok(record)
+}
+
+/// `clayform goal --from-grips` / `--random-grips`: the simulator's result of the grips.
+fn reachable(
+    args: &GoalArgs,
+    text: &str,
+    scene_path: &Path,
+    scene: &clayform_sim::Scene,
+    cell: f64,
+) -> anyhow::Result<()> {
+    if args.size.is_some() || args.height.is_some() || args.stroke.is_some() {
+        anyhow::bail!("--size, --height and --stroke do not apply to a goal made by grips");
+    }
+    if args.centre != [0.0, 0.0] {
+        anyhow::bail!(
+            "--centre does not apply to a goal made by grips (the object stays where it is)"
+        );
+    }
+    let (name, grips) = match (&args.from_grips, args.random_grips) {
+        (Some(g), _) => (
+            "from grips".to_string(),
+            Some(parse_grips(g).context("--from-grips")?),
+        ),
+        (None, Some(k)) => (format!("{k} random grips, seed {}", args.seed), None),
+        (None, None) => unreachable!("clap: one shape"),
+    };
+    let n = grips
+        .as_ref()
+        .map_or(args.random_grips.unwrap_or(0) as usize, Vec::len);
+    let pb = progress::bar(n as u64, "grips");
+    let mut tick = |_| pb.inc(1);
+    let reached = match grips {
+        Some(g) => clayform_loop::goal::reachable(scene, &g, args.points, cell, &mut tick),
+        None => {
+            let generate = clayform_data::GenerateConfig::from_toml(text, scene_path)?;
+            clayform_loop::goal::random_reachable(
+                scene,
+                &generate,
+                n,
+                args.seed,
+                args.points,
+                cell,
+                &mut tick,
+            )
+        }
+    }
+    .with_context(|| format!("--out {}", args.out.display()))?;
+    pb.finish_and_clear();
+    let seed = args.random_grips.map(|_| args.seed);
+    let record = write_reachable(&args.out, &name, &reached, seed, scene)?;
+    let (particles_path, occ_path, record_path) = sidecars(&args.out);
+    let preview = args.out.with_extension("png");
+    write_panels(
+        &preview,
+        &[vec![
+            Panel {
+                points: &reached.particles,
+                axes: (0, 1),
+                color: [40, 90, 220],
+            },
+            Panel {
+                points: &reached.particles,
+                axes: (0, 2),
+                color: [40, 90, 220],
+            },
+        ]],
+        [-0.06, -0.06, -0.005],
+        [0.06, 0.06, 0.07],
+        320,
+    )?;
+    let voxels = reached.occupancy.iter().filter(|&&v| v != 0).count();
+    eprintln!(
+        "goal {name}: {} grips, {} particles ({voxels} plasticine voxels); wrote {} (and {}, {}, {}, {})",
+        reached.grips.len(),
+        reached.particles.len(),
+        args.out.display(),
+        particles_path.display(),
+        occ_path.display(),
+        record_path.display(),
+        preview.display()
+    );
+    println!(
+        "{}",
+        serde_json::json!({"goal": name, "points": reached.points.len(), "grips": record.grips,
+            "particles": reached.particles.len(), "out": args.out, "preview": preview,
+            "occupancy": occ_path, "record": record_path})
     );
     Ok(())
 }

@@ -8,10 +8,10 @@ mod goal;
 mod metrics;
 mod occgt;
 mod occnet;
+mod predictor;
 mod rig;
 mod shape;
 mod sim;
-mod training;
 
 use burn::tensor::Device;
 
@@ -52,5 +52,6 @@ pub fn run(command: Command, device: DeviceChoice) -> anyhow::Result<()> {
         Command::Shape(a) => shape::run(a, device),
         Command::Rig(a) => rig::run(a),
         Command::Bench(crate::args::BenchCommand::Sim(a)) => bench::sim(a),
+        Command::Bench(crate::args::BenchCommand::Shape(a)) => bench::shape(a, device),
     }
 }

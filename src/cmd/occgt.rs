@@ -1,16 +1,15 @@
-//! `clayform occgt DIR` and `clayform eval occgt DIR`.
+//! `clayform occgt DIR`, `clayform eval occgt DIR` and `clayform eval state DIR`.
 
 use std::io::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::Context;
 use clayform_data::layout::*;
-use clayform_data::manifest::read_json;
-use clayform_data::{EpisodeRecord, Manifest};
-use clayform_geom::io::npy::{read_array_shaped, write_array};
-use clayform_geom::io::png::{DepthImage, RgbImage, read_depth, read_rgb, write_rgb};
-use clayform_geom::{Camera, Capsule, GridSpec};
+use clayform_data::{Dataset, FrameInfo};
+use clayform_geom::io::npy::write_array;
+use clayform_geom::io::png::{DepthImage, RgbImage, write_rgb};
+use clayform_geom::{GridSpec, StateMethod};
 use clayform_occgt::iou::{score, summarise};
 use clayform_occgt::{OccGtConfig, Stages, View, occupancy_gt};
 use rayon::prelude::*;
@@ -57,125 +56,55 @@ fn selection(cameras: &Option<Vec<usize>>, n: usize) -> anyhow::Result<Option<Ve
     Ok((sorted != (0..n).collect::<Vec<_>>()).then_some(sorted))
 }
 
-/// A frame to process.
-pub(crate) struct Job {
-    pub episode: String,
-    pub frame: usize,
-    pub fingers: Vec<Capsule>,
-    /// The fingers of every frame of the latest grip begun by this one, this one's included.
-    pub swept: Vec<Capsule>,
-    /// The grip phase of the frame ("initial", "close", "open", "rest").
-    pub phase: String,
-}
-
-fn jobs(
-    dir: &Path,
-    manifest: &Manifest,
-    episode: Option<usize>,
-    frame: Option<usize>,
-) -> anyhow::Result<Vec<Job>> {
-    let mut out = Vec::new();
-    let mut found = false;
-    for ep in &manifest.episodes {
-        if episode.is_some_and(|e| episode_name(e) != ep.name) {
-            continue;
-        }
-        found = true;
-        let record: EpisodeRecord = read_json(&dir.join(&ep.name).join(EPISODE_JSON))?;
-        for f in &record.frames {
-            if frame.is_some_and(|x| x != f.frame) {
-                continue;
-            }
-            out.push(Job {
-                episode: ep.name.clone(),
-                frame: f.frame,
-                fingers: record.fingers(f),
-                swept: record.latest_sweep(f.frame),
-                phase: f.phase.clone(),
-            });
-        }
-    }
-    if !found {
-        anyhow::bail!(
-            "{}: no complete episode {}",
-            dir.display(),
-            episode.map_or("at all".into(), episode_name)
-        );
-    }
-    if out.is_empty() {
-        anyhow::bail!(
-            "{}: no frame {} in the selected episodes",
-            dir.display(),
-            frame.unwrap_or(0)
-        );
-    }
-    Ok(out)
-}
-
-pub(crate) fn load_manifest(dir: &Path) -> anyhow::Result<Manifest> {
-    let path = dir.join(MANIFEST_JSON);
-    if !path.is_file() {
-        anyhow::bail!(
-            "{}: no manifest.json (not a dataset, or generation unfinished)",
-            dir.display()
-        );
-    }
-    Ok(read_json(&path)?)
-}
-
 /// The dataset's scene text (or `--scene`'s).
-pub(crate) fn scene_text(dir: &Path, scene: &Option<String>) -> anyhow::Result<(String, PathBuf)> {
+pub(crate) fn scene_text(
+    ds: &Dataset,
+    scene: &Option<String>,
+) -> anyhow::Result<(String, PathBuf)> {
     Ok(match scene {
         Some(s) => scenes::load_text(s).context("--scene")?,
-        None => {
-            let p = dir.join(SCENE_TOML);
-            let t = std::fs::read_to_string(&p).with_context(|| {
-                format!(
-                    "{}: cannot read the dataset's scene (give --scene)",
-                    p.display()
-                )
-            })?;
-            (t, p)
-        }
+        None => ds
+            .scene_text()
+            .context("cannot read the dataset's scene (give --scene)")?,
     })
 }
 
-/// Reads the views of `cameras` in a frame directory.
-fn read_views(fdir: &Path, cameras: &[usize]) -> anyhow::Result<Vec<(RgbImage, DepthImage)>> {
+/// The RGB-D views of `cameras` of a frame.
+fn read_views(
+    ds: &Dataset,
+    e: usize,
+    f: usize,
+    cameras: &[usize],
+) -> anyhow::Result<Vec<(RgbImage, DepthImage)>> {
     cameras
         .iter()
-        .map(|&c| {
-            Ok((
-                read_rgb(&fdir.join(rgb_name(c)))?,
-                read_depth(&fdir.join(depth_name(c)))?,
-            ))
-        })
+        .map(|&c| Ok((ds.rgb(e, f, c)?, ds.depth(e, f, c)?)))
         .collect()
 }
 
 /// Runs the pipeline over a dataset.
 pub fn run(args: OccgtArgs) -> anyhow::Result<()> {
     let dir = &args.dir;
-    let manifest = load_manifest(dir)?;
-    let (text, scene_path) = scene_text(dir, &args.scene)?;
+    let ds = Dataset::open(dir)?;
+    let (text, scene_path) = scene_text(&ds, &args.scene)?;
     let cfg = OccGtConfig::from_toml(&text, &scene_path)?;
-    let all: Vec<Camera> = manifest.cameras.iter().map(|c| c.camera()).collect();
+    let all = &ds.cameras;
     let subset = selection(&args.cameras, all.len())?;
     let used: Vec<usize> = subset.clone().unwrap_or_else(|| (0..all.len()).collect());
     let (name, rgb_name_out) = output_names(subset.as_deref());
-    let jobs = jobs(dir, &manifest, args.episode, args.frame)?;
+    let jobs = ds.frames(args.episode, args.frame)?;
     let every = args.every.unwrap_or(1) as usize;
-    let jobs: Vec<Job> = jobs.into_iter().filter(|j| j.frame % every == 0).collect();
+    let jobs: Vec<FrameInfo> = jobs.into_iter().filter(|j| j.frame % every == 0).collect();
     if jobs.is_empty() {
         anyhow::bail!(
             "{}: no selected frame is a multiple of {every}",
             dir.display()
         );
     }
-    let todo: Vec<&Job> = jobs
+    let todo: Vec<&FrameInfo> = jobs
         .iter()
         .filter(|j| {
-            let f = dir.join(&j.episode).join(frame_dir(j.frame));
+            let f = ds.frame_dir(j.episode, j.frame);
             args.force
                 || args.debug
                 || !(f.join(&name).is_file() && f.join(&rgb_name_out).is_file())
@@ -186,8 +115,8 @@ pub fn run(args: OccgtArgs) -> anyhow::Result<()> {
     let t0 = std::time::Instant::now();
     let done = AtomicUsize::new(0);
     todo.par_iter().try_for_each(|job| -> anyhow::Result<()> {
-        let fdir: PathBuf = dir.join(&job.episode).join(frame_dir(job.frame));
-        let images = read_views(&fdir, &used)?;
+        let fdir: PathBuf = ds.frame_dir(job.episode, job.frame);
+        let images = read_views(&ds, job.episode, job.frame, &used)?;
         let views: Vec<View<'_>> = used
             .iter()
             .zip(&images)
@@ -220,11 +149,10 @@ pub fn run(args: OccgtArgs) -> anyhow::Result<()> {
         .find(|j| j.frame == 31)
         .or_else(|| jobs.iter().find(|j| j.frame == 30))
         .unwrap_or(&jobs[0]);
-    let episode = parse_episode_name(&shown.episode).unwrap_or(0);
     if subset.is_none() {
         write_rgb(
             &preview,
-            &clayform_data::contact_sheet(dir, episode, shown.frame)?,
+            &clayform_data::contact_sheet(dir, shown.episode, shown.frame)?,
         )?;
     }
     eprintln!(
@@ -238,7 +166,7 @@ pub fn run(args: OccgtArgs) -> anyhow::Result<()> {
             format!(
                 " (preview {}: {} frame {})",
                 preview.display(),
-                shown.episode,
+                shown.name,
                 shown.frame
             )
         } else {
@@ -255,27 +183,16 @@ pub fn run(args: OccgtArgs) -> anyhow::Result<()> {
 
 /// Scores the pipeline's output against the oracle.
 pub fn eval(args: EvalOccgtArgs) -> anyhow::Result<()> {
-    let dir = &args.dir;
-    let manifest = load_manifest(dir)?;
-    let subset = selection(&args.cameras, manifest.cameras.len())?;
+    let ds = Dataset::open(&args.dir)?;
+    let subset = selection(&args.cameras, ds.cameras.len())?;
     let (name, _) = output_names(subset.as_deref());
-    let jobs = jobs(dir, &manifest, None, None)?;
-    let shape = [Some(100), Some(100), Some(40)];
+    let jobs = ds.frames(None, None)?;
     let scores = jobs
         .par_iter()
         .map(|j| {
-            let fdir = dir.join(&j.episode).join(frame_dir(j.frame));
-            let gt = fdir.join(&name);
-            if !gt.is_file() {
-                anyhow::bail!(
-                    "{}: missing (run `clayform occgt {}` first)",
-                    gt.display(),
-                    dir.display()
-                );
-            }
-            let pred = read_array_shaped::<u8>(&gt, &shape)?;
-            let truth = read_array_shaped::<u8>(&fdir.join(OCC_ORACLE), &shape)?;
-            Ok(score(&pred.data, &truth.data))
+            let pred = ds.grid(j.episode, j.frame, &name)?;
+            let truth = ds.grid(j.episode, j.frame, OCC_ORACLE)?;
+            Ok(score(&pred, &truth))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     let s = |f: fn(&clayform_occgt::iou::FrameScores) -> Option<f64>| {
@@ -298,45 +215,37 @@ pub fn eval(args: EvalOccgtArgs) -> anyhow::Result<()> {
 
 /// One frame's state from a method, against the truth.
 pub(crate) fn state_of(
-    method: &str,
-    dir: &Path,
-    job: &Job,
-    cameras: &[Camera],
+    method: StateMethod,
+    ds: &Dataset,
+    job: &FrameInfo,
     upper: &[usize],
     cfg: &OccGtConfig,
 ) -> anyhow::Result<Vec<clayform_geom::Point>> {
     use clayform_occgt::state::*;
-    let fdir = dir.join(&job.episode).join(frame_dir(job.frame));
+    let fdir = ds.frame_dir(job.episode, job.frame);
     Ok(match method {
-        "occ-gt" | "oracle" => {
-            let path = fdir.join(if method == "oracle" {
+        StateMethod::OccGt | StateMethod::Oracle => {
+            let name = if method == StateMethod::Oracle {
                 OCC_ORACLE
             } else {
                 OCC_GT
-            });
-            if !path.is_file() {
-                anyhow::bail!(
-                    "{}: missing (run `clayform occgt {}` first)",
-                    path.display(),
-                    dir.display()
-                );
-            }
-            let occ = read_array_shaped::<u8>(&path, &[Some(100), Some(100), Some(40)])?;
-            occupancy_state(&GridSpec::occupancy(), &occ.data, STATE_POINTS)
-                .with_context(|| path.display().to_string())?
+            };
+            let occ = ds.grid(job.episode, job.frame, name)?;
+            occupancy_state(&GridSpec::occupancy(), &occ, STATE_POINTS)
+                .with_context(|| fdir.join(name).display().to_string())?
         }
         _ => {
-            let images = read_views(&fdir, upper)?;
+            let images = read_views(ds, job.episode, job.frame, upper)?;
             let views: Vec<View<'_>> = upper
                 .iter()
                 .zip(&images)
                 .map(|(&c, (rgb, depth))| View {
-                    camera: &cameras[c],
+                    camera: &ds.cameras[c],
                     rgb,
                     depth,
                 })
                 .collect();
-            let r = if method == "surface" {
+            let r = if method == StateMethod::Surface {
                 surface_state(&views, cfg, STATE_POINTS)
             } else {
                 robocraft_points(&views, &job.fingers, cfg, DENSE_LATTICE)
@@ -346,13 +255,6 @@ pub(crate) fn state_of(
     })
 }
 
-/// The paper's DCD α (`paper`, for its 0.25 m object) at the scene's object size: α
-/// multiplies a squared length.
-pub(crate) fn scaled_alpha(scene: &clayform_sim::Scene, paper: f64) -> f64 {
-    let w = scene.object.shape.area().sqrt();
-    paper * (0.25 / w).powi(2)
-}
-
 /// Lattice of RoboCraft's points inside the mesh (m).
 const DENSE_LATTICE: f64 = 0.0015;
 
@@ -360,36 +262,30 @@ const DENSE_LATTICE: f64 = 0.0015;
 pub fn state(args: EvalStateArgs, device: DeviceChoice) -> anyhow::Result<()> {
     use clayform_geom::metrics::{DcdParams, distances};
     let dir = &args.dir;
-    let manifest = load_manifest(dir)?;
-    let (text, scene_path) = scene_text(dir, &args.scene)?;
+    let ds = Dataset::open(dir)?;
+    let (text, scene_path) = scene_text(&ds, &args.scene)?;
     let cfg = OccGtConfig::from_toml(&text, &scene_path)?;
     let scene = clayform_sim::Scene::from_toml(&text, &scene_path)?;
-    let alpha = args.alpha.unwrap_or_else(|| scaled_alpha(&scene, 500.0));
+    let alpha = args.alpha.unwrap_or_else(|| scene.scaled_dcd_alpha(500.0));
     let params = DcdParams {
         alpha,
         lambda: args.lambda,
     };
-    let cameras: Vec<Camera> = manifest.cameras.iter().map(|c| c.camera()).collect();
+    let n = ds.cameras.len();
     let upper: Vec<usize> = match &args.cameras {
-        Some(_) => {
-            selection(&args.cameras, cameras.len())?.unwrap_or_else(|| (0..cameras.len()).collect())
-        }
-        None => (0..cameras.len())
-            .filter(|&c| cameras[c].centre().z > 0.0)
-            .collect(),
+        Some(_) => selection(&args.cameras, n)?.unwrap_or_else(|| (0..n).collect()),
+        None => ds.upper.clone(),
     };
-    let jobs = jobs(dir, &manifest, None, None)?;
+    let jobs = ds.frames(None, None)?;
     let pb = progress::bar(jobs.len() as u64, "state");
-    let method = args.method.as_str();
+    let method = args.method;
     // Dense points (crop, patch) or the state itself, per frame.
-    let per_frame: Vec<Vec<clayform_geom::Point>> = if method == "occ-pred" {
+    let per_frame: Vec<Vec<clayform_geom::Point>> = if method == StateMethod::OccPred {
         // One frame at a time: the network uses both cores itself.
-        let net = super::occnet::Predictor::new(dir, &args.model, super::device(device)?)?;
+        let net = super::predictor::Predictor::new(dir, &args.model, super::device(device)?)?;
         jobs.iter()
             .map(|j| {
-                let e = parse_episode_name(&j.episode)
-                    .with_context(|| format!("{}: episode `{}`", dir.display(), j.episode))?;
-                let mut p = net.predict(e, j.frame)?;
+                let mut p = net.predict(j.episode, j.frame)?;
                 pb.inc(1);
                 let spec = GridSpec::occupancy();
                 clayform_occgt::state::clear_fingers(&spec, &mut p.classes, &j.fingers);
@@ -399,15 +295,13 @@ pub fn state(args: EvalStateArgs, device: DeviceChoice) -> anyhow::Result<()> {
                     &p.classes,
                     clayform_occgt::state::STATE_POINTS,
                 )
-                .with_context(|| {
-                    format!("{} frame {}: the predicted occupancy", j.episode, j.frame)
-                })
+                .with_context(|| format!("{} frame {}: the predicted occupancy", j.name, j.frame))
             })
             .collect::<anyhow::Result<_>>()?
     } else {
         jobs.par_iter()
             .map(|j| {
-                let r = state_of(method, dir, j, &cameras, &upper, &cfg);
+                let r = state_of(method, &ds, j, &upper, &cfg);
                 pb.inc(1);
                 r
             })
@@ -415,23 +309,24 @@ pub fn state(args: EvalStateArgs, device: DeviceChoice) -> anyhow::Result<()> {
     };
     pb.finish_and_clear();
     let states: Vec<Vec<clayform_geom::Point>> = match method {
-        "crop" | "patch" => {
+        StateMethod::Crop | StateMethod::Patch => {
             let mut out = Vec::with_capacity(jobs.len());
             for (i, j) in jobs.iter().enumerate() {
-                let dense = if method == "patch" && i > 0 && jobs[i - 1].episode == j.episode {
-                    clayform_occgt::state::patch_points(
-                        &per_frame[i],
-                        &per_frame[i - 1],
-                        &j.fingers,
-                        0.01,
-                        0.002,
-                    )
-                } else {
-                    per_frame[i].clone()
-                };
+                let dense =
+                    if method == StateMethod::Patch && i > 0 && jobs[i - 1].episode == j.episode {
+                        clayform_occgt::state::patch_points(
+                            &per_frame[i],
+                            &per_frame[i - 1],
+                            &j.fingers,
+                            0.01,
+                            0.002,
+                        )
+                    } else {
+                        per_frame[i].clone()
+                    };
                 out.push(
                     clayform_occgt::state::crop_state(&dense, clayform_occgt::state::STATE_POINTS)
-                        .with_context(|| format!("{} frame {}", j.episode, j.frame))?,
+                        .with_context(|| format!("{} frame {}", j.name, j.frame))?,
                 );
             }
             out
@@ -442,11 +337,7 @@ pub fn state(args: EvalStateArgs, device: DeviceChoice) -> anyhow::Result<()> {
         .par_iter()
         .zip(&states)
         .map(|(j, s)| {
-            let path = dir
-                .join(&j.episode)
-                .join(frame_dir(j.frame))
-                .join(PARTICLES);
-            let particles = clayform_geom::io::npy::read_points(&path)?;
+            let particles = ds.particles(j.episode, j.frame)?;
             let truth = clayform_geom::farthest_points(&particles, s.len())?;
             Ok(distances(s, &truth, params)?)
         })
@@ -459,7 +350,7 @@ pub fn state(args: EvalStateArgs, device: DeviceChoice) -> anyhow::Result<()> {
                 writeln!(
                     w,
                     "{},{},{},{emd},{},{}",
-                    j.episode, j.frame, j.phase, d.dcd, d.cd
+                    j.name, j.frame, j.phase, d.dcd, d.cd
                 )?;
             }
             Ok(())
@@ -472,15 +363,15 @@ pub fn state(args: EvalStateArgs, device: DeviceChoice) -> anyhow::Result<()> {
     println!(
         "{}",
         serde_json::json!({
-            "method": method,
+            "method": method.name(),
             "frames": scored.len(),
             "alpha": alpha,
             "lambda": args.lambda,
             "emd": stat(scored.iter().map(|d| d.emd.unwrap_or(f64::NAN)).collect()),
             "dcd": stat(scored.iter().map(|d| d.dcd).collect()),
             "cd": stat(scored.iter().map(|d| d.cd).collect()),
-            "cameras": if matches!(method, "occ-gt" | "oracle") { serde_json::Value::Null } else { serde_json::json!(upper) },
-            "model": if method == "occ-pred" { serde_json::json!(args.model) } else { serde_json::Value::Null },
+            "cameras": if matches!(method, StateMethod::OccGt | StateMethod::Oracle) { serde_json::Value::Null } else { serde_json::json!(upper) },
+            "model": if method == StateMethod::OccPred { serde_json::json!(args.model) } else { serde_json::Value::Null },
         })
     );
     Ok(())

@@ -1,292 +1,136 @@
 //! `clayform train occnet`, `clayform eval occnet`, `clayform predict`: the occupancy network
 //! on a dataset's upper cameras, supervised by `occ_gt.npy`.
 
-use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context;
-use burn::optim::AdamConfig;
-use burn::tensor::Device;
+use clayform_data::Dataset;
 use clayform_data::layout::*;
-use clayform_data::manifest::sha256_hex;
 use clayform_data::sheet::occupancy_views;
-use clayform_geom::Camera;
-use clayform_geom::io::npy::{read_array_shaped, write_array};
-use clayform_geom::io::png::{RgbImage, read_rgb, write_rgb};
+use clayform_geom::io::npy::write_array;
+use clayform_geom::io::png::{RgbImage, write_rgb};
+use clayform_nn::training::{command_line, loss_png_path, split};
 use clayform_occgt::iou::{FrameScores, score, summarise};
-use clayform_perceive::file::{self, TrainingRecord};
-use clayform_perceive::loss::Targets;
+use clayform_perceive::OccNet;
+use clayform_perceive::file::{self, OccNetTraining, TrainingRecord};
 use clayform_perceive::model::{CLASSES, OccNetConfig, Sampling, Window};
-use clayform_perceive::train::{class_weights, learning_rate, train_step};
-use clayform_perceive::views::{Jitter, Views};
-use clayform_perceive::{OccNet, Prediction};
-use rand::SeedableRng;
-use rand::seq::SliceRandom;
+use clayform_perceive::train::{Frame, adam, fit, resume, weigh_classes};
 use rayon::prelude::*;
 
-use super::occgt::load_manifest;
-use super::training::{
-    checkpoint_path, command_line, loss_png_path, optimizer_state, resumed_optimizer, split,
-    write_loss_png,
+use super::predictor::{Predictor, check_views, views};
+use crate::args::{
+    DeviceChoice, EvalOccnetArgs, PredictArgs, Preset, SamplingChoice, TrainOccnetArgs,
+    WindowChoice,
 };
-use crate::args::{DeviceChoice, EvalOccnetArgs, PredictArgs, TrainOccnetArgs};
 use crate::progress;
 
-const GRID: [usize; 3] = [100, 100, 40];
-const SHAPE: [Option<usize>; 3] = [Some(100), Some(100), Some(40)];
+const GRID: [usize; 3] = clayform_geom::OCCUPANCY_DIMS;
 
 /// Epochs of each preset (the cpu preset: ≈ 10 min an epoch of 600 frames on two cores).
-fn preset_epochs(preset: &str) -> usize {
+fn preset_epochs(preset: Preset) -> usize {
     match preset {
-        "gpu" => 24,
-        _ => 7,
-    }
-}
-
-/// A dataset as the network sees it.
-struct Dataset {
-    dir: PathBuf,
-    episodes: Vec<usize>,
-    cameras: Vec<Camera>,
-    /// The cameras above the plane (the network's views), in index order.
-    upper: Vec<usize>,
-    sha256: String,
-}
-
-fn open(dir: &Path) -> anyhow::Result<Dataset> {
-    let manifest = load_manifest(dir)?;
-    let cameras: Vec<Camera> = manifest.cameras.iter().map(|c| c.camera()).collect();
-    let upper: Vec<usize> = (0..cameras.len())
-        .filter(|&c| cameras[c].centre().z > 0.0)
-        .collect();
-    let mut episodes = manifest
-        .episodes
-        .iter()
-        .map(|e| {
-            parse_episode_name(&e.name)
-                .with_context(|| format!("{}: episode `{}`", dir.display(), e.name))
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    episodes.sort_unstable();
-    let ds_json = dir.join(DATASET_JSON);
-    let sha256 =
-        sha256_hex(&std::fs::read(&ds_json).with_context(|| ds_json.display().to_string())?);
-    Ok(Dataset {
-        dir: dir.to_path_buf(),
-        episodes,
-        cameras,
-        upper,
-        sha256,
-    })
-}
-
-impl Dataset {
-    fn frame_dir(&self, e: usize, f: usize) -> PathBuf {
-        self.dir.join(episode_name(e)).join(frame_dir(f))
-    }
-
-    /// The frames of `episodes` that have `occ_gt.npy`, in order.
-    fn labelled(&self, episodes: &[usize]) -> anyhow::Result<Vec<(usize, usize)>> {
-        let mut out = Vec::new();
-        for &e in episodes {
-            let fdir = self.dir.join(episode_name(e)).join("frames");
-            let mut frames: Vec<usize> = std::fs::read_dir(&fdir)
-                .with_context(|| fdir.display().to_string())?
-                .filter_map(|d| d.ok()?.file_name().to_str()?.parse().ok())
-                .filter(|&f| self.frame_dir(e, f).join(OCC_GT).is_file())
-                .collect();
-            frames.sort_unstable();
-            out.extend(frames.into_iter().map(|f| (e, f)));
-        }
-        if out.is_empty() {
-            anyhow::bail!(
-                "{}: no frame of episodes {episodes:?} has {OCC_GT} (run `clayform occgt {}` first)",
-                self.dir.display(),
-                self.dir.display()
-            );
-        }
-        Ok(out)
-    }
-
-    /// The network's views of one frame: the cameras above the plane.
-    fn views(&self, e: usize, f: usize, cfg: &OccNetConfig) -> anyhow::Result<Views> {
-        let fdir = self.frame_dir(e, f);
-        let images = self
-            .upper
-            .iter()
-            .map(|&c| read_rgb(&fdir.join(rgb_name(c))))
-            .collect::<Result<Vec<_>, _>>()?;
-        let refs: Vec<&RgbImage> = images.iter().collect();
-        Views::new(&refs, &self.upper_cameras(), cfg).with_context(|| fdir.display().to_string())
-    }
-
-    fn grid(&self, e: usize, f: usize, name: &str) -> anyhow::Result<Vec<u8>> {
-        Ok(read_array_shaped::<u8>(&self.frame_dir(e, f).join(name), &SHAPE)?.data)
-    }
-
-    /// The cameras of the network's views.
-    fn upper_cameras(&self) -> Vec<Camera> {
-        self.upper
-            .iter()
-            .map(|&c| self.cameras[c].clone())
-            .collect()
-    }
-
-    /// Refuses a network (`who`) that takes another number of views than this dataset has
-    /// cameras above the plane.
-    fn check_views(&self, views: usize, who: &str) -> anyhow::Result<()> {
-        if self.upper.len() != views {
-            anyhow::bail!(
-                "{}: {} cameras above the plane; {who} takes {views} views",
-                self.dir.display(),
-                self.upper.len()
-            );
-        }
-        Ok(())
+        Preset::Gpu => 24,
+        Preset::Cpu => 7,
     }
 }
 
 /// `clayform train occnet`.
 pub fn train(args: TrainOccnetArgs, device: DeviceChoice) -> anyhow::Result<()> {
-    let ds = open(&args.data)?;
+    let ds = Dataset::open(&args.data)?;
     let (train_eps, held) = split(&ds.episodes, args.holdout)?;
     let device = super::device(device)?.autodiff();
-    let ckpt = checkpoint_path(&args.out);
-    let epochs = args.epochs.unwrap_or_else(|| preset_epochs(&args.preset));
-    let frames = ds.labelled(&train_eps)?;
-    let (mut net, mut optim, mut record) = if args.resume {
-        if !ckpt.is_file() {
-            anyhow::bail!("{}: no checkpoint to resume from", ckpt.display());
-        }
-        let l = file::load(&ckpt, &device)?;
-        if l.training.dataset_sha256 != ds.sha256 || l.training.train_episodes != train_eps {
-            anyhow::bail!(
-                "{}: trained on another dataset or split than {} --holdout {}",
-                ckpt.display(),
+    let epochs = args.epochs.unwrap_or_else(|| preset_epochs(args.preset));
+    let labelled = ds.labelled(&train_eps)?;
+    let (net, optim, mut record) = if args.resume {
+        resume(&args.out, &ds.sha256, &train_eps, &device).with_context(|| {
+            format!(
+                "--resume on {} --holdout {}",
                 ds.dir.display(),
                 args.holdout
-            );
-        }
-        (l.net, resumed_optimizer(&ckpt, l.optimizer)?, l.training)
+            )
+        })?
     } else {
         device.seed(args.seed);
         let mut net = match &args.init {
             Some(p) => file::load(p, &device)?.net,
-            None => OccNet::new(OccNetConfig::preset(&args.preset)?, &device)?,
+            None => OccNet::new(OccNetConfig::preset(args.preset.name())?, &device)?,
         };
-        match args.sampling.as_deref() {
-            Some("nearest") => net = net.with_sampling(Sampling::Nearest),
-            Some("bilinear") => net = net.with_sampling(Sampling::Bilinear),
-            _ => {}
+        match args.sampling {
+            Some(SamplingChoice::Nearest) => net = net.with_sampling(Sampling::Nearest),
+            Some(SamplingChoice::Bilinear) => net = net.with_sampling(Sampling::Bilinear),
+            None => {}
         }
-        match args.window.as_deref() {
-            Some("workspace") => net = net.with_window(Window::TABLETOP),
-            Some("full") => net = net.with_window(Window::Full),
-            _ => {}
+        match args.window {
+            Some(WindowChoice::Workspace) => net = net.with_window(Window::TABLETOP),
+            Some(WindowChoice::Full) => net = net.with_window(Window::Full),
+            None => {}
         }
         let record = TrainingRecord {
             command: command_line(),
             dataset: ds.dir.display().to_string(),
             dataset_sha256: ds.sha256.clone(),
             train_episodes: train_eps.clone(),
-            frames: frames.len(),
-            labels: OCC_GT.to_string(),
-            cameras: ds.upper.clone(),
             epochs,
             epochs_done: 0,
             learning_rate: args.learning_rate,
-            class_weights: [1.0; CLASSES],
-            jitter: args.jitter,
             seed: args.seed,
             loss_history: Vec::new(),
             seconds: 0.0,
             init: args.init.as_ref().map(|p| p.display().to_string()),
+            more_data: Vec::new(),
+            model: OccNetTraining {
+                frames: labelled.len(),
+                labels: OCC_GT.to_string(),
+                cameras: ds.upper.clone(),
+                class_weights: [1.0; CLASSES],
+                jitter: args.jitter,
+            },
         };
-        (net, AdamConfig::new().init(), record)
+        (net, adam(), record)
     };
     record.epochs = epochs;
     let cfg = net.config.clone();
-    ds.check_views(cfg.views, "the network")?;
+    check_views(&ds, cfg.views, "the network")?;
     // Every training frame in memory: the views at the network's size and the labels.
-    let pb = progress::bar(frames.len() as u64, "loading frames");
-    let data = frames
+    let pb = progress::bar(labelled.len() as u64, "loading frames");
+    let frames = labelled
         .par_iter()
         .map(|&(e, f)| {
-            let v = ds.views(e, f, &cfg)?;
-            let l = ds.grid(e, f, OCC_GT)?;
+            let frame = Frame {
+                views: views(&ds, e, f, &cfg)?,
+                labels: ds.grid(e, f, OCC_GT)?,
+                at: (e, f),
+            };
             pb.inc(1);
-            Ok((v, l))
+            Ok(frame)
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     pb.finish_and_clear();
-    if record.epochs_done == 0 {
-        let mut counts = [0u64; CLASSES];
-        for (_, l) in &data {
-            for &c in l {
-                if (c as usize) < CLASSES {
-                    counts[c as usize] += 1;
-                }
-            }
-        }
-        record.class_weights = class_weights(&counts);
-    }
+    weigh_classes(&mut record, &frames);
     let rig = net.rig(&ds.upper_cameras(), &device)?;
-    let factors = cfg.factors();
     eprintln!(
         "train occnet: {} preset on {} ({} frames of {} training episodes, {} held out), views {:?} at {}x{}, {epochs} epochs, class weights {:?}",
         cfg.preset,
         ds.dir.display(),
-        data.len(),
+        frames.len(),
         train_eps.len(),
         held.len(),
         ds.upper,
         cfg.image[0],
         cfg.image[1],
-        record.class_weights
+        record.model.class_weights
     );
     let png = loss_png_path(&args.out);
-    let t0 = Instant::now();
-    let base = record.seconds;
-    let total_steps = epochs * data.len();
-    for epoch in record.epochs_done..epochs {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
-            record.seed ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
-        );
-        let mut order: Vec<usize> = (0..data.len()).collect();
-        order.shuffle(&mut rng);
-        let pb = progress::bar(order.len() as u64, &format!("epoch {}/{epochs}", epoch + 1));
-        let mut sum = 0.0;
-        for (n, &i) in order.iter().enumerate() {
-            let (views, labels) = &data[i];
-            let jitter: Vec<Jitter> = (0..views.count)
-                .map(|_| Jitter::random(&mut rng, record.jitter))
-                .collect();
-            let images = views.tensor(Some(&jitter), &device);
-            let targets = Targets::new(labels, GRID, &factors, &record.class_weights, &device);
-            let lr = learning_rate(record.learning_rate, epoch * data.len() + n, total_steps);
-            let (m, l) = train_step(net, &mut optim, images, &rig, &targets, lr)
-                .with_context(|| format!("episode {} frame {}", frames[i].0, frames[i].1))?;
-            net = m;
-            sum += l;
-            pb.set_message(format!("loss {:.4}", sum / (n + 1) as f64));
-            pb.inc(1);
-        }
-        pb.finish_and_clear();
-        let mean = sum / order.len().max(1) as f64;
-        record.loss_history.push(mean);
-        record.epochs_done = epoch + 1;
-        record.seconds = base + t0.elapsed().as_secs_f64();
-        let state = optimizer_state(&optim)?;
-        file::save(&ckpt, &net, &record, Some(&state))?;
-        write_loss_png(&png, &record.loss_history)?;
-        eprintln!(
-            "epoch {}/{epochs}: loss {mean:.4} ({:.0} s so far)",
-            epoch + 1,
-            record.seconds
-        );
-    }
-    file::save(&args.out, &net, &record, None)?;
-    write_loss_png(&png, &record.loss_history)?;
+    fit(
+        net,
+        optim,
+        &mut record,
+        &frames,
+        &rig,
+        &args.out,
+        &device,
+        &mut progress::Epochs::new(4),
+    )?;
     eprintln!(
         "trained occnet: {} epochs in {:.0} s, final loss {:.4}; wrote {} and {} (score it: clayform eval occnet --data {} --model {})",
         record.epochs_done,
@@ -300,7 +144,7 @@ pub fn train(args: TrainOccnetArgs, device: DeviceChoice) -> anyhow::Result<()> 
     println!(
         "{}",
         serde_json::json!({"out": args.out, "epochs": record.epochs_done, "seconds": record.seconds,
-            "loss": record.loss_history, "frames": data.len(), "train_episodes": train_eps,
+            "loss": record.loss_history, "frames": frames.len(), "train_episodes": train_eps,
             "held_out": held, "loss_png": png})
     );
     Ok(())
@@ -435,35 +279,6 @@ pub fn eval(args: EvalOccnetArgs, device: DeviceChoice) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The prediction of one stored frame (for `eval state --method occ-pred`).
-pub(crate) struct Predictor {
-    loaded: file::Loaded,
-    rig: clayform_perceive::geometry::Rig,
-    ds: Dataset,
-    device: Device,
-}
-
-impl Predictor {
-    pub(crate) fn new(dir: &Path, model: &Path, device: Device) -> anyhow::Result<Predictor> {
-        let ds = open(dir)?;
-        let loaded = file::load(model, &device)?;
-        ds.check_views(loaded.net.config.views, &model.display().to_string())?;
-        let rig = loaded.net.rig(&ds.upper_cameras(), &device)?;
-        Ok(Predictor {
-            loaded,
-            rig,
-            ds,
-            device,
-        })
-    }
-
-    pub(crate) fn predict(&self, e: usize, f: usize) -> anyhow::Result<Prediction> {
-        let net = &self.loaded.net;
-        let views = self.ds.views(e, f, &net.config)?;
-        Ok(net.predict(&views, &self.rig, &self.device)?)
-    }
-}
-
 /// `clayform predict`.
 pub fn predict(args: PredictArgs, device: DeviceChoice) -> anyhow::Result<()> {
     let p = Predictor::new(&args.data, &args.model, super::device(device)?)?;
@@ -492,7 +307,7 @@ pub fn predict(args: PredictArgs, device: DeviceChoice) -> anyhow::Result<()> {
     let mut rows: Vec<&[u8]> = vec![&pred.classes];
     let truth;
     if oracle.is_file() {
-        truth = read_array_shaped::<u8>(&oracle, &SHAPE)?.data;
+        truth = p.ds.grid(args.episode, args.frame, OCC_ORACLE)?;
         rows.insert(0, &truth);
     }
     write_rgb(&png, &picture(&rows))?;

@@ -1,4 +1,4 @@
-//! Where everything lives in a dataset directory (DESIGN.md "Data on disk"):
+//! Where everything lives in a dataset directory:
 //!
 //! ```text
 //! DIR/

@@ -1,4 +1,4 @@
-//! Episode datasets (DESIGN.md "Data on disk"): random grips executed on the simulator, every
+//! Episode datasets (the layout is in [`layout`]): random grips executed on the simulator, every
 //! frame seen by the scene's cameras (RGB-D), its particles and its occupancy oracle, with a
 //! manifest of checksums. Generation is deterministic per episode, resumable (finished
 //! episodes are skipped, half-written ones redone) and shardable (`--shard i/n`).
@@ -15,6 +15,7 @@ pub mod error;
 pub mod generate;
 pub mod layout;
 pub mod manifest;
+pub mod reader;
 pub mod sample;
 pub mod sheet;
 
@@ -22,4 +23,5 @@ pub use config::GenerateConfig;
 pub use error::{DataError, Result};
 pub use generate::{DatasetSpec, EpisodeRecord, Progress, Summary, generate};
 pub use manifest::{DatasetRecord, Manifest, VerifyReport, verify};
+pub use reader::{Dataset, FrameInfo};
 pub use sheet::{contact_sheet, occupancy_views};

@@ -78,7 +78,7 @@ pub fn contact_sheet(dir: &Path, episode: usize, frame: usize) -> Result<RgbImag
             continue;
         }
         let occ = read_array_shaped::<u8>(&path, &[Some(100), Some(100), Some(40)])?;
-        for (col, img) in occupancy_views(&occ.data, [100, 100, 40], tw, th)
+        for (col, img) in occupancy_views(&occ.data, clayform_geom::OCCUPANCY_DIMS, tw, th)
             .iter()
             .enumerate()
         {

@@ -12,6 +12,7 @@ use burn::module::Module;
 use burn::store::ModuleRecord;
 use burn::tensor::{Bytes, Device};
 use clayform_nn::container::{self, ContainerError};
+use clayform_nn::training::Schedule;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{DynamicsError, Result};
@@ -22,38 +23,22 @@ pub const MAGIC: &[u8; 13] = b"clayform-dyn\n";
 /// Layout version this build writes and reads.
 pub const FORMAT: u32 = 1;
 
-/// How a model was trained.
+/// How a model was trained: the record every trainer keeps, with [`DynamicsTraining`].
+pub type TrainingRecord = clayform_nn::training::TrainingRecord<DynamicsTraining>;
+
+pub use clayform_nn::training::DatasetUse;
+
+/// What the dynamics' trainer records besides what every trainer does.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct TrainingRecord {
-    /// The command line that trained it.
-    pub command: String,
-    /// The dataset directory.
-    pub dataset: String,
-    /// sha256 of the dataset's `dataset.json` (its generation arguments: which dataset).
-    #[serde(alias = "dataset_manifest_sha256")]
-    pub dataset_sha256: String,
-    /// Episodes trained on (the rest are held out).
-    pub train_episodes: Vec<usize>,
+pub struct DynamicsTraining {
     /// Preset name.
     pub preset: String,
-    /// Epochs asked for.
-    pub epochs: usize,
-    /// Epochs done.
-    pub epochs_done: usize,
-    /// Adam's learning rate.
-    pub learning_rate: f64,
     /// Steps unrolled per training sample.
     pub horizon: usize,
     /// Training DCD's α (1/m²).
     pub dcd_alpha: f64,
     /// Training DCD's λ.
     pub dcd_lambda: f64,
-    /// Shuffling seed.
-    pub seed: u64,
-    /// Mean training loss of every epoch.
-    pub loss_history: Vec<f64>,
-    /// Training wall time so far (s).
-    pub seconds: f64,
     /// What the states after a grip's first were: `observed` (each frame's own, matched by
     /// optimal transport) or `material` (the first carried along by the simulator's particles).
     #[serde(default = "observed")]
@@ -63,7 +48,7 @@ pub struct TrainingRecord {
     #[serde(default)]
     pub augment: bool,
     /// The learning rate over the epochs: `constant`, or `cosine` (from `learning_rate` down
-    /// to a twentieth of it at the last epoch; see [`TrainingRecord::learning_rate_at`]).
+    /// to a twentieth of it at the last epoch; see [`learning_rate_at`]).
     #[serde(default = "constant")]
     pub schedule: String,
     /// The first epochs, in which the propagation network trained alone on CNN features
@@ -71,67 +56,24 @@ pub struct TrainingRecord {
     /// it: none).
     #[serde(default)]
     pub gnn_warmup: usize,
-    /// Datasets trained on besides `dataset` (several `--data`, or those of the model it was
-    /// initialised from), so that an evaluation leaves out every episode the model has seen.
-    #[serde(default)]
-    pub more_data: Vec<DatasetUse>,
-    /// The model file whose weights training started from (`--init`), if any.
-    #[serde(default)]
-    pub init: Option<String>,
-}
-
-/// Episodes of one dataset a model trained on.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct DatasetUse {
-    /// The dataset directory.
-    pub dataset: String,
-    /// sha256 of its `dataset.json`.
-    pub dataset_sha256: String,
-    /// Episodes trained on.
-    pub train_episodes: Vec<usize>,
 }
 
 fn constant() -> String {
     "constant".into()
 }
 
-impl TrainingRecord {
-    /// Every dataset trained on, `dataset` first.
-    pub fn datasets(&self) -> Vec<DatasetUse> {
-        let mut all = vec![DatasetUse {
-            dataset: self.dataset.clone(),
-            dataset_sha256: self.dataset_sha256.clone(),
-            train_episodes: self.train_episodes.clone(),
-        }];
-        all.extend(self.more_data.iter().cloned());
-        all
-    }
+/// The dynamics' cosine ends at a twentieth of the peak. (150 epochs down it lowered
+/// `no-cnn`'s loss by a third; docs/HISTORY.md.)
+const COSINE: Schedule = Schedule::Cosine { floor: 0.05 };
 
-    /// The episodes trained on of the dataset whose `dataset.json` hashes to `sha256`.
-    pub fn trained_on(&self, sha256: &str) -> Vec<usize> {
-        let mut e: Vec<usize> = self
-            .datasets()
-            .iter()
-            .filter(|d| d.dataset_sha256 == sha256)
-            .flat_map(|d| d.train_episodes.iter().copied())
-            .collect();
-        e.sort_unstable();
-        e.dedup();
-        e
-    }
-
-    /// Adam's learning rate in `epoch` (0-based) of `epochs`, by the record's schedule. (150
-    /// epochs down the cosine lowered `no-cnn`'s loss by a third; docs/RESULTS.md.)
-    pub fn learning_rate_at(&self, epoch: usize) -> f64 {
-        match self.schedule.as_str() {
-            "cosine" if self.epochs > 1 => {
-                let t = epoch.min(self.epochs - 1) as f64 / (self.epochs - 1) as f64;
-                let floor = 0.05;
-                self.learning_rate
-                    * (floor + (1.0 - floor) * 0.5 * (1.0 + (std::f64::consts::PI * t).cos()))
-            }
-            _ => self.learning_rate,
+/// Adam's learning rate in `epoch` (0-based) of the record's `epochs`, by its schedule.
+pub fn learning_rate_at(record: &TrainingRecord, epoch: usize) -> f64 {
+    match record.model.schedule.as_str() {
+        "cosine" if record.epochs > 1 => {
+            let t = epoch.min(record.epochs - 1) as f64 / (record.epochs - 1) as f64;
+            COSINE.rate(record.learning_rate, t)
         }
+        _ => record.learning_rate,
     }
 }
 
@@ -250,10 +192,13 @@ mod tests {
         let r = TrainingRecord {
             learning_rate: 1e-3,
             epochs: 11,
-            schedule: "cosine".into(),
+            model: DynamicsTraining {
+                schedule: "cosine".into(),
+                ..DynamicsTraining::default()
+            },
             ..TrainingRecord::default()
         };
-        let at = |e| r.learning_rate_at(e);
+        let at = |e| learning_rate_at(&r, e);
         assert!((at(0) - 1e-3).abs() < 1e-15);
         assert!((at(10) - 5e-5).abs() < 1e-15);
         // Halfway, the cosine is at its mean.
@@ -267,7 +212,7 @@ mod tests {
             epochs: 11,
             ..TrainingRecord::default()
         };
-        assert_eq!(old.learning_rate_at(7), 1e-3);
+        assert_eq!(learning_rate_at(&old, 7), 1e-3);
     }
 
     #[test]

@@ -23,6 +23,7 @@ use crate::error::{DynamicsError, Result};
 
 /// Which model, trained on which state representation (Tables II and III).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Variant {
     /// Occupancy-based states, 3D CNN + GNN, EMD + DCD + CD.
@@ -37,27 +38,8 @@ pub enum Variant {
     Robocook,
 }
 
-/// Where a variant's states come from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum StateMethod {
-    /// FPS of the plasticine voxels of the RGB-D occupancy (`occ_gt.npy`).
-    Occupancy,
-    /// RoboCraft's crop-based reconstruction from the four upper views.
-    Crop,
-    /// RoboCook's surface-based sampling from the four upper views.
-    Surface,
-}
-
-impl StateMethod {
-    /// The name `clayform eval state --method` knows it by.
-    pub fn name(self) -> &'static str {
-        match self {
-            StateMethod::Occupancy => "occ-gt",
-            StateMethod::Crop => "crop",
-            StateMethod::Surface => "surface",
-        }
-    }
-}
+/// Where a variant's states come from: `OccGt`, `Crop` or `Surface`.
+pub use clayform_geom::StateMethod;
 
 impl Variant {
     /// Every variant, in the order of the results table.
@@ -101,7 +83,7 @@ impl Variant {
     /// Its state representation.
     pub fn state_method(self) -> StateMethod {
         match self {
-            Variant::Ours | Variant::NoCnn | Variant::NoDcd => StateMethod::Occupancy,
+            Variant::Ours | Variant::NoCnn | Variant::NoDcd => StateMethod::OccGt,
             Variant::Robocraft => StateMethod::Crop,
             Variant::Robocook => StateMethod::Surface,
         }
@@ -179,7 +161,7 @@ pub struct DynamicsConfig {
     /// node takes before its own displacement (files without it: no). Measured on the
     /// tabletop grips: an off-centre grip slides and turns the slab by up to 2.6 mm and 1.5°
     /// a step, the larger part of what a step moves, and a motion that per-node outputs of a
-    /// radius graph did not learn (docs/RESULTS.md).
+    /// radius graph did not learn (docs/HISTORY.md).
     #[serde(default)]
     pub rigid: bool,
     /// Whether the CNN takes the plane's voxels too (files without it: yes). The plane is the

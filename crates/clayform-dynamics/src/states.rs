@@ -48,7 +48,7 @@ pub const ADVECT_NEIGHBOURS: usize = 8;
 /// Training targets that follow the material where the simulator knows it: re-sampling every
 /// frame and matching by optimal transport ([`object_states`]) moves each node by the ~4 mm
 /// that two 300-point samplings of one shape differ by, more than a grip moves most material,
-/// and a model trained on that learns to predict no motion (measured, `docs/RESULTS.md`).
+/// and a model trained on that learns to predict no motion (measured, `docs/HISTORY.md`).
 pub fn advect(
     points: &[Point],
     before: &[Point],

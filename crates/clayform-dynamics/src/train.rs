@@ -1,16 +1,25 @@
-//! Multi-step rollout training and the evaluation of Tables II–III.
+//! Multi-step rollout training (one step, and the whole run: epochs, the schedule, the warm-up,
+//! checkpoints, resume, the loss curve) and the evaluation of Tables II–III.
 
-use burn::optim::{GradientsParams, ModuleOptimizer};
+use std::path::Path;
+use std::time::Instant;
+
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 use clayform_geom::metrics::{DcdParams, distances};
 use clayform_geom::{GridSpec, Point};
 use clayform_nn::losses::{point_losses, to_points};
+use clayform_nn::training::{
+    DatasetUse, Progress, checkpoint_path, loss_png_path, optimizer_state, resumed_optimizer,
+    write_loss_png,
+};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use serde::Serialize;
 
 use crate::error::{DynamicsError, Result};
-use crate::model::{Dynamics, points_tensor};
+use crate::file::{self, TrainingRecord, learning_rate_at};
+use crate::model::{Dynamics, Variant, points_tensor};
 use crate::sequence::GripSequence;
 
 /// How to train.
@@ -24,7 +33,7 @@ pub struct TrainOptions {
     pub dcd: DcdParams,
     /// Shuffling seed.
     pub seed: u64,
-    /// Whether the CNN runs. `false` (the warm-up epochs of [`crate::TrainingRecord`]'s
+    /// Whether the CNN runs. `false` (the warm-up epochs of [`TrainingRecord`]'s
     /// `gnn_warmup`): the propagation network trains on CNN features held at zero, at a
     /// GNN-only variant's cost.
     pub cnn: bool,
@@ -141,6 +150,122 @@ pub fn train_step(
     let grads = GradientsParams::from_grads(loss.backward(), &model.net);
     model.net = optim.step(opts.learning_rate, model.net, grads);
     Ok((model, value))
+}
+
+/// The symmetry of sample `n` of `epoch`: a fixed function of the seed, so that a resumed run
+/// sees what an uninterrupted one would.
+pub fn symmetry(seed: u64, epoch: usize, n: usize) -> usize {
+    let mut h = seed ^ 0x51_7cc1_b727_220a;
+    for v in [epoch as u64, n as u64] {
+        h = (h ^ v).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        h ^= h >> 29;
+    }
+    (h % 8) as usize
+}
+
+/// The model, Adam and the record of the checkpoint `out.ckpt`, refused if it is of another
+/// variant or was trained on other datasets or splits than `uses`.
+pub fn resume(
+    out: &Path,
+    variant: Variant,
+    uses: &[DatasetUse],
+    device: &Device,
+) -> Result<(Dynamics, ModuleOptimizer, TrainingRecord)> {
+    let ckpt = checkpoint_path(out);
+    if !ckpt.is_file() {
+        return Err(DynamicsError::Input(format!(
+            "{}: no checkpoint to resume from",
+            ckpt.display()
+        )));
+    }
+    let l = file::load(&ckpt, Some(variant), device)?;
+    if l.training.datasets().get(..uses.len()) != Some(uses) {
+        return Err(DynamicsError::Input(format!(
+            "{}: trained on other datasets or splits than --data {} (or another --holdout)",
+            ckpt.display(),
+            uses.iter()
+                .map(|u| u.dataset.as_str())
+                .collect::<Vec<_>>()
+                .join(" --data "),
+        )));
+    }
+    Ok((l.model, resumed_optimizer(&ckpt, l.optimizer)?, l.training))
+}
+
+/// A fresh Adam.
+pub fn adam() -> ModuleOptimizer {
+    AdamConfig::new().init()
+}
+
+/// Trains `model` from `record.epochs_done` to `record.epochs` epochs over `seqs`: each epoch
+/// one random window of the record's horizon per grip, shuffled by the seed and the epoch, each
+/// sample under one of the square's eight symmetries (if the record augments), the learning
+/// rate by the record's schedule, the CNN held at zero through its GNN warm-up; after each
+/// epoch the checkpoint `out.ckpt` and the loss curve `out.loss.png`, at the end `out` (the
+/// checkpoint stays: `--resume --epochs N` trains a finished model further).
+#[allow(clippy::too_many_arguments)]
+pub fn fit(
+    mut model: Dynamics,
+    mut optim: ModuleOptimizer,
+    record: &mut TrainingRecord,
+    seqs: &[GripSequence],
+    spec: &GridSpec,
+    out: &Path,
+    device: &Device,
+    progress: &mut dyn Progress,
+) -> Result<Dynamics> {
+    let opts = TrainOptions {
+        learning_rate: record.learning_rate,
+        horizon: record.model.horizon,
+        dcd: DcdParams {
+            alpha: record.model.dcd_alpha,
+            lambda: record.model.dcd_lambda,
+        },
+        seed: record.seed,
+        cnn: true,
+    };
+    let ckpt = checkpoint_path(out);
+    let png = loss_png_path(out);
+    let t0 = Instant::now();
+    let base = record.seconds;
+    let epochs = record.epochs;
+    for epoch in record.epochs_done..epochs {
+        let opts = TrainOptions {
+            learning_rate: learning_rate_at(record, epoch),
+            cnn: epoch >= record.model.gnn_warmup,
+            ..opts
+        };
+        let samples = epoch_samples(seqs, opts.horizon, opts.seed, epoch);
+        let note = if opts.cnn { "" } else { "GNN warm-up" };
+        progress.epoch_start(epoch, epochs, samples.len(), note);
+        let mut sum = 0.0;
+        for (n, &(i, j)) in samples.iter().enumerate() {
+            // Each sample under one of the square's eight symmetries (plasticine on a plane
+            // deforms the same under all of them): eight times the grips to learn from.
+            let image;
+            let seq = if record.model.augment {
+                image = seqs[i].symmetric(symmetry(opts.seed, epoch, n));
+                &image
+            } else {
+                &seqs[i]
+            };
+            let (m, l) = train_step(model, &mut optim, (seq, j), &opts, spec, device)?;
+            model = m;
+            sum += l;
+            progress.sample(sum / (n + 1) as f64);
+        }
+        let mean = sum / samples.len().max(1) as f64;
+        record.loss_history.push(mean);
+        record.epochs_done = epoch + 1;
+        record.seconds = base + t0.elapsed().as_secs_f64();
+        let state = optimizer_state(&optim)?;
+        file::save(&ckpt, &model, record, Some(&state))?;
+        write_loss_png(&png, &record.loss_history)?;
+        progress.epoch_end(epoch, epochs, mean, record.seconds);
+    }
+    file::save(out, &model, record, None)?;
+    write_loss_png(&png, &record.loss_history)?;
+    Ok(model)
 }
 
 /// Host value of a one-element tensor.

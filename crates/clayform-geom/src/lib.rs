@@ -26,6 +26,7 @@ pub mod kdtree;
 pub mod math;
 pub mod metrics;
 pub mod pointcloud;
+pub mod state;
 pub mod voxel;
 
 pub use camera::{Camera, Intrinsics, Projection};
@@ -35,4 +36,5 @@ pub use fps::{farthest_point_sampling, farthest_points};
 pub use kdtree::PointIndex;
 pub use math::{Isometry, Point, Real, Vector};
 pub use pointcloud::PointCloud;
-pub use voxel::{GridSpec, VoxelGrid};
+pub use state::StateMethod;
+pub use voxel::{GridSpec, OCCUPANCY_DIMS, VoxelGrid, class};

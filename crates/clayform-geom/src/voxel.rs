@@ -19,14 +19,32 @@ pub struct GridSpec {
     pub dims: [usize; 3],
 }
 
+/// The occupancy grid's size in voxels (x, y, z): [`GridSpec::occupancy`]'s `dims`.
+pub const OCCUPANCY_DIMS: [usize; 3] = [100, 100, 40];
+
+/// The classes of a semantic occupancy grid (the oracle's, the RGB-D pipeline's and the
+/// occupancy network's): one byte per voxel.
+pub mod class {
+    /// Nothing.
+    pub const EMPTY: u8 = 0;
+    /// Inside the plasticine.
+    pub const PLASTICINE: u8 = 1;
+    /// Inside a finger.
+    pub const GRIPPER: u8 = 2;
+    /// The operating plane's layer.
+    pub const PLANE: u8 = 3;
+    /// Not scored in training.
+    pub const IGNORE: u8 = 255;
+}
+
 impl GridSpec {
-    /// The occupancy grid of the paper and DESIGN.md: x, y ∈ [-0.10, 0.10] m, z ∈ [-0.01, 0.07] m,
+    /// The occupancy grid of the paper (docs/ARCHITECTURE.md): x, y ∈ [-0.10, 0.10] m, z ∈ [-0.01, 0.07] m,
     /// 2 mm voxels, 100 × 100 × 40; the operating plane z = 0 is the bottom face of z index 5.
     pub fn occupancy() -> Self {
         GridSpec {
             origin: Point::new(-0.10, -0.10, -0.01),
             voxel: 0.002,
-            dims: [100, 100, 40],
+            dims: OCCUPANCY_DIMS,
         }
     }
 

@@ -9,7 +9,8 @@
 //! [`gnn::Graph`] and the propagation network [`gnn::PropNet`]; the four-level sparse CNN
 //! [`backbone::SparseBackbone`] and [`backbone::voxel_set_abstraction`]; [`host`], the
 //! propagation network's inference kernels where no gradient is wanted; and
-//! [`alloc::keep_freed_memory`], the allocator setting the program and its benches run under.
+//! [`alloc::keep_freed_memory`], the allocator setting the program and its benches run under;
+//! [`training`], what every trainer shares (the training record, the schedule, checkpoints).
 #![warn(missing_docs)]
 
 pub mod alloc;
@@ -20,5 +21,6 @@ pub mod gnn;
 pub mod host;
 pub mod losses;
 pub mod sparse;
+pub mod training;
 
 pub use error::{NnError, Result};

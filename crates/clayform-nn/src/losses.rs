@@ -140,7 +140,7 @@ fn dcd_term(index: &[usize], d2: Tensor<1>, other: usize, p: DcdParams) -> Tenso
         .mean()
 }
 
-/// Density-aware Chamfer distance (the reference implementation's convention, DESIGN.md).
+/// Density-aware Chamfer distance (the reference implementation's convention, docs/ARCHITECTURE.md "Metrics").
 pub fn dcd_loss(pred: &Tensor<2>, target: &Tensor<2>, params: DcdParams) -> Result<Tensor<1>> {
     check(pred, target)?;
     let d2 = sq_dists(pred, target);

@@ -11,17 +11,8 @@ use crate::normals::oriented_normals;
 use crate::poisson::{Implicit, PoissonParams};
 use crate::segment::{Cloud, View, back_project, colour_filter, fingers, platform_and_roi, refine};
 
-/// Voxel classes (DESIGN.md).
-pub mod class {
-    /// Nothing.
-    pub const EMPTY: u8 = 0;
-    /// Plasticine.
-    pub const PLASTICINE: u8 = 1;
-    /// Gripper.
-    pub const GRIPPER: u8 = 2;
-    /// Operating plane.
-    pub const PLANE: u8 = 3;
-}
+/// Voxel classes: defined once, in `clayform-geom`.
+pub use clayform_geom::class;
 
 /// The dense semantic occupancy of a frame.
 #[derive(Clone, Debug, PartialEq)]

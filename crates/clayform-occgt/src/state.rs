@@ -45,7 +45,7 @@ pub fn clear_fingers(spec: &clayform_geom::GridSpec, classes: &mut [u8], fingers
 /// A finger is rigid and pushes the plasticine ahead of it, so the channel it leaves behind is
 /// empty but for the elastic recovery as it opens (at a grip's end 3–4 % of the channel's voxels
 /// hold plasticine again in the simulator's oracle); a network that reads colour alone fills
-/// the groove a finger cuts into the slab (RESULTS.md, Table I). Earlier grips are not swept:
+/// the groove a finger cuts into the slab (docs/HISTORY.md, Table I). Earlier grips are not swept:
 /// the slab slides and deforms under the next grip, and their channels fill.
 pub fn clear_swept(spec: &clayform_geom::GridSpec, classes: &mut [u8], swept: &[Capsule]) {
     for f in swept {

@@ -21,6 +21,9 @@ pub enum PerceiveError {
     /// Reading or writing.
     #[error("{0}")]
     Io(String),
+    /// From the network blocks and the training helpers.
+    #[error(transparent)]
+    Nn(#[from] clayform_nn::NnError),
 }
 
 /// Result of this crate.

@@ -19,42 +19,23 @@ pub const MAGIC: &[u8; 13] = b"clayform-occ\n";
 /// Layout version this build writes and reads.
 pub const FORMAT: u32 = 1;
 
-/// How a network was trained.
+/// How a network was trained: the record every trainer keeps, with [`OccNetTraining`].
+pub type TrainingRecord = clayform_nn::training::TrainingRecord<OccNetTraining>;
+
+/// What the occupancy network's trainer records besides what every trainer does (its
+/// learning rate falls down a cosine to a tenth over the steps: [`crate::train::learning_rate`]).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct TrainingRecord {
-    /// The command line that trained it.
-    pub command: String,
-    /// The dataset directory.
-    pub dataset: String,
-    /// sha256 of the dataset's `dataset.json`.
-    pub dataset_sha256: String,
-    /// Episodes trained on (the rest are held out).
-    pub train_episodes: Vec<usize>,
+pub struct OccNetTraining {
     /// Frames trained on per epoch.
     pub frames: usize,
     /// The label file (`occ_gt.npy`).
     pub labels: String,
     /// Cameras (indices in the dataset) of the views, in order.
     pub cameras: Vec<usize>,
-    /// Epochs asked for.
-    pub epochs: usize,
-    /// Epochs done.
-    pub epochs_done: usize,
-    /// Adam's peak learning rate (cosine decay to a tenth over the epochs).
-    pub learning_rate: f64,
     /// Cross-entropy weight of each class.
     pub class_weights: [f32; CLASSES],
     /// Colour jitter amplitude (factors in 1 ± this).
     pub jitter: f32,
-    /// Shuffling seed.
-    pub seed: u64,
-    /// Mean training loss of every epoch.
-    pub loss_history: Vec<f64>,
-    /// Training wall time so far (s).
-    pub seconds: f64,
-    /// Fine-tuned from this file, if any.
-    #[serde(default)]
-    pub init: Option<String>,
 }
 
 fn file_error(e: ContainerError) -> PerceiveError {
@@ -128,7 +109,7 @@ pub fn load(path: &Path, device: &Device) -> Result<Loaded> {
         net: OccNet {
             config,
             module,
-            class_weights: training.class_weights,
+            class_weights: training.model.class_weights,
         },
         training,
         optimizer: c

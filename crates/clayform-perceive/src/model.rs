@@ -33,7 +33,7 @@ use crate::sampling::{HostFeatures, bilinear_sum, nearest_sum};
 
 mod host;
 
-/// Semantic classes of the grid (DESIGN.md): empty, plasticine, gripper, operating plane.
+/// Semantic classes of the grid (`clayform_geom::class`): empty, plasticine, gripper, operating plane.
 pub const CLASSES: usize = 4;
 
 /// One 3D scale of the network.
@@ -155,7 +155,7 @@ impl OccNetConfig {
                 scales: scales([32, 16], (vec![1], vec![0])),
                 full: 8,
                 points: 4,
-                grid: [100, 100, 40],
+                grid: clayform_geom::OCCUPANCY_DIMS,
                 window: Window::TABLETOP,
             },
             "gpu" => OccNetConfig {
@@ -167,7 +167,7 @@ impl OccNetConfig {
                 scales: scales([64, 32], (vec![1, 2], vec![0])),
                 full: 16,
                 points: 8,
-                grid: [100, 100, 40],
+                grid: clayform_geom::OCCUPANCY_DIMS,
                 window: Window::TABLETOP,
             },
             other => {

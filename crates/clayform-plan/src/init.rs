@@ -212,7 +212,7 @@ pub fn shape_based_candidates(
 /// the rim's top has to go up onto the upper layer from every side).
 ///
 /// The paper's slabs along x and y only ever line up at 0° or 90° there, and a pinch across
-/// the same strip twice moves little the second time (docs/RESULTS.md, "Two-layer stamp"):
+/// the same strip twice moves little the second time (docs/HISTORY.md, "Two-layer stamp"):
 /// the sequence that builds a stamp turns a little each grip. So the axes are `4m` lines
 /// through the centre (11.25° apart for m = 4), each scored by the points outside the goal
 /// within half a step of it on either side; the costliest gives the grip as in Fig. 6 (the

@@ -7,19 +7,8 @@ use rayon::prelude::*;
 use crate::render::Finger;
 use crate::surface::Surface;
 
-/// Voxel classes (DESIGN.md): 0 empty, 1 plasticine, 2 gripper, 3 operating plane.
-pub mod class {
-    /// Nothing.
-    pub const EMPTY: u8 = 0;
-    /// Inside the plasticine's surface.
-    pub const PLASTICINE: u8 = 1;
-    /// Inside a finger.
-    pub const GRIPPER: u8 = 2;
-    /// The operating plane's layer.
-    pub const PLANE: u8 = 3;
-    /// Not scored in training.
-    pub const IGNORE: u8 = 255;
-}
+/// Voxel classes: defined once, in `clayform-geom`.
+pub use clayform_geom::class;
 
 /// Voxelises a state: a voxel is gripper when its centre is inside a finger, else plasticine
 /// when its centre is inside the surface the renderer draws, else plane when it is the layer

@@ -1,4 +1,4 @@
-//! The world the closed loop acts on (DESIGN.md, `clayform-robot`): a [`Robot`] that executes
+//! The world the closed loop acts on: a [`Robot`] that executes
 //! grips and reports the finger poses it went through, and [`Cameras`] that capture synchronised
 //! RGB(-D) frames with their calibration. Two backends implement both: [`sim::SimWorld`] (the
 //! simulator and its rendered cameras) and [`ros::RosRig`] (a real robot and cameras over ROS 1).
@@ -81,7 +81,7 @@ pub struct Executed {
 /// A robot with a parallel two-finger gripper.
 pub trait Robot {
     /// Executes grip number `index` (0-based) and returns when it is done: fingers open over
-    /// `(x, y, z)` rotated by `rz`, close to `l`, open, lift (DESIGN.md "Actions").
+    /// `(x, y, z)` rotated by `rz`, close to `l`, open, lift (docs/ARCHITECTURE.md, "Frames, units, conventions").
     fn execute(&mut self, grip: &Grip, index: usize) -> Result<Executed>;
 
     /// Opens the gripper. The closed loop sends it last, however the run ends.

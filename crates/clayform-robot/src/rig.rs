@@ -89,7 +89,7 @@ fn default_sync() -> f64 {
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Rig {
-    /// The tf frame the world frame of DESIGN.md is (z up, origin at the plane's centre).
+    /// The tf frame that is clayform's world frame (z up, origin at the plane's centre).
     #[serde(default = "default_world")]
     pub world_frame: String,
     /// Seconds to wait for a camera's fresh frame or for tf.

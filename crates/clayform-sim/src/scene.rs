@@ -470,6 +470,13 @@ impl Scene {
         (lo, hi)
     }
 
+    /// The paper's DCD α (`paper`, for its 0.25 m wide object) at this scene's object size,
+    /// its footprint's side: α multiplies a squared length, so it scales by (0.25 / side)².
+    pub fn scaled_dcd_alpha(&self, paper: f64) -> f64 {
+        let w = self.object.shape.area().sqrt();
+        paper * (0.25 / w).powi(2)
+    }
+
     /// World z of the operating plane as the grid sees it (top of the floor band).
     pub fn floor_z(&self) -> f64 {
         self.grid.origin[2] + self.grid.boundary as f64 * self.grid.dx

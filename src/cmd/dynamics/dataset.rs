@@ -5,104 +5,45 @@ use std::collections::{BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use clayform_data::EpisodeRecord;
 use clayform_data::layout::*;
-use clayform_data::manifest::{read_json, sha256_hex};
 use clayform_dynamics::file::DatasetUse;
 use clayform_dynamics::sequence::{before_first, step_frames};
 use clayform_dynamics::states::{ADVECT_NEIGHBOURS, advect, correspond, finger_nodes};
 use clayform_dynamics::{DynamicsConfig, GripSequence, StateMethod, Voxels};
 use clayform_geom::io::npy::{read_array_shaped, read_points, write_points_f32};
-use clayform_geom::{Camera, GridSpec, Point, farthest_points};
+use clayform_geom::{GridSpec, Point, farthest_points};
 use clayform_occgt::OccGtConfig;
 use rayon::prelude::*;
 
-use super::super::occgt::{Job, load_manifest, scene_text, state_of};
-use super::super::training::split;
+use super::super::occgt::{scene_text, state_of};
 use crate::progress;
+use clayform_nn::training::split;
 
-/// A dataset opened for the dynamics: what every frame's states need.
+/// A dataset opened for the dynamics: the dataset, and the scene's occupancy pipeline
+/// settings and simulator scene that its states and the model need.
 pub(super) struct Dataset {
-    pub(super) dir: PathBuf,
-    pub(super) episodes: Vec<usize>,
-    pub(super) records: HashMap<usize, EpisodeRecord>,
-    pub(super) cameras: Vec<Camera>,
-    pub(super) upper: Vec<usize>,
+    pub(super) data: clayform_data::Dataset,
     pub(super) cfg: OccGtConfig,
     pub(super) scene: clayform_sim::Scene,
-    /// sha256 of dataset.json: which dataset a model was trained on.
-    pub(super) sha256: String,
+}
+
+impl std::ops::Deref for Dataset {
+    type Target = clayform_data::Dataset;
+
+    fn deref(&self) -> &clayform_data::Dataset {
+        &self.data
+    }
 }
 
 pub(super) fn open(dir: &Path) -> anyhow::Result<Dataset> {
-    let manifest = load_manifest(dir)?;
-    let (text, scene_path) = scene_text(dir, &None)?;
+    let data = clayform_data::Dataset::open(dir)?;
+    let (text, scene_path) = scene_text(&data, &None)?;
     let cfg = OccGtConfig::from_toml(&text, &scene_path)?;
     let scene = clayform_sim::Scene::from_toml(&text, &scene_path)?;
-    let cameras: Vec<Camera> = manifest.cameras.iter().map(|c| c.camera()).collect();
-    let upper = (0..cameras.len())
-        .filter(|&c| cameras[c].centre().z > 0.0)
-        .collect();
-    let mut episodes = Vec::new();
-    let mut records = HashMap::new();
-    for ep in &manifest.episodes {
-        let e = parse_episode_name(&ep.name)
-            .with_context(|| format!("{}: episode `{}`", dir.display(), ep.name))?;
-        let record: EpisodeRecord = read_json(&dir.join(&ep.name).join(EPISODE_JSON))?;
-        episodes.push(e);
-        records.insert(e, record);
-    }
-    episodes.sort_unstable();
-    let ds_json = dir.join(DATASET_JSON);
-    let sha256 =
-        sha256_hex(&std::fs::read(&ds_json).with_context(|| format!("{}", ds_json.display()))?);
-    Ok(Dataset {
-        dir: dir.to_path_buf(),
-        episodes,
-        records,
-        cameras,
-        upper,
-        cfg,
-        scene,
-        sha256,
-    })
+    Ok(Dataset { data, cfg, scene })
 }
 
 impl Dataset {
-    pub(super) fn frame_dir(&self, e: usize, f: usize) -> PathBuf {
-        self.dir.join(episode_name(e)).join(frame_dir(f))
-    }
-
-    pub(super) fn job(&self, e: usize, f: usize) -> anyhow::Result<Job> {
-        let record = &self.records[&e];
-        let ff = record
-            .frames
-            .iter()
-            .find(|x| x.frame == f)
-            .with_context(|| format!("{}: no frame {f}", episode_name(e)))?;
-        Ok(Job {
-            episode: episode_name(e),
-            frame: f,
-            fingers: record.fingers(ff),
-            swept: record.latest_sweep(f),
-            phase: ff.phase.clone(),
-        })
-    }
-
-    /// One frame's class grid (`occ_gt.npy`).
-    pub(super) fn classes(&self, e: usize, f: usize) -> anyhow::Result<Vec<u8>> {
-        let path = self.frame_dir(e, f).join(OCC_GT);
-        if !path.is_file() {
-            anyhow::bail!(
-                "{}: missing (run `clayform occgt {} --every 5` first)",
-                path.display(),
-                self.dir.display()
-            );
-        }
-        let dims = GridSpec::occupancy().dims.map(Some);
-        Ok(read_array_shaped::<u8>(&path, &dims)?.data)
-    }
-
     /// One frame's `k`-point state by `method` (`Occupancy`: from the frame's `classes`); the
     /// point-cloud methods' (seconds a frame) are cached next to the frame's images as
     /// `state_METHOD.npy`.
@@ -114,12 +55,12 @@ impl Dataset {
         k: usize,
         classes: Option<&[u8]>,
     ) -> anyhow::Result<Vec<Point>> {
-        let job = self.job(e, f)?;
+        let job = self.frame(e, f)?;
         let name = method.name();
-        if method == StateMethod::Occupancy {
+        if method == StateMethod::OccGt {
             let classes = classes.expect("the occupancy is read for occupancy states");
             return clayform_occgt::state::occupancy_state(&GridSpec::occupancy(), classes, k)
-                .with_context(|| format!("{} frame {f}", job.episode));
+                .with_context(|| format!("{} frame {f}", job.name));
         }
         let cache = self.frame_dir(e, f).join(format!("state_{name}.npy"));
         if cache.is_file()
@@ -128,10 +69,10 @@ impl Dataset {
         {
             return Ok(p);
         }
-        let raw = state_of(name, &self.dir, &job, &self.cameras, &self.upper, &self.cfg)?;
+        let raw = state_of(method, &self.data, &job, &self.upper, &self.cfg)?;
         let points = if method == StateMethod::Crop {
             clayform_occgt::state::crop_state(&raw, k)
-                .with_context(|| format!("{} frame {f}", job.episode))?
+                .with_context(|| format!("{} frame {f}", job.name))?
         } else {
             raw
         };
@@ -159,7 +100,7 @@ impl Dataset {
         per: usize,
         reach: f64,
     ) -> anyhow::Result<Vec<Point>> {
-        Ok(finger_nodes(&self.job(e, f)?.fingers, per, reach))
+        Ok(finger_nodes(&self.frame(e, f)?.fingers, per, reach))
     }
 }
 
@@ -196,7 +137,7 @@ pub(super) fn sequences(
 ) -> anyhow::Result<Vec<GripSequence>> {
     let mut plan = Vec::new();
     for &e in episodes {
-        for (g, grip) in ds.records[&e].grips.iter().enumerate() {
+        for (g, grip) in ds.record(e)?.grips.iter().enumerate() {
             let frames = step_frames(grip.frames[0], grip.frames[1], config.stride)
                 .with_context(|| format!("{} grip {g}", episode_name(e)))?;
             plan.push((e, g, frames));
@@ -228,8 +169,8 @@ pub(super) fn sequences(
         .map(|&(e, f)| -> anyhow::Result<_> {
             let own = observed.contains(&(e, f));
             // One read of occ_gt.npy serves both the state and the CNN's input.
-            let classes = ((own && method == StateMethod::Occupancy) || voxels)
-                .then(|| ds.classes(e, f))
+            let classes = ((own && method == StateMethod::OccGt) || voxels)
+                .then(|| ds.grid(e, f, OCC_GT))
                 .transpose()?;
             let state = own
                 .then(|| ds.state(e, f, method, config.points, classes.as_deref()))
@@ -239,7 +180,7 @@ pub(super) fn sequences(
                 _ => None,
             };
             let particles = (material || truth)
-                .then(|| read_points(&ds.frame_dir(e, f).join(PARTICLES)))
+                .then(|| ds.particles(e, f))
                 .transpose()?;
             let t = match (&particles, truth) {
                 (Some(p), true) => Some(farthest_points(p, config.points)?),

@@ -7,26 +7,20 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::time::Instant;
 
-use burn::optim::AdamConfig;
 use clayform_data::layout::*;
-use clayform_dynamics::file::{self, DatasetUse, TrainingRecord};
+use clayform_dynamics::file::{self, DatasetUse, DynamicsTraining, TrainingRecord};
 use clayform_dynamics::states::{ADVECT_NEIGHBOURS, advect};
 use clayform_dynamics::train::{
-    Evaluation, TrainOptions, epoch_samples, evaluate, evaluate_predictions, evaluate_static,
-    train_step,
+    Evaluation, adam, evaluate, evaluate_predictions, evaluate_static, fit, resume,
 };
 use clayform_dynamics::{Dynamics, DynamicsConfig, GripSequence, StateMethod, Variant};
 use clayform_geom::io::npy::read_points;
 use clayform_geom::metrics::DcdParams;
 use clayform_geom::{GridSpec, Point};
+use clayform_nn::training::{command_line, loss_png_path};
 use rayon::prelude::*;
 
-use super::occgt::scaled_alpha;
-use super::training::{
-    checkpoint_path, command_line, loss_png_path, optimizer_state, resumed_optimizer,
-    write_loss_png,
-};
-use crate::args::{DeviceChoice, EvalDynamicsArgs, TrainDynamicsArgs};
+use crate::args::{self, DeviceChoice, EvalDynamicsArgs, Schedule, TrainDynamicsArgs};
 use crate::preview::{Panel, write_panels};
 use crate::progress;
 use dataset::{Dataset, Targets, TrainingSet, open, open_training_sets, sequences};
@@ -37,27 +31,27 @@ struct Preset {
     epochs: usize,
     learning_rate: f64,
     horizon: usize,
-    schedule: &'static str,
+    schedule: Schedule,
     gnn_warmup: usize,
 }
 
-fn preset(name: &str) -> Preset {
+fn preset(name: args::Preset) -> Preset {
     match name {
         // The paper's: RoboCraft's width and 24 epochs (Sec. V-B) — its epochs pass over every
         // step of every grip, eight five-frame steps a grip here, and an epoch here is one
         // step of each grip, so 24 of the paper's are 192 of these (24 would end on the
         // plateau the cpu preset's note below describes).
-        "gpu" => Preset {
+        args::Preset::Gpu => Preset {
             width: 150,
             epochs: 192,
             learning_rate: 1e-3,
             horizon: 1,
-            schedule: "cosine",
+            schedule: Schedule::Cosine,
             gnn_warmup: 0,
         },
         // Two cores: a narrower network (the rollout step then fits the 5 ms budget). Both
         // train one step at a time: whole-grip unrolls (`--horizon 8`) cost eight times as
-        // much and scored no better (docs/RESULTS.md). An epoch is one sample of every
+        // much and scored no better (docs/HISTORY.md). An epoch is one sample of every
         // training grip, and the loss sits on a plateau for the first ~60 epochs: 30 epochs
         // at a constant rate (the earlier preset) and 80 down a cosine never left it; 150
         // did (no-cnn's loss −33 %, held-out whole-grip EMD 4.98 → 4.77 mm). The CNN is nine
@@ -65,60 +59,35 @@ fn preset(name: &str) -> Preset {
         // whole model take ≈ 65 min, so the propagation network first trains alone for 100
         // epochs (the CNN's features at zero) and the whole model the last 50, down the same
         // cosine: ≈ 25 min.
-        _ => Preset {
+        args::Preset::Cpu => Preset {
             width: 64,
             epochs: 150,
             learning_rate: 1e-3,
             horizon: 1,
-            schedule: "cosine",
+            schedule: Schedule::Cosine,
             gnn_warmup: 100,
         },
     }
 }
 
-/// The symmetry of sample `n` of `epoch`: a fixed function of the seed, so that a resumed run
-/// sees what an uninterrupted one would.
-fn symmetry(seed: u64, epoch: usize, n: usize) -> usize {
-    let mut h = seed ^ 0x51_7cc1_b727_220a;
-    for v in [epoch as u64, n as u64] {
-        h = (h ^ v).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-        h ^= h >> 29;
-    }
-    (h % 8) as usize
-}
-
 /// `clayform train dynamics`.
 pub fn train(args: TrainDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()> {
-    let variant = Variant::parse(&args.variant)?;
+    let variant = args.variant;
     let sets = open_training_sets(&args.data, args.holdout)?;
     let uses: Vec<DatasetUse> = sets.iter().map(TrainingSet::used).collect();
     let ds = &sets[0].ds;
     let (train_eps, held) = (&sets[0].train, &sets[0].held);
-    let p = preset(&args.preset);
+    let p = preset(args.preset);
     let epochs = args.epochs.unwrap_or(p.epochs);
     let dcd = DcdParams {
-        alpha: args.alpha.unwrap_or_else(|| scaled_alpha(&ds.scene, 20.0)),
+        alpha: args
+            .alpha
+            .unwrap_or_else(|| ds.scene.scaled_dcd_alpha(20.0)),
         lambda: args.lambda,
     };
     let device = super::device(device)?.autodiff();
-    let ckpt = checkpoint_path(&args.out);
-    let (mut model, mut optim, mut record) = if args.resume {
-        if !ckpt.is_file() {
-            anyhow::bail!("{}: no checkpoint to resume from", ckpt.display());
-        }
-        let l = file::load(&ckpt, Some(variant), &device)?;
-        if l.training.datasets().get(..uses.len()) != Some(&uses[..]) {
-            anyhow::bail!(
-                "{}: trained on other datasets or splits than --data {} --holdout {}",
-                ckpt.display(),
-                uses.iter()
-                    .map(|u| u.dataset.as_str())
-                    .collect::<Vec<_>>()
-                    .join(" --data "),
-                args.holdout
-            );
-        }
-        (l.model, resumed_optimizer(&ckpt, l.optimizer)?, l.training)
+    let (model, optim, mut record) = if args.resume {
+        resume(&args.out, variant, &uses, &device)?
     } else {
         device.seed(args.seed);
         // Fine-tuning keeps the model's configuration and what it had seen.
@@ -147,34 +116,36 @@ pub fn train(args: TrainDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()
             dataset: uses[0].dataset.clone(),
             dataset_sha256: uses[0].dataset_sha256.clone(),
             train_episodes: train_eps.clone(),
-            preset: args.preset.clone(),
             epochs,
             epochs_done: 0,
             learning_rate: args.learning_rate.unwrap_or(p.learning_rate),
-            horizon: args.horizon.unwrap_or(p.horizon),
-            dcd_alpha: dcd.alpha,
-            dcd_lambda: dcd.lambda,
             seed: args.seed,
             loss_history: Vec::new(),
             seconds: 0.0,
-            // A simulated dataset has the particles to follow the material by.
-            targets: if ds.frame_dir(train_eps[0], 0).join(PARTICLES).is_file() {
-                Targets::Material
-            } else {
-                Targets::Observed
-            }
-            .name()
-            .to_string(),
-            augment: true,
-            schedule: args.schedule.clone().unwrap_or_else(|| p.schedule.into()),
-            gnn_warmup: match (variant.uses_cnn(), &init) {
-                (false, _) => 0,
-                // A trained model's propagation network needs no warm-up.
-                (true, Some(_)) => args.gnn_warmup.unwrap_or(0),
-                (true, None) => args.gnn_warmup.unwrap_or(p.gnn_warmup),
-            },
             more_data,
             init: init.as_ref().map(|(f, _)| f.clone()),
+            model: DynamicsTraining {
+                preset: args.preset.name().to_string(),
+                horizon: args.horizon.unwrap_or(p.horizon),
+                dcd_alpha: dcd.alpha,
+                dcd_lambda: dcd.lambda,
+                // A simulated dataset has the particles to follow the material by.
+                targets: if ds.frame_dir(train_eps[0], 0).join(PARTICLES).is_file() {
+                    Targets::Material
+                } else {
+                    Targets::Observed
+                }
+                .name()
+                .to_string(),
+                augment: true,
+                schedule: args.schedule.unwrap_or(p.schedule).name().to_string(),
+                gnn_warmup: match (variant.uses_cnn(), &init) {
+                    (false, _) => 0,
+                    // A trained model's propagation network needs no warm-up.
+                    (true, Some(_)) => args.gnn_warmup.unwrap_or(0),
+                    (true, None) => args.gnn_warmup.unwrap_or(p.gnn_warmup),
+                },
+            },
         };
         let model = match init {
             Some((_, l)) => l.model,
@@ -186,20 +157,10 @@ pub fn train(args: TrainDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()
                 &device,
             ),
         };
-        (model, AdamConfig::new().init(), record)
+        (model, adam(), record)
     };
     record.epochs = epochs;
-    let opts = TrainOptions {
-        learning_rate: record.learning_rate,
-        horizon: record.horizon,
-        dcd: DcdParams {
-            alpha: record.dcd_alpha,
-            lambda: record.dcd_lambda,
-        },
-        seed: record.seed,
-        cnn: true,
-    };
-    let targets = match record.targets.as_str() {
+    let targets = match record.model.targets.as_str() {
         "material" => Targets::Material,
         _ => Targets::Observed,
     };
@@ -228,60 +189,21 @@ pub fn train(args: TrainDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()
         targets.name(),
         model.config.width,
         epochs,
-        record.gnn_warmup.min(epochs),
-        opts.dcd.alpha,
-        opts.dcd.lambda
+        record.model.gnn_warmup.min(epochs),
+        record.model.dcd_alpha,
+        record.model.dcd_lambda
     );
-    let spec = GridSpec::occupancy();
-    let t0 = Instant::now();
-    let base = record.seconds;
     let png = loss_png_path(&args.out);
-    for epoch in record.epochs_done..epochs {
-        let opts = TrainOptions {
-            learning_rate: record.learning_rate_at(epoch),
-            cnn: epoch >= record.gnn_warmup,
-            ..opts
-        };
-        let phase = if opts.cnn { "" } else { ", GNN warm-up" };
-        let samples = epoch_samples(&seqs, opts.horizon, opts.seed, epoch);
-        let pb = progress::bar(
-            samples.len() as u64,
-            &format!("epoch {}/{epochs}{phase}", epoch + 1),
-        );
-        let mut sum = 0.0;
-        for (n, &(i, j)) in samples.iter().enumerate() {
-            // Each sample under one of the square's eight symmetries (plasticine on a plane
-            // deforms the same under all of them): eight times the grips to learn from.
-            let image;
-            let seq = if record.augment {
-                image = seqs[i].symmetric(symmetry(opts.seed, epoch, n));
-                &image
-            } else {
-                &seqs[i]
-            };
-            let (m, l) = train_step(model, &mut optim, (seq, j), &opts, &spec, &device)?;
-            model = m;
-            sum += l;
-            pb.set_message(format!("loss {:.5}", sum / (n + 1) as f64));
-            pb.inc(1);
-        }
-        pb.finish_and_clear();
-        let mean = sum / samples.len().max(1) as f64;
-        record.loss_history.push(mean);
-        record.epochs_done = epoch + 1;
-        record.seconds = base + t0.elapsed().as_secs_f64();
-        let state = optimizer_state(&optim)?;
-        file::save(&ckpt, &model, &record, Some(&state))?;
-        write_loss_png(&png, &record.loss_history)?;
-        eprintln!(
-            "epoch {}/{epochs}{phase}: loss {mean:.5} ({:.0} s so far)",
-            epoch + 1,
-            record.seconds
-        );
-    }
-    // The checkpoint stays: `--resume --epochs N` trains a finished model further.
-    file::save(&args.out, &model, &record, None)?;
-    write_loss_png(&png, &record.loss_history)?;
+    fit(
+        model,
+        optim,
+        &mut record,
+        &seqs,
+        &GridSpec::occupancy(),
+        &args.out,
+        &device,
+        &mut progress::Epochs::new(5),
+    )?;
     eprintln!(
         "trained {variant}: {} epochs in {:.0} s, final loss {:.5}; wrote {} and {}",
         record.epochs_done,
@@ -335,7 +257,9 @@ pub fn eval(args: EvalDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()> 
         );
     }
     let dcd = DcdParams {
-        alpha: args.alpha.unwrap_or_else(|| scaled_alpha(&ds.scene, 500.0)),
+        alpha: args
+            .alpha
+            .unwrap_or_else(|| ds.scene.scaled_dcd_alpha(500.0)),
         lambda: args.lambda,
     };
     let spec = GridSpec::occupancy();
@@ -373,7 +297,7 @@ pub fn eval(args: EvalDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()> 
         if !references.iter().any(|(_, m, _, _)| *m == method) {
             let e = evaluate_static(&seqs, dcd)?;
             references.push((format!("static-{method}"), method, "no motion", e));
-            if v.state_method() == StateMethod::Occupancy {
+            if v.state_method() == StateMethod::OccGt {
                 let e = material_motion(&ds, &seqs, dcd)?;
                 let moved = "the particles' motion";
                 references.push((format!("material-{method}"), method, moved, e));

@@ -135,7 +135,14 @@ pub fn mesh(
         ));
     }
     let points = farthest_points(&dense, k)?;
-    Ok((Goal { points, height }, size))
+    Ok((
+        Goal {
+            points,
+            height,
+            solid: dense,
+        },
+        size,
+    ))
 }
 
 #[cfg(test)]

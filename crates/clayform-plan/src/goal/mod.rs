@@ -8,7 +8,9 @@ use clayform_geom::{Point, farthest_points};
 use crate::{PlanError, Result};
 
 mod mesh;
+pub mod sizing;
 pub use mesh::mesh;
+pub use sizing::{Dims, Object, Shape, SizedGoal, make};
 
 /// The embedded 5 × 7 glyphs: rows top to bottom, bit 4 the leftmost column.
 const GLYPHS: [(char, [u8; 7]); 36] = [
@@ -219,13 +221,16 @@ pub struct Placement {
     pub max_height: f64,
 }
 
-/// A goal: its points and the extrusion height that matched the volume.
+/// A goal: its points, the extrusion height that matched the volume, and the solid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Goal {
     /// `k` points, FPS of a dense lattice inside the shape.
     pub points: Vec<Point>,
     /// Extrusion height (m); for stamps the total height.
     pub height: f64,
+    /// The dense lattice inside the shape (spacing at most 1 mm), each point standing for an
+    /// equal share of the volume: what the goal's occupancy is made from.
+    pub solid: Vec<Point>,
 }
 
 /// Lattice spacing of the dense sample the goal points are drawn from (m).
@@ -287,7 +292,12 @@ pub fn extruded(sil: &Silhouette, place: Placement, volume: f64, k: usize) -> Re
     let area = n as f64 * cell * cell;
     let height = volume / area;
     check_height(height, place.max_height, volume)?;
-    layered(&[(sil, cell, 0.0, height)], place, k).map(|points| Goal { points, height })
+    let (points, solid) = layered(&[(sil, cell, 0.0, height)], place, k)?;
+    Ok(Goal {
+        points,
+        height,
+        solid,
+    })
 }
 
 fn check_height(height: f64, max: f64, volume: f64) -> Result<()> {
@@ -310,12 +320,12 @@ fn check_height(height: f64, max: f64, volume: f64) -> Result<()> {
 }
 
 /// Points of stacked extrusions `(silhouette, cell size, z from, z to)`, centred on the
-/// placement, FPS to `k`.
+/// placement, FPS to `k`, and the dense lattice they are drawn from.
 fn layered(
     layers: &[(&Silhouette, f64, f64, f64)],
     place: Placement,
     k: usize,
-) -> Result<Vec<Point>> {
+) -> Result<(Vec<Point>, Vec<Point>)> {
     let mut dense = Vec::new();
     for &(sil, cell, z0, z1) in layers {
         let (w, h) = (sil.width as f64 * cell, sil.height as f64 * cell);
@@ -348,7 +358,7 @@ fn layered(
             dense.len()
         )));
     }
-    Ok(farthest_points(&dense, k)?)
+    Ok((farthest_points(&dense, k)?, dense))
 }
 
 /// The paper's two-layer stamp: a square of side `place.size` from the plane to `h1`, and on
@@ -374,7 +384,7 @@ pub fn stamp(place: Placement, ratio: f64, volume: f64, k: usize) -> Result<Goal
     let h2 = volume / (a1 * ratio + a2);
     let h1 = ratio * h2;
     check_height(h1 + h2, place.max_height, volume)?;
-    let points = layered(
+    let (points, solid) = layered(
         &[
             (&full, place.size / 2.0, 0.0, h1),
             (&upper, place.size / 2.0, h1, h1 + h2),
@@ -385,6 +395,7 @@ pub fn stamp(place: Placement, ratio: f64, volume: f64, k: usize) -> Result<Goal
     Ok(Goal {
         points,
         height: h1 + h2,
+        solid,
     })
 }
 

@@ -10,7 +10,7 @@ use rand::Rng;
 /// The bounds the planner searches: the centre over the object's footprint, the finger tips
 /// at 5–40 % of its height (the range the model was trained on), the fingers from `min_gap`
 /// apart to 60 % of the open width.
-pub(super) fn bounds(scene: &Scene, state: &[Point], min_gap: f64) -> Bounds {
+pub fn bounds(scene: &Scene, state: &[Point], min_gap: f64) -> Bounds {
     let (lo, hi) = clayform_geom::math::bounds(state);
     let floor = scene.floor_z();
     let h = (hi[2] - floor).max(0.005);
@@ -45,8 +45,8 @@ pub(super) fn bounds(scene: &Scene, state: &[Point], min_gap: f64) -> Bounds {
 /// of it (squeezed harder, the tips higher by half a radius, squeezed softer, the tips
 /// lower). The slabs' lines are not offered there: they only line up at 0° and 90° on a
 /// centred goal, and the model cannot tell a pinch across a fresh strip of the rim from one
-/// across a strip already pinched (docs/RESULTS.md, "Two-layer stamp").
-pub(super) fn starts(
+/// across a strip already pinched (docs/HISTORY.md, "Two-layer stamp").
+pub fn starts(
     fingers: &clayform_sim::scene::Fingers,
     state: &[Point],
     goal: &[Point],
@@ -110,7 +110,7 @@ pub(super) fn starts(
 /// until the gripper can execute it: an off-centre grip across a long diagonal opens the
 /// fingers wider than the open width, and that can put a finger outside the workspace, which
 /// the model knows nothing about.
-pub(super) fn executable(
+pub fn executable(
     scene: &Scene,
     particles: &[Point],
     state: &[Point],

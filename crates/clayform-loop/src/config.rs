@@ -1,0 +1,108 @@
+//! What a run of the loop is asked to do: plain values, no command-line types.
+
+/// Which planner chooses the grips.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum Planner {
+    /// L-BFGS through the `ours` model from the shape-based starts (the paper's).
+    Ours,
+    /// RoboCraft's: sampling + CEM over the whole grip box, then a gradient refinement of the
+    /// best sample, through its own model.
+    Robocraft,
+    /// A reachable goal's own grips, executed as they were recorded (no model): the proof
+    /// that the benchmark's top score is reachable.
+    Replay,
+}
+
+impl Planner {
+    /// Its command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Planner::Ours => "ours",
+            Planner::Robocraft => "robocraft",
+            Planner::Replay => "replay",
+        }
+    }
+
+    /// The dynamics model it plans through (`replay` plans through none; its run still loads
+    /// `ours`' for the loop's observations).
+    pub fn variant(self) -> clayform_dynamics::Variant {
+        match self {
+            Planner::Ours | Planner::Replay => clayform_dynamics::Variant::Ours,
+            Planner::Robocraft => clayform_dynamics::Variant::Robocraft,
+        }
+    }
+}
+
+/// Where the `ours` planner's L-BFGS starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum Init {
+    /// The shape-based initialization (the paper's Fig. 6) and variations of it.
+    Shape,
+    /// Grips drawn uniformly from the search box (the paper's Fig. 12b ablation).
+    Random,
+}
+
+impl Init {
+    /// Its command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Init::Shape => "shape",
+            Init::Random => "random",
+        }
+    }
+}
+
+/// How a run of [`ShapeLoop`](crate::ShapeLoop) plans and when it stops.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoopConfig {
+    /// Most grips.
+    pub grips: usize,
+    /// Grips made even where the model expects them not to help; past them a grip is made only
+    /// if the best plan beats not gripping.
+    pub min_grips: usize,
+    /// The planner.
+    pub planner: Planner,
+    /// The `ours` planner's starts.
+    pub init: Init,
+    /// Seed of the random starts and RoboCraft's sampling.
+    pub seed: u64,
+    /// Seconds of planning per grip, all of it (the voxel features, every start).
+    pub plan_budget: f64,
+    /// Starts of the L-BFGS.
+    pub starts: usize,
+    /// L-BFGS iterations per start.
+    pub iterations: u64,
+    /// The narrowest gap the fingers close to (m): the scene's `[generate] min_gap`, the range
+    /// the model was trained on.
+    pub min_gap: f64,
+}
+
+impl LoopConfig {
+    /// `clayform shape`'s defaults for a scene whose grips close to `min_gap`.
+    pub fn new(min_gap: f64) -> LoopConfig {
+        LoopConfig {
+            grips: 8,
+            min_grips: 0,
+            planner: Planner::Ours,
+            init: Init::Shape,
+            seed: 0,
+            plan_budget: 1.0,
+            starts: 3,
+            iterations: 15,
+            min_gap,
+        }
+    }
+
+    /// Refuses values no run can use, naming the field.
+    pub fn check(&self) -> anyhow::Result<()> {
+        if self.plan_budget.is_nan() || self.plan_budget <= 0.0 {
+            anyhow::bail!("--plan-budget {}: must be > 0 seconds", self.plan_budget);
+        }
+        if !(self.min_gap.is_finite() && self.min_gap >= 0.0) {
+            anyhow::bail!("min_gap {}: must be ≥ 0 m", self.min_gap);
+        }
+        Ok(())
+    }
+}

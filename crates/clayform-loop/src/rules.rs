@@ -1,0 +1,78 @@
+//! The loop's rules: how noisy its observations are, and when a grip is made or the run stops.
+//!
+//! The loss the rules compare is the planner's own (the paper's 300-point EMD/DCD/CD to the
+//! goal) of the *observed* state, known only to the observation's noise.
+
+/// Observations of the object before the first grip that measure the observation's noise.
+pub const NOISE_VIEWS: usize = 5;
+
+/// The noise of the observed loss: the sample standard deviation (n − 1: a few observations of
+/// an unknown mean) of the losses of repeated observations of one object. Zero for fewer than
+/// two.
+pub fn observation_noise(losses: &[f64]) -> f64 {
+    if losses.len() < 2 {
+        return 0.0;
+    }
+    let n = losses.len() as f64;
+    let (_, population) = clayform_geom::math::mean_std(losses);
+    population * (n / (n - 1.0)).sqrt()
+}
+
+/// How far the observed loss must rise before a rise is the grip's and not the noise's: twice
+/// the noise of a difference of two observations (√2 × `noise`).
+pub fn tolerance(noise: f64) -> f64 {
+    2.0 * std::f64::consts::SQRT_2 * noise
+}
+
+/// Whether the last grip moved the observed state away from the goal: its loss `observed` rose
+/// past `tolerance` above the loss `before` it. The model's predictions do not hold there, and
+/// grips planned on them drift further, so the run stops (unless `--min-grips` still asks for
+/// grips).
+pub fn moved_away(before: f64, observed: f64, tolerance: f64) -> bool {
+    observed > before + tolerance
+}
+
+/// Whether a plan of predicted loss `planned` is worth making over not gripping (`rest`):
+/// a grip that the model expects to move the object away from the goal cannot be taken back,
+/// but `rest` is of the observed state, so a plan within `noise` of it is made (the
+/// initialization's judgement stands where the model cannot tell).
+pub fn helps(planned: f64, rest: f64, noise: f64) -> bool {
+    planned.is_finite() && planned < rest + noise
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_noise_is_the_sample_standard_deviation() {
+        // 1, 2, 3, 4, 5: mean 3, squared deviations sum to 10, 10 / 4 = 2.5.
+        let s = observation_noise(&[1.0, 2.0, 3.0, 4.0, 5.0]);
+        assert!((s - 2.5f64.sqrt()).abs() < 1e-12, "{s}");
+        assert_eq!(observation_noise(&[0.7; 5]), 0.0);
+        assert_eq!(observation_noise(&[0.7]), 0.0);
+        assert_eq!(observation_noise(&[]), 0.0);
+    }
+
+    #[test]
+    fn a_rise_within_the_tolerance_is_noise() {
+        let noise = 0.01;
+        let tol = tolerance(noise);
+        assert!((tol - 0.02 * 2f64.sqrt()).abs() < 1e-15);
+        assert!(!moved_away(1.0, 1.0 + 0.9 * tol, tol));
+        assert!(moved_away(1.0, 1.0 + 1.1 * tol, tol));
+        // Without noise (the oracle), any rise counts.
+        assert!(moved_away(1.0, 1.0 + 1e-12, tolerance(0.0)));
+        assert!(!moved_away(1.0, 1.0, tolerance(0.0)));
+    }
+
+    #[test]
+    fn a_plan_helps_within_the_noise_of_not_gripping() {
+        assert!(helps(0.9, 1.0, 0.0));
+        assert!(!helps(1.0, 1.0, 0.0));
+        assert!(helps(1.04, 1.0, 0.05));
+        assert!(!helps(1.06, 1.0, 0.05));
+        assert!(!helps(f64::NAN, 1.0, 0.05));
+        assert!(!helps(f64::INFINITY, 1.0, 0.05));
+    }
+}

@@ -1,0 +1,540 @@
+//! The loop itself: observe → plan → grip → re-observe.
+
+use std::time::Instant;
+
+use anyhow::Context;
+use burn::tensor::Device;
+use clayform_dynamics::Dynamics;
+use clayform_geom::metrics::{DcdParams, LossWeights, SetDistances, distances};
+use clayform_geom::{GridSpec, Point, StateMethod, farthest_points};
+use clayform_occgt::OccGtConfig;
+use clayform_plan::mpc::{
+    Bounds, Cem, GripParams, Plan, PlanOptions, Problem, Timing, cem, goal_loss, plan, refine,
+};
+use clayform_plan::trajectory::FingerModel;
+use clayform_robot::{Capture, Executed};
+use clayform_sim::{Grip, Scene};
+use rand::{Rng, SeedableRng};
+
+use crate::goal::particle_volume;
+use crate::observe::{Observation, Observer, World, top_camera};
+use crate::rules;
+use crate::scores::{ShapeScores, occupancy, shape_scores};
+use crate::search::{bounds, executable, starts};
+use crate::{Init, K, LoopConfig, LoopGoal, Planner};
+
+/// One grip of a run, as `metrics.json` lists it.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct GripRecord {
+    /// The executed grip `[x, y, z, rz, l]`.
+    pub grip: GripParams,
+    /// EMD to the goal after it (m).
+    pub emd: f64,
+    /// CD to the goal after it (m).
+    pub cd: f64,
+    /// DCD to the goal after it.
+    pub dcd: f64,
+    /// Seconds of planning.
+    pub plan_seconds: f64,
+    /// Seconds the robot (or simulator) took to execute it.
+    pub robot_seconds: f64,
+    /// The planner's loss of its plan.
+    pub predicted_loss: f64,
+    /// The planner's loss of not gripping.
+    pub rest_loss: f64,
+    /// Where the planning time went.
+    pub timing: Timing,
+    /// A stamp goal's layers after the grip, on the simulator's particles.
+    #[serde(skip_serializing_if = "serde_json::Value::is_null")]
+    pub stamp: serde_json::Value,
+    /// The sampling-free scores after the grip (where the goal's occupancy is known).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scores: Option<ShapeScores>,
+}
+
+/// What the planner saw at one point of a run: before a grip, or at the end.
+#[derive(Clone, Debug)]
+pub struct Snapshot {
+    /// The top camera's image.
+    pub top: clayform_geom::io::png::RgbImage,
+    /// The state the planner saw (before a grip) or the run is scored on (at the end).
+    pub state: Vec<Point>,
+}
+
+/// What a run did.
+#[derive(Clone, Debug)]
+pub struct LoopResult {
+    /// One record a grip made.
+    pub records: Vec<GripRecord>,
+    /// What the robot reported of each grip, with the grip.
+    pub executed: Vec<(Grip, Executed)>,
+    /// Before every grip, and at the end.
+    pub snapshots: Vec<Snapshot>,
+    /// The observation's noise in the planner's loss (standard deviation).
+    pub noise: f64,
+    /// The scores before the first grip.
+    pub initial: SetDistances,
+    /// The scores after the last grip (the initial ones if none was made).
+    pub last: SetDistances,
+    /// The sampling-free scores before the first grip (where the goal's occupancy is known).
+    pub initial_scores: Option<ShapeScores>,
+    /// The same after the last grip.
+    pub last_scores: Option<ShapeScores>,
+    /// The state they are of: the simulator's particles (FPS), or the observed state.
+    pub final_state: Vec<Point>,
+    /// Why the run ended.
+    pub stop_reason: String,
+    /// Seconds the run took.
+    pub seconds: f64,
+}
+
+/// Where a grip of a run is, for progress reports.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// Observing the object before grip `n` (0-based).
+    Observing(usize),
+    /// Planning grip `n`.
+    Planning(usize),
+    /// Executing grip `n`.
+    Executing(usize),
+    /// Grip `n` is done.
+    Done(usize),
+}
+
+/// The closed loop: a goal, the model the planner plans through, and how it plans.
+pub struct ShapeLoop<'a> {
+    /// How it plans and when it stops.
+    pub config: LoopConfig,
+    /// The scene: the fingers, the grip schedule, the floor.
+    pub scene: &'a Scene,
+    /// The goal.
+    pub goal: &'a LoopGoal,
+    /// The planner's model (`config.planner`'s variant), its weights without gradients.
+    pub model: &'a Dynamics,
+    /// The device it runs on (an autodiff one: the grip is optimised through it).
+    pub device: &'a Device,
+    /// The occupancy pipeline's settings: a real rig's run is scored on its state.
+    pub occgt: &'a OccGtConfig,
+    /// DCD of the scores (the paper's α = 500 scaled to the object).
+    pub eval_dcd: DcdParams,
+    /// DCD of the planner's loss (the paper's α = 20 scaled to the object).
+    pub plan_dcd: DcdParams,
+}
+
+impl<'a> ShapeLoop<'a> {
+    /// The loop toward `goal` on `scene`'s object, planning through `model` on `device` (an
+    /// autodiff device), scored and planned with the paper's DCD (α = 500, λ = 0.5 and
+    /// α = 20, λ = 0.1) scaled to the object's size.
+    pub fn new(
+        config: LoopConfig,
+        scene: &'a Scene,
+        goal: &'a LoopGoal,
+        model: &'a Dynamics,
+        device: &'a Device,
+        occgt: &'a OccGtConfig,
+    ) -> ShapeLoop<'a> {
+        ShapeLoop {
+            config,
+            scene,
+            goal,
+            model,
+            device,
+            occgt,
+            eval_dcd: DcdParams {
+                alpha: scene.scaled_dcd_alpha(500.0),
+                lambda: 0.5,
+            },
+            plan_dcd: DcdParams {
+                alpha: scene.scaled_dcd_alpha(20.0),
+                lambda: 0.1,
+            },
+        }
+    }
+
+    /// A stamp goal's layers on the simulator's particles now (null for another goal: the
+    /// particles are not copied for it).
+    fn stamp_layers(&self, world: &impl World) -> serde_json::Value {
+        match &self.goal.stamp {
+            Some(_) => world.particles().map_or(serde_json::Value::Null, |p| {
+                self.goal.layers(&p, self.scene)
+            }),
+            None => serde_json::Value::Null,
+        }
+    }
+
+    /// The fingers' nodes of a grip at the model's steps.
+    fn fingers(&self) -> FingerModel {
+        FingerModel::new(
+            self.scene.fingers.radius,
+            self.scene.fingers.length,
+            self.scene.grip.closing_frames,
+            self.scene.grip.opening_frames,
+            &self.model.config,
+        )
+    }
+
+    /// The points a run is scored on: the simulator's particles (FPS) where there is one, else
+    /// the object as the RGB-D pipeline sees it in `capture` — and then, when the planner sees
+    /// the object the same way, that observation too, so that the next plan does not run the
+    /// pipeline on the same capture again.
+    ///
+    /// The sampling-free scores against the goal's occupancy come from the same truth: the
+    /// particles' occupancy, or the pipeline's.
+    fn scored(
+        &self,
+        world: &impl World,
+        observer: &dyn Observer,
+        capture: &Capture,
+    ) -> anyhow::Result<(Vec<Point>, Option<Observation>, Option<ShapeScores>)> {
+        let goal = self.goal.occupancy.as_deref();
+        let spec = GridSpec::occupancy();
+        match world.particles() {
+            Some(p) => {
+                let scores = match (goal, world.simulator()) {
+                    (Some(g), Some(w)) => {
+                        let cell = w.renderer().config().surface_cell;
+                        let o = occupancy(&p, particle_volume(self.scene), cell);
+                        Some(shape_scores(&o, g, &spec))
+                    }
+                    _ => None,
+                };
+                Ok((farthest_points(&p, K)?, None, scores))
+            }
+            None => {
+                let reuse = observer.method() == StateMethod::OccGt;
+                let voxels = reuse && self.uses_cnn();
+                let occ = crate::observe::OccGt {
+                    cfg: self.occgt.clone(),
+                };
+                let obs = occ.observe(capture, None, voxels)?;
+                let scores = match (goal, &obs.occupancy) {
+                    (Some(g), Some(o)) => Some(shape_scores(o, g, &spec)),
+                    _ => None,
+                };
+                Ok((obs.state.clone(), reuse.then_some(obs), scores))
+            }
+        }
+    }
+
+    /// Whether the planner's observations need the CNN's voxels.
+    fn uses_cnn(&self) -> bool {
+        self.config.planner != Planner::Replay && self.model.config.variant.uses_cnn()
+    }
+
+    /// What the planner sees of the object in `capture` (with the CNN's voxels where the model
+    /// has one).
+    fn observe(
+        &self,
+        world: &impl World,
+        observer: &dyn Observer,
+        capture: &Capture,
+    ) -> anyhow::Result<Observation> {
+        observer.observe(capture, world.simulator(), self.uses_cnn())
+    }
+
+    /// The noise of the observed state in the planner's loss over [`rules::NOISE_VIEWS`]
+    /// observations of the object before the first grip (each capture draws fresh camera
+    /// noise; the first observation is kept in `seen` for the first plan). Zero for an
+    /// observer without noise.
+    fn observation_noise(
+        &self,
+        world: &mut impl World,
+        observer: &dyn Observer,
+        capture: &Capture,
+        seen: &mut Option<Observation>,
+    ) -> anyhow::Result<f64> {
+        // Replay makes its grips whatever the observations say.
+        if !observer.noisy() || self.config.planner == Planner::Replay {
+            return Ok(0.0);
+        }
+        let first = match seen.take() {
+            Some(o) => o,
+            None => self.observe(world, observer, capture)?,
+        };
+        let loss = |o: &Observation| {
+            goal_loss(
+                &o.state,
+                &self.goal.points,
+                self.plan_dcd,
+                LossWeights::PAPER,
+                self.device,
+            )
+        };
+        let mut losses = vec![loss(&first)?];
+        for _ in 1..rules::NOISE_VIEWS {
+            let again = world
+                .capture()
+                .context("observing the object again (the observation's noise)")?;
+            losses.push(loss(&self.observe(world, observer, &again)?)?);
+        }
+        *seen = Some(first);
+        Ok(rules::observation_noise(&losses))
+    }
+
+    /// Runs the loop on `world`, the planner seeing the object through `observer`:
+    /// observe → plan → grip → re-observe until the grips are spent or a grip no longer helps.
+    /// `progress` hears where each grip is. The gripper is left open however the run ends.
+    pub fn run<W: World>(
+        &self,
+        world: &mut W,
+        observer: &dyn Observer,
+        progress: &mut dyn FnMut(Phase),
+    ) -> anyhow::Result<LoopResult> {
+        self.config.check()?;
+        let result = self.run_inner(world, observer, progress);
+        let opened = world.open();
+        match (result, opened) {
+            (Ok(r), Ok(())) => Ok(r),
+            (Ok(_), Err(e)) => Err(e).context("opening the gripper at the end"),
+            (Err(e), Ok(())) => Err(e),
+            (Err(e), Err(o)) => {
+                anyhow::bail!("{e:#}; opening the gripper afterwards failed too: {o}")
+            }
+        }
+    }
+
+    fn run_inner<W: World>(
+        &self,
+        world: &mut W,
+        observer: &dyn Observer,
+        progress: &mut dyn FnMut(Phase),
+    ) -> anyhow::Result<LoopResult> {
+        let cfg = &self.config;
+        let (scene, goal, model, device) =
+            (self.scene, &self.goal.points[..], self.model, self.device);
+        let fingers = self.fingers();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed);
+        let replay = match (cfg.planner, &self.goal.grips) {
+            (Planner::Replay, Some(g)) => Some(g.clone()),
+            (Planner::Replay, None) => anyhow::bail!(
+                "--planner replay: the goal `{}` has no grips of its own (make one with `clayform goal --from-grips` or `--random-grips`)",
+                self.goal.name
+            ),
+            _ => None,
+        };
+        let grips = replay.as_ref().map_or(cfg.grips, Vec::len);
+        let mut capture = world.capture().context("observing the object")?;
+        let (mut state, mut seen, initial_scores) = self.scored(world, observer, &capture)?;
+        let mut last_scores = initial_scores;
+        let noise = self.observation_noise(world, observer, &capture, &mut seen)?;
+        let tolerance = rules::tolerance(noise);
+        let initial = distances(&state, goal, self.eval_dcd)?;
+        let mut last = initial;
+        let mut records: Vec<GripRecord> = Vec::new();
+        let mut snapshots: Vec<Snapshot> = Vec::new();
+        let mut executed = Vec::new();
+        let mut stop_reason = format!("{grips} grips done");
+        let t_run = Instant::now();
+        for k in 0..grips {
+            progress(Phase::Observing(k));
+            let obs = match seen.take() {
+                Some(o) => o,
+                None => self.observe(world, observer, &capture)?,
+            };
+            snapshots.push(Snapshot {
+                top: obs.top.clone(),
+                state: obs.state.clone(),
+            });
+            if let Some(g) = &replay {
+                progress(Phase::Executing(k));
+                let grip = g[k];
+                let done = world
+                    .execute(&grip, k)
+                    .with_context(|| format!("executing grip {}", k + 1))?;
+                capture = world
+                    .capture()
+                    .with_context(|| format!("observing the object after grip {}", k + 1))?;
+                let scores;
+                (state, seen, scores) = self.scored(world, observer, &capture)?;
+                let d = distances(&state, goal, self.eval_dcd)?;
+                last = d;
+                last_scores = scores;
+                records.push(GripRecord {
+                    grip: grip.to_array(),
+                    emd: d.emd.unwrap_or(f64::NAN),
+                    cd: d.cd,
+                    dcd: d.dcd,
+                    plan_seconds: 0.0,
+                    robot_seconds: done.seconds,
+                    predicted_loss: f64::NAN,
+                    rest_loss: f64::NAN,
+                    timing: Timing::default(),
+                    stamp: self.stamp_layers(world),
+                    scores,
+                });
+                executed.push((grip, done));
+                progress(Phase::Done(k));
+                continue;
+            }
+            progress(Phase::Planning(k));
+            let t0 = Instant::now();
+            let features = match &obs.voxels {
+                Some(v) => model.voxel_features(v, &obs.state, &GridSpec::occupancy(), device)?,
+                None => None,
+            };
+            let b = bounds(scene, &obs.state, cfg.min_gap);
+            let start_width = |p: &GripParams| {
+                Grip {
+                    x: p[0],
+                    y: p[1],
+                    z: p[2],
+                    rz: p[3],
+                    l: p[4],
+                }
+                .start_width(scene, &obs.state)
+            };
+            let problem = Problem {
+                model,
+                state: &obs.state,
+                features,
+                goal,
+                fingers,
+                start_width: &start_width,
+                bounds: b,
+                dcd: self.plan_dcd,
+                weights: LossWeights::PAPER,
+                device,
+            };
+            // The planners reuse the loss (their objective's scale and what a grip must beat).
+            let observed = problem.rest_loss()?;
+            if let Some(before) = records.last().map(|r| r.rest_loss)
+                && rules::moved_away(before, observed, tolerance)
+                && k >= cfg.min_grips
+            {
+                stop_reason = format!(
+                    "grip {k} moved the observed state away from the goal (loss {before:.5} → {observed:.5}, noise {noise:.5})"
+                );
+                break;
+            }
+            let planned = match cfg.planner {
+                Planner::Robocraft => robocraft_plan(&problem, observed, &b, cfg, t0, &mut rng)?,
+                Planner::Ours | Planner::Replay => {
+                    let s = starts(
+                        &scene.fingers,
+                        &obs.state,
+                        goal,
+                        &b,
+                        cfg.starts,
+                        cfg.init == Init::Random,
+                        &mut rng,
+                    )?;
+                    plan(
+                        &problem,
+                        observed,
+                        &s,
+                        PlanOptions {
+                            iterations: cfg.iterations,
+                            // The budget covers the whole plan: the voxel features and the
+                            // starts already took some of it.
+                            budget: (cfg.plan_budget - t0.elapsed().as_secs_f64()).max(0.0),
+                        },
+                    )?
+                }
+            };
+            let plan_seconds = t0.elapsed().as_secs_f64();
+            if !rules::helps(planned.loss, planned.rest_loss, noise) && k >= cfg.min_grips {
+                stop_reason = format!(
+                    "grip {}: the best plan ({:.5}) does not improve on not gripping ({:.5})",
+                    k + 1,
+                    planned.loss,
+                    planned.rest_loss
+                );
+                break;
+            }
+            progress(Phase::Executing(k));
+            // The start width is the simulator's (from its particles) or, on a real rig, the
+            // planner's estimate from the observed state.
+            let width_points = world.particles().unwrap_or_else(|| obs.state.clone());
+            let grip = executable(scene, &width_points, &obs.state, b.clamp(planned.grip), k)?;
+            let done = world
+                .execute(&grip, k)
+                .with_context(|| format!("executing grip {}", k + 1))?;
+            capture = world
+                .capture()
+                .with_context(|| format!("observing the object after grip {}", k + 1))?;
+            let scores;
+            (state, seen, scores) = self.scored(world, observer, &capture)?;
+            let d = distances(&state, goal, self.eval_dcd)?;
+            last = d;
+            last_scores = scores;
+            records.push(GripRecord {
+                grip: grip.to_array(),
+                emd: d.emd.unwrap_or(f64::NAN),
+                cd: d.cd,
+                dcd: d.dcd,
+                plan_seconds,
+                robot_seconds: done.seconds,
+                predicted_loss: planned.loss,
+                rest_loss: planned.rest_loss,
+                timing: planned.timing,
+                stamp: self.stamp_layers(world),
+                scores,
+            });
+            executed.push((grip, done));
+            progress(Phase::Done(k));
+        }
+        snapshots.push(Snapshot {
+            top: top_camera(&capture)?.rgb.clone(),
+            state: state.clone(),
+        });
+        Ok(LoopResult {
+            records,
+            executed,
+            snapshots,
+            noise,
+            initial,
+            last,
+            initial_scores,
+            last_scores,
+            final_state: state,
+            stop_reason,
+            seconds: t_run.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+/// RoboCraft's planner: sampling and CEM over the whole box, then a gradient refinement of the
+/// best sample, in the same budget.
+fn robocraft_plan(
+    problem: &Problem<'_>,
+    rest_loss: f64,
+    b: &Bounds,
+    cfg: &LoopConfig,
+    t0: Instant,
+    rng: &mut impl Rng,
+) -> anyhow::Result<Plan> {
+    let mut timing = Timing::default();
+    let end = t0 + std::time::Duration::from_secs_f64(cfg.plan_budget);
+    let mean = [
+        0.5 * (b.lo[0] + b.hi[0]),
+        0.5 * (b.lo[1] + b.hi[1]),
+        0.5 * (b.lo[2] + b.hi[2]),
+        std::f64::consts::FRAC_PI_2,
+        0.5 * (b.lo[4] + b.hi[4]),
+    ];
+    let spread = [
+        0.35 * (b.hi[0] - b.lo[0]),
+        0.35 * (b.hi[1] - b.lo[1]),
+        0.35 * (b.hi[2] - b.lo[2]),
+        1.0,
+        0.35 * (b.hi[4] - b.lo[4]),
+    ];
+    let search = Cem {
+        mean,
+        spread,
+        samples: 16,
+        elite: 4,
+        rounds: 2,
+    };
+    let (best, _) = cem(problem, search, end, rng, &mut timing)?;
+    let r = refine(problem, &best, rest_loss, cfg.iterations, end)?;
+    timing.add(&r.timing);
+    timing.close(t0);
+    Ok(Plan {
+        grip: r.grip,
+        loss: r.loss,
+        rest_loss,
+        starts: 1,
+        timing,
+    })
+}
