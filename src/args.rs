@@ -620,8 +620,10 @@ pub struct ShapeArgs {
     /// robocraft).
     #[arg(long, value_enum)]
     pub state: Option<StateMethod>,
-    /// ours (L-BFGS through the `ours` model from the shape-based start) or robocraft
-    /// (RoboCraft's sampling + CEM + gradient refinement through its model).
+    /// ours (L-BFGS through the `ours` model from the shape-based start), robocraft
+    /// (RoboCraft's sampling + CEM + gradient refinement through its model), and the
+    /// benchmark's references: replay (a reachable goal's own grips) and sim (the simulator as
+    /// the model, on a copy of the true state; scored by the occupancy IoU; simulation only).
     #[arg(long, value_enum, default_value_t = Planner::Ours)]
     pub planner: Planner,
     /// Starts of `ours`: shape (the shape-based initialization) or random.

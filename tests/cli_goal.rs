@@ -251,3 +251,69 @@ fn bad_grip_lists_are_refused_in_one_line_and_write_nothing() {
     ]));
     assert!(e.contains("has no grips of its own"), "{e}");
 }
+
+/// `bench shape` on a two-goal suite: the reachable goal is made and replayed to a score of 1,
+/// the letter is left out of a replay, the summary lists what ran; a rerun skips the finished
+/// run; a suite naming an unknown goal is refused before anything is written.
+#[test]
+fn the_benchmark_replays_its_reachable_goals_to_one() {
+    let dir = tmp("cli-goal", "bench");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let suite = dir.join("suite.toml");
+    std::fs::write(
+        &suite,
+        "[[goal]]\nname = \"X\"\ngoal = \"X\"\ngrips = 1\n\n[[goal]]\nname = \"one\"\nfrom_grips = \"0.005,0,0.08,0.3,0.035\"\n",
+    )
+    .unwrap();
+    let out = dir.join("replay");
+    let args = [
+        "bench",
+        "shape",
+        "--suite",
+        s(&suite),
+        "--planner",
+        "replay",
+        "--state",
+        "oracle",
+        "--out",
+        s(&out),
+    ];
+    let means = ok(&run(&args));
+    assert_eq!(means["gap_closed"], 1.0, "{means}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let goals = summary["goals"].as_array().unwrap();
+    assert_eq!(goals.len(), 1, "{summary}");
+    assert_eq!(goals[0]["name"], "one");
+    assert_eq!(goals[0]["final_iou_2mm"], 1.0);
+    assert!(out.join("summary.html").is_file());
+    assert!(out.join("goals/one.occ.npy").is_file());
+    let again = run(&args);
+    assert!(String::from_utf8_lossy(&again.stderr).contains("already scored, skipped"));
+    assert_eq!(common::ok(&again)["gap_closed"], 1.0);
+
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[[goal]]\nname = \"q\"\ngoal = \"?\"\n").unwrap();
+    let nowhere = dir.join("nowhere");
+    let e = one_line_error(&run(&[
+        "bench",
+        "shape",
+        "--suite",
+        s(&bad),
+        "--out",
+        s(&nowhere),
+    ]));
+    assert!(e.contains("bad.toml") && e.contains("goal `q`"), "{e}");
+    assert!(!nowhere.exists());
+    std::fs::write(&bad, "[[goal]]\nname = \"q\"\ngoal = \"X\"\nseed = 2\n").unwrap();
+    let e = one_line_error(&run(&[
+        "bench",
+        "shape",
+        "--suite",
+        s(&bad),
+        "--out",
+        s(&nowhere),
+    ]));
+    assert!(e.contains("bad.toml") && e.contains("seed applies"), "{e}");
+}

@@ -144,7 +144,7 @@ fn bad_input_is_refused_in_one_line() {
     );
     refused(
         &["--goal", "X", "--planner", "cem"],
-        "invalid value 'cem' for '--planner <PLANNER>' [possible values: ours, robocraft]",
+        "invalid value 'cem' for '--planner <PLANNER>' [possible values: ours, robocraft, replay, sim]",
     );
     refused(
         &["--goal", "X", "--models", "no/such/dir"],

@@ -12,6 +12,10 @@ pub enum Planner {
     /// A reachable goal's own grips, executed as they were recorded (no model): the proof
     /// that the benchmark's top score is reachable.
     Replay,
+    /// MPC with the simulator itself as the model, on a copy of the true state: the
+    /// shape-based starts, then a cross-entropy search, each candidate scored by the occupancy
+    /// IoU after it (simulation only; `--plan-budget` up to a minute).
+    Sim,
 }
 
 impl Planner {
@@ -21,14 +25,15 @@ impl Planner {
             Planner::Ours => "ours",
             Planner::Robocraft => "robocraft",
             Planner::Replay => "replay",
+            Planner::Sim => "sim",
         }
     }
 
-    /// The dynamics model it plans through (`replay` plans through none; its run still loads
-    /// `ours`' for the loop's observations).
+    /// The dynamics model it plans through (`replay` and `sim` plan through none; their runs
+    /// still load `ours`' for the loop's observations).
     pub fn variant(self) -> clayform_dynamics::Variant {
         match self {
-            Planner::Ours | Planner::Replay => clayform_dynamics::Variant::Ours,
+            Planner::Ours | Planner::Replay | Planner::Sim => clayform_dynamics::Variant::Ours,
             Planner::Robocraft => clayform_dynamics::Variant::Robocraft,
         }
     }

@@ -26,6 +26,7 @@ pub mod rules;
 mod run;
 pub mod scores;
 pub mod search;
+pub mod sim_plan;
 
 pub use config::{Init, LoopConfig, Planner};
 pub use goal::{LoopGoal, StampLayout};

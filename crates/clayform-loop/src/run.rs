@@ -218,7 +218,7 @@ impl<'a> ShapeLoop<'a> {
 
     /// Whether the planner's observations need the CNN's voxels.
     fn uses_cnn(&self) -> bool {
-        self.config.planner != Planner::Replay && self.model.config.variant.uses_cnn()
+        self.config.planner == Planner::Ours && self.model.config.variant.uses_cnn()
     }
 
     /// What the planner sees of the object in `capture` (with the CNN's voxels where the model
@@ -243,8 +243,8 @@ impl<'a> ShapeLoop<'a> {
         capture: &Capture,
         seen: &mut Option<Observation>,
     ) -> anyhow::Result<f64> {
-        // Replay makes its grips whatever the observations say.
-        if !observer.noisy() || self.config.planner == Planner::Replay {
+        // Replay and the sim planner see the truth, whatever the observations say.
+        if !observer.noisy() || matches!(self.config.planner, Planner::Replay | Planner::Sim) {
             return Ok(0.0);
         }
         let first = match seen.take() {
@@ -335,9 +335,45 @@ impl<'a> ShapeLoop<'a> {
                 top: obs.top.clone(),
                 state: obs.state.clone(),
             });
-            if let Some(g) = &replay {
+            // Replay and the simulator planner choose the grip without the model.
+            let direct = match (&replay, cfg.planner) {
+                (Some(g), _) => Some((g[k], f64::NAN, f64::NAN, 0.0, Timing::default())),
+                (None, Planner::Sim) => {
+                    progress(Phase::Planning(k));
+                    let t0 = Instant::now();
+                    let (Some(w), Some(occ)) = (world.simulator(), self.goal.occupancy.as_deref())
+                    else {
+                        anyhow::bail!(
+                            "--planner sim needs the simulator (--robot sim) and a goal whose occupancy is known"
+                        );
+                    };
+                    let p = crate::sim_plan::plan(
+                        w,
+                        scene,
+                        goal,
+                        occ,
+                        cfg.min_gap,
+                        cfg.starts,
+                        cfg.plan_budget,
+                        k,
+                        &mut rng,
+                    )?;
+                    if !p.improves && k >= cfg.min_grips {
+                        stop_reason = format!(
+                            "grip {}: no grip the sim planner tried raises the occupancy IoU ({:.4}, not gripping {:.4})",
+                            k + 1,
+                            1.0 - p.loss,
+                            1.0 - p.rest_loss
+                        );
+                        break;
+                    }
+                    let seconds = t0.elapsed().as_secs_f64();
+                    Some((p.grip, p.loss, p.rest_loss, seconds, p.timing))
+                }
+                _ => None,
+            };
+            if let Some((grip, predicted_loss, rest_loss, plan_seconds, timing)) = direct {
                 progress(Phase::Executing(k));
-                let grip = g[k];
                 let done = world
                     .execute(&grip, k)
                     .with_context(|| format!("executing grip {}", k + 1))?;
@@ -354,11 +390,11 @@ impl<'a> ShapeLoop<'a> {
                     emd: d.emd.unwrap_or(f64::NAN),
                     cd: d.cd,
                     dcd: d.dcd,
-                    plan_seconds: 0.0,
+                    plan_seconds,
                     robot_seconds: done.seconds,
-                    predicted_loss: f64::NAN,
-                    rest_loss: f64::NAN,
-                    timing: Timing::default(),
+                    predicted_loss,
+                    rest_loss,
+                    timing,
                     stamp: self.stamp_layers(world),
                     scores,
                 });
@@ -408,7 +444,7 @@ impl<'a> ShapeLoop<'a> {
             }
             let planned = match cfg.planner {
                 Planner::Robocraft => robocraft_plan(&problem, observed, &b, cfg, t0, &mut rng)?,
-                Planner::Ours | Planner::Replay => {
+                Planner::Ours | Planner::Replay | Planner::Sim => {
                     let s = starts(
                         &scene.fingers,
                         &obs.state,

@@ -52,8 +52,8 @@ pub struct ShapeScores {
     pub iou_4mm: f64,
     /// Intersection over union of the top views (columns holding any plasticine).
     pub silhouette_iou: f64,
-    /// Mean absolute difference of the heightmaps (each column's top above the grid's floor,
-    /// 0 where empty) over the columns either holds material in (mm).
+    /// Mean absolute difference of the heightmaps (each column's top above the plane, 0 where
+    /// empty) over the columns either holds material in (mm).
     pub height_mae_mm: f64,
 }
 
@@ -91,16 +91,18 @@ fn pooled(mask: &[u8], dims: [usize; 3]) -> (Vec<u8>, [usize; 3]) {
     (out, d)
 }
 
-/// Each column's top: the number of voxels from the floor to its highest set voxel (0 where
+/// Each column's top above the plane z = 0 (m): the top face of its highest set voxel (0 where
 /// empty).
-fn heights(mask: &[u8], dims: [usize; 3]) -> Vec<usize> {
-    let [nx, ny, nz] = dims;
+fn heights(mask: &[u8], spec: &GridSpec) -> Vec<f64> {
+    let [nx, ny, nz] = spec.dims;
     (0..nx * ny)
         .map(|col| {
             (0..nz)
                 .rev()
                 .find(|&k| mask[col * nz + k] != 0)
-                .map_or(0, |k| k + 1)
+                .map_or(0.0, |k| {
+                    (spec.origin.z + (k + 1) as f64 * spec.voxel).max(0.0)
+                })
         })
         .collect()
 }
@@ -119,12 +121,12 @@ pub fn shape_scores(state: &[u8], goal: &[u8], spec: &GridSpec) -> ShapeScores {
     );
     let (s4, _) = pooled(state, spec.dims);
     let (g4, _) = pooled(goal, spec.dims);
-    let (hs, hg) = (heights(state, spec.dims), heights(goal, spec.dims));
-    let top = |h: &[usize]| h.iter().map(|&v| u8::from(v > 0)).collect::<Vec<u8>>();
+    let (hs, hg) = (heights(state, spec), heights(goal, spec));
+    let top = |h: &[f64]| h.iter().map(|&v| u8::from(v > 0.0)).collect::<Vec<u8>>();
     let (mut sum, mut n) = (0.0, 0usize);
     for (&a, &b) in hs.iter().zip(&hg) {
-        if a > 0 || b > 0 {
-            sum += (a as f64 - b as f64).abs() * spec.voxel * 1e3;
+        if a > 0.0 || b > 0.0 {
+            sum += (a - b).abs() * 1e3;
             n += 1;
         }
     }
@@ -178,7 +180,7 @@ mod tests {
         let b = cuboid([70, 90], [30, 60], [5, 15]);
         let d = shape_scores(&a, &b, &spec);
         assert_eq!((d.iou_2mm, d.iou_4mm, d.silhouette_iou), (0.0, 0.0, 0.0));
-        // Every column of either holds 10 voxels against none: 20 mm.
+        // Every column of either holds 20 mm against none.
         assert!((d.height_mae_mm - 20.0).abs() < 1e-9, "{d:?}");
     }
 
@@ -226,9 +228,10 @@ mod tests {
 
     #[test]
     fn the_gap_closed_is_a_share_of_what_was_left() {
-        assert_eq!(gap_closed(0.5, 1.0), Some(1.0));
-        assert_eq!(gap_closed(0.5, 0.75), Some(0.5));
-        assert_eq!(gap_closed(0.6, 0.5), Some(-0.25));
+        let near = |a: Option<f64>, b: f64| a.is_some_and(|a| (a - b).abs() < 1e-12);
+        assert!(near(gap_closed(0.5, 1.0), 1.0));
+        assert!(near(gap_closed(0.5, 0.75), 0.5));
+        assert!(near(gap_closed(0.6, 0.5), -0.25));
         assert_eq!(gap_closed(1.0, 1.0), None);
     }
 }

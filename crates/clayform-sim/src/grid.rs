@@ -19,6 +19,7 @@ pub const B3: usize = B * B * B;
 pub type Node = [Real; 4];
 
 /// Grid storage: the layout and the nodes.
+#[derive(Clone)]
 pub struct Grid {
     /// Sizes and index maps.
     pub layout: Layout,

@@ -27,7 +27,9 @@ struct Fingers {
     rz: f64,
 }
 
-/// An elasto-plastic object on the plane and a two-finger gripper.
+/// An elasto-plastic object on the plane and a two-finger gripper. A clone continues exactly
+/// as the original would (what the `sim` planner plans on).
+#[derive(Clone)]
 pub struct Simulator {
     scene: Scene,
     solver: Solver,

@@ -63,6 +63,7 @@ pub struct Counters {
 pub const STAGES: [&str; 5] = ["bin", "p2g", "grid_update", "g2p", "clear"];
 
 /// The MPM state and scratch buffers.
+#[derive(Clone)]
 pub struct Solver {
     /// Derived constants.
     pub params: Params,

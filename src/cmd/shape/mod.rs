@@ -28,11 +28,13 @@ mod report;
 use report::{write_report, write_state_panels};
 
 /// The state method `--state` names, or the planner's own: the occupancy pipeline's for
-/// `ours`, RoboCraft's crop for `robocraft`.
+/// `ours` and `replay`, RoboCraft's crop for `robocraft`, the particles for `sim`.
 fn state_method(state: Option<StateMethod>, planner: Planner) -> StateMethod {
     state.unwrap_or(match planner {
         Planner::Ours | Planner::Replay => StateMethod::OccGt,
         Planner::Robocraft => StateMethod::Crop,
+        // It plans on the truth; what it observes is for the report only.
+        Planner::Sim => StateMethod::Oracle,
     })
 }
 
