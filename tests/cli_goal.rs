@@ -294,26 +294,18 @@ fn the_benchmark_replays_its_reachable_goals_to_one() {
     assert_eq!(common::ok(&again)["gap_closed"], 1.0);
 
     let bad = dir.join("bad.toml");
-    std::fs::write(&bad, "[[goal]]\nname = \"q\"\ngoal = \"?\"\n").unwrap();
     let nowhere = dir.join("nowhere");
-    let e = one_line_error(&run(&[
-        "bench",
-        "shape",
-        "--suite",
-        s(&bad),
-        "--out",
-        s(&nowhere),
-    ]));
-    assert!(e.contains("bad.toml") && e.contains("goal `q`"), "{e}");
-    assert!(!nowhere.exists());
-    std::fs::write(&bad, "[[goal]]\nname = \"q\"\ngoal = \"X\"\nseed = 2\n").unwrap();
-    let e = one_line_error(&run(&[
-        "bench",
-        "shape",
-        "--suite",
-        s(&bad),
-        "--out",
-        s(&nowhere),
-    ]));
-    assert!(e.contains("bad.toml") && e.contains("seed applies"), "{e}");
+    for (suite, want) in [
+        ("[[goal]]\nname = \"q\"\ngoal = \"?\"\n", "goal `q`"),
+        (
+            "[[goal]]\nname = \"q\"\ngoal = \"X\"\nseed = 2\n",
+            "seed applies",
+        ),
+    ] {
+        std::fs::write(&bad, suite).unwrap();
+        let args = ["bench", "shape", "--suite", s(&bad), "--out", s(&nowhere)];
+        let e = one_line_error(&run(&args));
+        assert!(e.contains("bad.toml") && e.contains(want), "{e}");
+        assert!(!nowhere.exists());
+    }
 }

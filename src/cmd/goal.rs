@@ -3,8 +3,8 @@
 use anyhow::Context;
 use std::path::Path;
 
-use clayform_geom::OCCUPANCY_DIMS;
 use clayform_geom::io::npy::{write_array, write_points_f32};
+use clayform_geom::{OCCUPANCY_DIMS, Point};
 use clayform_loop::goal::object;
 use clayform_loop::goal::{GoalRecord, Reached, parse_grips, sidecars, solid_occupancy};
 use clayform_plan::goal::{Dims, Shape, SizedGoal, make};
@@ -19,6 +19,16 @@ fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
         (Ok(a), Ok(b)) => a == b,
         _ => false,
     }
+}
+
+/// The goal from above and from the side, over the box `lo`–`hi`.
+fn write_preview(path: &Path, points: &[Point], lo: [f64; 3], hi: [f64; 3]) -> anyhow::Result<()> {
+    let panel = |axes| Panel {
+        points,
+        axes,
+        color: [40, 90, 220],
+    };
+    write_panels(path, &[vec![panel((0, 1)), panel((0, 2))]], lo, hi, 320)
 }
 
 /// Writes `path` through a temporary file beside it (nothing half-written looks complete).
@@ -89,23 +99,11 @@ pub fn run(args: GoalArgs) -> anyhow::Result<()> {
     // The points last: a goal .npy with its sidecars beside it is complete.
     write_atomic(&args.out, |p| Ok(write_points_f32(p, &goal.points)?))?;
     let h = size / 2.0 + 0.005;
-    write_panels(
+    write_preview(
         &preview,
-        &[vec![
-            Panel {
-                points: &goal.points,
-                axes: (0, 1),
-                color: [40, 90, 220],
-            },
-            Panel {
-                points: &goal.points,
-                axes: (0, 2),
-                color: [40, 90, 220],
-            },
-        ]],
+        &goal.points,
         [centre[0] - h, centre[1] - h, -0.005],
         [centre[0] + h, centre[1] + h, 2.0 * h - 0.005],
-        320,
     )?;
     eprintln!(
         "goal {name}: {} points, {:.0} mm across, {:.1} mm tall, {:.1} cm³ (the {} object's); wrote {} (and {}, {}, {})",
@@ -212,23 +210,11 @@ fn reachable(
     let record = write_reachable(&args.out, &name, &reached, seed, scene)?;
     let (particles_path, occ_path, record_path) = sidecars(&args.out);
     let preview = args.out.with_extension("png");
-    write_panels(
+    write_preview(
         &preview,
-        &[vec![
-            Panel {
-                points: &reached.particles,
-                axes: (0, 1),
-                color: [40, 90, 220],
-            },
-            Panel {
-                points: &reached.particles,
-                axes: (0, 2),
-                color: [40, 90, 220],
-            },
-        ]],
+        &reached.particles,
         [-0.06, -0.06, -0.005],
         [0.06, 0.06, 0.07],
-        320,
     )?;
     let voxels = reached.occupancy.iter().filter(|&&v| v != 0).count();
     eprintln!(

@@ -2,7 +2,6 @@
 //! checkpoints, resume, the loss curve) and the evaluation of Tables II–III.
 
 use std::path::Path;
-use std::time::Instant;
 
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
@@ -10,8 +9,7 @@ use clayform_geom::metrics::{DcdParams, distances};
 use clayform_geom::{GridSpec, Point};
 use clayform_nn::losses::{point_losses, to_points};
 use clayform_nn::training::{
-    DatasetUse, Progress, checkpoint_path, loss_png_path, optimizer_state, resumed_optimizer,
-    write_loss_png,
+    DatasetUse, Progress, checkpoint_path, optimizer_state, resumed_optimizer, run_epochs,
 };
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -205,8 +203,8 @@ pub fn adam() -> ModuleOptimizer {
 /// checkpoint stays: `--resume --epochs N` trains a finished model further).
 #[allow(clippy::too_many_arguments)]
 pub fn fit(
-    mut model: Dynamics,
-    mut optim: ModuleOptimizer,
+    model: Dynamics,
+    optim: ModuleOptimizer,
     record: &mut TrainingRecord,
     seqs: &[GripSequence],
     spec: &GridSpec,
@@ -224,15 +222,15 @@ pub fn fit(
         seed: record.seed,
         cnn: true,
     };
-    let ckpt = checkpoint_path(out);
-    let png = loss_png_path(out);
-    let t0 = Instant::now();
-    let base = record.seconds;
-    let epochs = record.epochs;
-    for epoch in record.epochs_done..epochs {
+    let (epochs, warmup, augment) = (record.epochs, record.model.gnn_warmup, record.model.augment);
+    let rates: Vec<f64> = (0..epochs).map(|e| learning_rate_at(record, e)).collect();
+    let epoch = |(mut model, mut optim): (Dynamics, ModuleOptimizer),
+                 epoch: usize,
+                 progress: &mut dyn Progress|
+     -> Result<((Dynamics, ModuleOptimizer), f64)> {
         let opts = TrainOptions {
-            learning_rate: learning_rate_at(record, epoch),
-            cnn: epoch >= record.model.gnn_warmup,
+            learning_rate: rates[epoch],
+            cnn: epoch >= warmup,
             ..opts
         };
         let samples = epoch_samples(seqs, opts.horizon, opts.seed, epoch);
@@ -243,7 +241,7 @@ pub fn fit(
             // Each sample under one of the square's eight symmetries (plasticine on a plane
             // deforms the same under all of them): eight times the grips to learn from.
             let image;
-            let seq = if record.model.augment {
+            let seq = if augment {
                 image = seqs[i].symmetric(symmetry(opts.seed, epoch, n));
                 &image
             } else {
@@ -254,17 +252,17 @@ pub fn fit(
             sum += l;
             progress.sample(sum / (n + 1) as f64);
         }
-        let mean = sum / samples.len().max(1) as f64;
-        record.loss_history.push(mean);
-        record.epochs_done = epoch + 1;
-        record.seconds = base + t0.elapsed().as_secs_f64();
-        let state = optimizer_state(&optim)?;
-        file::save(&ckpt, &model, record, Some(&state))?;
-        write_loss_png(&png, &record.loss_history)?;
-        progress.epoch_end(epoch, epochs, mean, record.seconds);
-    }
-    file::save(out, &model, record, None)?;
-    write_loss_png(&png, &record.loss_history)?;
+        Ok(((model, optim), sum / samples.len().max(1) as f64))
+    };
+    let save = |path: &Path,
+                (model, optim): &(Dynamics, ModuleOptimizer),
+                record: &TrainingRecord,
+                checkpoint: bool|
+     -> Result<()> {
+        let state = checkpoint.then(|| optimizer_state(optim)).transpose()?;
+        file::save(path, model, record, state.as_deref())
+    };
+    let (model, _) = run_epochs((model, optim), record, out, progress, epoch, save)?;
     Ok(model)
 }
 

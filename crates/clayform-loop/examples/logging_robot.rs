@@ -1,9 +1,8 @@
 //! The closed loop with a robot of your own: `LoggingRobot` prints every command it is sent and
-//! delegates to the simulator (a real driver would talk to its arm instead). Run from the
-//! repository root:
+//! delegates to the simulator (a real driver would talk to its arm instead). Run:
 //!
 //! ```sh
-//! cargo run --release -p clayform-loop --example logging_robot
+//! cargo build --release --workspace --examples && target/release/examples/logging_robot
 //! ```
 use std::path::Path;
 

@@ -372,116 +372,103 @@ impl<'a> ShapeLoop<'a> {
                 }
                 _ => None,
             };
-            if let Some((grip, predicted_loss, rest_loss, plan_seconds, timing)) = direct {
-                progress(Phase::Executing(k));
-                let done = world
-                    .execute(&grip, k)
-                    .with_context(|| format!("executing grip {}", k + 1))?;
-                capture = world
-                    .capture()
-                    .with_context(|| format!("observing the object after grip {}", k + 1))?;
-                let scores;
-                (state, seen, scores) = self.scored(world, observer, &capture)?;
-                let d = distances(&state, goal, self.eval_dcd)?;
-                last = d;
-                last_scores = scores;
-                records.push(GripRecord {
-                    grip: grip.to_array(),
-                    emd: d.emd.unwrap_or(f64::NAN),
-                    cd: d.cd,
-                    dcd: d.dcd,
-                    plan_seconds,
-                    robot_seconds: done.seconds,
-                    predicted_loss,
-                    rest_loss,
-                    timing,
-                    stamp: self.stamp_layers(world),
-                    scores,
-                });
-                executed.push((grip, done));
-                progress(Phase::Done(k));
-                continue;
-            }
-            progress(Phase::Planning(k));
-            let t0 = Instant::now();
-            let features = match &obs.voxels {
-                Some(v) => model.voxel_features(v, &obs.state, &GridSpec::occupancy(), device)?,
-                None => None,
-            };
-            let b = bounds(scene, &obs.state, cfg.min_gap);
-            let start_width = |p: &GripParams| {
-                Grip {
-                    x: p[0],
-                    y: p[1],
-                    z: p[2],
-                    rz: p[3],
-                    l: p[4],
-                }
-                .start_width(scene, &obs.state)
-            };
-            let problem = Problem {
-                model,
-                state: &obs.state,
-                features,
-                goal,
-                fingers,
-                start_width: &start_width,
-                bounds: b,
-                dcd: self.plan_dcd,
-                weights: LossWeights::PAPER,
-                device,
-            };
-            // The planners reuse the loss (their objective's scale and what a grip must beat).
-            let observed = problem.rest_loss()?;
-            if let Some(before) = records.last().map(|r| r.rest_loss)
-                && rules::moved_away(before, observed, tolerance)
-                && k >= cfg.min_grips
-            {
-                stop_reason = format!(
-                    "grip {k} moved the observed state away from the goal (loss {before:.5} → {observed:.5}, noise {noise:.5})"
-                );
-                break;
-            }
-            let planned = match cfg.planner {
-                Planner::Robocraft => robocraft_plan(&problem, observed, &b, cfg, t0, &mut rng)?,
-                Planner::Ours | Planner::Replay | Planner::Sim => {
-                    let s = starts(
-                        &scene.fingers,
-                        &obs.state,
+            let (grip, predicted_loss, rest_loss, plan_seconds, timing) = match direct {
+                Some(d) => d,
+                None => {
+                    progress(Phase::Planning(k));
+                    let t0 = Instant::now();
+                    let features = match &obs.voxels {
+                        Some(v) => {
+                            model.voxel_features(v, &obs.state, &GridSpec::occupancy(), device)?
+                        }
+                        None => None,
+                    };
+                    let b = bounds(scene, &obs.state, cfg.min_gap);
+                    let start_width = |p: &GripParams| {
+                        Grip {
+                            x: p[0],
+                            y: p[1],
+                            z: p[2],
+                            rz: p[3],
+                            l: p[4],
+                        }
+                        .start_width(scene, &obs.state)
+                    };
+                    let problem = Problem {
+                        model,
+                        state: &obs.state,
+                        features,
                         goal,
-                        &b,
-                        cfg.starts,
-                        cfg.init == Init::Random,
-                        &mut rng,
-                    )?;
-                    plan(
-                        &problem,
-                        observed,
-                        &s,
-                        PlanOptions {
-                            iterations: cfg.iterations,
-                            // The budget covers the whole plan: the voxel features and the
-                            // starts already took some of it.
-                            budget: (cfg.plan_budget - t0.elapsed().as_secs_f64()).max(0.0),
-                        },
-                    )?
+                        fingers,
+                        start_width: &start_width,
+                        bounds: b,
+                        dcd: self.plan_dcd,
+                        weights: LossWeights::PAPER,
+                        device,
+                    };
+                    // The planners reuse the loss (their objective's scale and what a grip must beat).
+                    let observed = problem.rest_loss()?;
+                    if let Some(before) = records.last().map(|r| r.rest_loss)
+                        && rules::moved_away(before, observed, tolerance)
+                        && k >= cfg.min_grips
+                    {
+                        stop_reason = format!(
+                            "grip {k} moved the observed state away from the goal (loss {before:.5} → {observed:.5}, noise {noise:.5})"
+                        );
+                        break;
+                    }
+                    let planned = match cfg.planner {
+                        Planner::Robocraft => {
+                            robocraft_plan(&problem, observed, &b, cfg, t0, &mut rng)?
+                        }
+                        Planner::Ours | Planner::Replay | Planner::Sim => {
+                            let s = starts(
+                                &scene.fingers,
+                                &obs.state,
+                                goal,
+                                &b,
+                                cfg.starts,
+                                cfg.init == Init::Random,
+                                &mut rng,
+                            )?;
+                            plan(
+                                &problem,
+                                observed,
+                                &s,
+                                PlanOptions {
+                                    iterations: cfg.iterations,
+                                    // The budget covers the whole plan: the voxel features and the
+                                    // starts already took some of it.
+                                    budget: (cfg.plan_budget - t0.elapsed().as_secs_f64()).max(0.0),
+                                },
+                            )?
+                        }
+                    };
+                    let plan_seconds = t0.elapsed().as_secs_f64();
+                    if !rules::helps(planned.loss, planned.rest_loss, noise) && k >= cfg.min_grips {
+                        stop_reason = format!(
+                            "grip {}: the best plan ({:.5}) does not improve on not gripping ({:.5})",
+                            k + 1,
+                            planned.loss,
+                            planned.rest_loss
+                        );
+                        break;
+                    }
+                    // The start width is the simulator's (from its particles) or, on a real
+                    // rig, the planner's estimate from the observed state.
+                    let width_points = world.particles().unwrap_or_else(|| obs.state.clone());
+                    let grip =
+                        executable(scene, &width_points, &obs.state, b.clamp(planned.grip), k)?;
+                    (
+                        grip,
+                        planned.loss,
+                        planned.rest_loss,
+                        plan_seconds,
+                        planned.timing,
+                    )
                 }
             };
-            let plan_seconds = t0.elapsed().as_secs_f64();
-            if !rules::helps(planned.loss, planned.rest_loss, noise) && k >= cfg.min_grips {
-                stop_reason = format!(
-                    "grip {}: the best plan ({:.5}) does not improve on not gripping ({:.5})",
-                    k + 1,
-                    planned.loss,
-                    planned.rest_loss
-                );
-                break;
-            }
             progress(Phase::Executing(k));
-            // The start width is the simulator's (from its particles) or, on a real rig, the
-            // planner's estimate from the observed state.
-            let width_points = world.particles().unwrap_or_else(|| obs.state.clone());
-            let grip = executable(scene, &width_points, &obs.state, b.clamp(planned.grip), k)?;
             let done = world
                 .execute(&grip, k)
                 .with_context(|| format!("executing grip {}", k + 1))?;
@@ -500,9 +487,9 @@ impl<'a> ShapeLoop<'a> {
                 dcd: d.dcd,
                 plan_seconds,
                 robot_seconds: done.seconds,
-                predicted_loss: planned.loss,
-                rest_loss: planned.rest_loss,
-                timing: planned.timing,
+                predicted_loss,
+                rest_loss,
+                timing,
                 stamp: self.stamp_layers(world),
                 scores,
             });

@@ -131,6 +131,42 @@ impl Progress for Quiet {
     fn epoch_end(&mut self, _: usize, _: usize, _: f64, _: f64) {}
 }
 
+/// Runs the epochs `record.epochs_done .. record.epochs` of a trainer. `epoch(state, e,
+/// progress)` trains epoch `e` (starting `progress`'s epoch) and returns the state (the model
+/// and its optimizer) and the epoch's mean loss; after each epoch the record takes the loss,
+/// the epochs done and the time, `save(path, state, record, true)` writes the checkpoint
+/// `out.ckpt` and the loss curve `out.loss.png` is drawn; at the end `save(out, state, record,
+/// false)` writes the model file.
+pub fn run_epochs<S, M, E>(
+    mut state: S,
+    record: &mut TrainingRecord<M>,
+    out: &Path,
+    progress: &mut dyn Progress,
+    mut epoch: impl FnMut(S, usize, &mut dyn Progress) -> std::result::Result<(S, f64), E>,
+    mut save: impl FnMut(&Path, &S, &TrainingRecord<M>, bool) -> std::result::Result<(), E>,
+) -> std::result::Result<S, E>
+where
+    E: From<NnError>,
+{
+    let ckpt = checkpoint_path(out);
+    let png = loss_png_path(out);
+    let t0 = std::time::Instant::now();
+    let base = record.seconds;
+    for e in record.epochs_done..record.epochs {
+        let (next, mean) = epoch(state, e, progress)?;
+        state = next;
+        record.loss_history.push(mean);
+        record.epochs_done = e + 1;
+        record.seconds = base + t0.elapsed().as_secs_f64();
+        save(&ckpt, &state, record, true)?;
+        write_loss_png(&png, &record.loss_history)?;
+        progress.epoch_end(e, record.epochs, mean, record.seconds);
+    }
+    save(out, &state, record, false)?;
+    write_loss_png(&png, &record.loss_history)?;
+    Ok(state)
+}
+
 /// Training episodes and held-out ones: the last `holdout` share.
 pub fn split(episodes: &[usize], holdout: f64) -> Result<(Vec<usize>, Vec<usize>)> {
     if !(0.0..1.0).contains(&holdout) {

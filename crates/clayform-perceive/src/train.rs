@@ -2,13 +2,11 @@
 //! a dataset's frames (epochs, shuffling, jitter, checkpoints, resume, the loss curve).
 
 use std::path::Path;
-use std::time::Instant;
 
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 use clayform_nn::training::{
-    Progress, Schedule, checkpoint_path, loss_png_path, optimizer_state, resumed_optimizer,
-    write_loss_png,
+    Progress, Schedule, checkpoint_path, optimizer_state, resumed_optimizer, run_epochs,
 };
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -108,8 +106,8 @@ pub fn adam() -> ModuleOptimizer {
 /// `out.loss.png`; at the end it writes `out`.
 #[allow(clippy::too_many_arguments)]
 pub fn fit(
-    mut net: OccNet,
-    mut optim: ModuleOptimizer,
+    net: OccNet,
+    optim: ModuleOptimizer,
     record: &mut TrainingRecord,
     frames: &[Frame],
     rig: &Rig,
@@ -119,15 +117,20 @@ pub fn fit(
 ) -> Result<OccNet> {
     let factors = net.config.factors();
     let grid = net.config.grid;
-    let ckpt = checkpoint_path(out);
-    let png = loss_png_path(out);
-    let t0 = Instant::now();
-    let base = record.seconds;
+    let (seed, jitter, weights, peak) = (
+        record.seed,
+        record.model.jitter,
+        record.model.class_weights,
+        record.learning_rate,
+    );
+    let total_steps = record.epochs * frames.len();
     let epochs = record.epochs;
-    let total_steps = epochs * frames.len();
-    for epoch in record.epochs_done..epochs {
+    let epoch = |(mut net, mut optim): (OccNet, ModuleOptimizer),
+                 epoch: usize,
+                 progress: &mut dyn Progress|
+     -> Result<((OccNet, ModuleOptimizer), f64)> {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
-            record.seed ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+            seed ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
         );
         let mut order: Vec<usize> = (0..frames.len()).collect();
         order.shuffle(&mut rng);
@@ -136,17 +139,11 @@ pub fn fit(
         for (n, &i) in order.iter().enumerate() {
             let f = &frames[i];
             let jitter: Vec<Jitter> = (0..f.views.count)
-                .map(|_| Jitter::random(&mut rng, record.model.jitter))
+                .map(|_| Jitter::random(&mut rng, jitter))
                 .collect();
             let images = f.views.tensor(Some(&jitter), device);
-            let targets = Targets::new(
-                &f.labels,
-                grid,
-                &factors,
-                &record.model.class_weights,
-                device,
-            );
-            let lr = learning_rate(record.learning_rate, epoch * frames.len() + n, total_steps);
+            let targets = Targets::new(&f.labels, grid, &factors, &weights, device);
+            let lr = learning_rate(peak, epoch * frames.len() + n, total_steps);
             let (m, l) = train_step(net, &mut optim, images, rig, &targets, lr).map_err(|e| {
                 PerceiveError::Input(format!("episode {} frame {}: {e}", f.at.0, f.at.1))
             })?;
@@ -154,17 +151,17 @@ pub fn fit(
             sum += l;
             progress.sample(sum / (n + 1) as f64);
         }
-        let mean = sum / order.len().max(1) as f64;
-        record.loss_history.push(mean);
-        record.epochs_done = epoch + 1;
-        record.seconds = base + t0.elapsed().as_secs_f64();
-        let state = optimizer_state(&optim)?;
-        file::save(&ckpt, &net, record, Some(&state))?;
-        write_loss_png(&png, &record.loss_history)?;
-        progress.epoch_end(epoch, epochs, mean, record.seconds);
-    }
-    file::save(out, &net, record, None)?;
-    write_loss_png(&png, &record.loss_history)?;
+        Ok(((net, optim), sum / order.len().max(1) as f64))
+    };
+    let save = |path: &Path,
+                (net, optim): &(OccNet, ModuleOptimizer),
+                record: &TrainingRecord,
+                checkpoint: bool|
+     -> Result<()> {
+        let state = checkpoint.then(|| optimizer_state(optim)).transpose()?;
+        file::save(path, net, record, state.as_deref())
+    };
+    let (net, _) = run_epochs((net, optim), record, out, progress, epoch, save)?;
     Ok(net)
 }
 
