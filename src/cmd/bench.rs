@@ -8,7 +8,7 @@ use std::time::Instant;
 use anyhow::Context;
 use clap::Parser;
 use clayform_loop::bench::{Source, Suite, SuiteGoal};
-use clayform_loop::goal::sidecars;
+use clayform_loop::goal::{GoalRecord, sidecars};
 use clayform_loop::{LoopGoal, Planner};
 use clayform_sim::Simulator;
 use serde_json::json;
@@ -252,6 +252,29 @@ fn reachable_goal(
 ) -> anyhow::Result<String> {
     let path = out.join("goals").join(format!("{}.npy", g.name));
     let (_, occ, record) = sidecars(&path);
+    if record.is_file() {
+        // A goal made earlier must be the one the suite asks for now.
+        let text =
+            std::fs::read_to_string(&record).with_context(|| record.display().to_string())?;
+        let made: GoalRecord =
+            serde_json::from_str(&text).with_context(|| record.display().to_string())?;
+        let same = match &g.source {
+            Source::Grips(grips) => {
+                made.grips == grips.iter().map(|x| x.to_array()).collect::<Vec<_>>()
+            }
+            Source::Random { grips, seed } => {
+                made.seed == Some(*seed) && made.grips.len() == *grips
+            }
+            Source::Spec(_) => true,
+        };
+        if !same {
+            anyhow::bail!(
+                "{}: made from other grips than the suite's goal `{}` (give another --out)",
+                record.display(),
+                g.name
+            );
+        }
+    }
     if !(path.is_file() && occ.is_file() && record.is_file()) {
         let reached = make(scene).with_context(|| format!("goal `{}`", g.name))?;
         let seed = match g.source {

@@ -151,6 +151,7 @@ impl Observer for OccPred<'_> {
         voxels: bool,
     ) -> anyhow::Result<Observation> {
         let spec = GridSpec::occupancy();
+        let top = top_camera(capture)?;
         let up = upper(&capture.frames);
         let cams: Vec<Camera> = up.iter().map(|f| f.camera.clone()).collect();
         let images: Vec<&RgbImage> = up.iter().map(|f| &f.rgb).collect();
@@ -165,7 +166,7 @@ impl Observer for OccPred<'_> {
             .context("the predicted occupancy")?;
         let seen = plasticine(&p.classes);
         let grid = voxels.then(|| {
-            let rgb = colours(&spec, &p.classes, top_camera(capture).expect("checked"));
+            let rgb = colours(&spec, &p.classes, top);
             (p.classes, rgb)
         });
         let mut obs = observation(capture, state, grid)?;
