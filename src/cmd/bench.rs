@@ -9,7 +9,7 @@ use anyhow::Context;
 use clap::Parser;
 use clayform_loop::bench::{Source, Suite, SuiteGoal};
 use clayform_loop::goal::{GoalRecord, sidecars};
-use clayform_loop::{LoopGoal, Planner};
+use clayform_loop::{K, LoopGoal, Planner};
 use clayform_sim::Simulator;
 use serde_json::json;
 
@@ -111,7 +111,7 @@ pub fn shape(args: BenchShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
                 let spec = match &g.source {
                     Source::Spec(s) => s.clone(),
                     Source::Grips(grips) => reachable_goal(&args.out, g, &scene, |s| {
-                        clayform_loop::goal::reachable(s, grips, 300, cell, &mut |_| {})
+                        clayform_loop::goal::reachable(s, grips, K, cell, &mut |_| {})
                     })?,
                     Source::Random { grips, seed } => {
                         let generate =
@@ -122,7 +122,7 @@ pub fn shape(args: BenchShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
                                 &generate,
                                 *grips,
                                 *seed,
-                                300,
+                                K,
                                 cell,
                                 &mut |_| {},
                             )

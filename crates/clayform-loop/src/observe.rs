@@ -124,9 +124,12 @@ impl Observer for OccGt {
         let state = clayform_occgt::state::occupancy_state(&spec, &o.classes, K)
             .context("the observed occupancy")?;
         let seen = plasticine(&o.classes);
-        let mut obs = observation(capture, state, voxels.then_some((o.classes, o.rgb)))?;
-        obs.occupancy = Some(seen);
-        Ok(obs)
+        observation(
+            capture,
+            state,
+            voxels.then_some((o.classes, o.rgb)),
+            Some(seen),
+        )
     }
 }
 
@@ -169,9 +172,7 @@ impl Observer for OccPred<'_> {
             let rgb = colours(&spec, &p.classes, top);
             (p.classes, rgb)
         });
-        let mut obs = observation(capture, state, grid)?;
-        obs.occupancy = Some(seen);
-        Ok(obs)
+        observation(capture, state, grid, Some(seen))
     }
 }
 
@@ -207,7 +208,7 @@ impl Observer for Crop {
         } else {
             None
         };
-        observation(capture, state, grid)
+        observation(capture, state, grid, None)
     }
 }
 
@@ -236,7 +237,7 @@ impl Observer for Surface {
         let up = upper_views(&capture.frames, &all);
         let state =
             clayform_occgt::state::surface_state(&up, &self.cfg, K).context("the surface state")?;
-        observation(capture, state, None)
+        observation(capture, state, None, None)
     }
 }
 
@@ -278,7 +279,7 @@ impl Observer for Oracle {
                 .collect();
             (o.data, rgb)
         });
-        observation(capture, farthest_points(&w.sim.particles(), K)?, grid)
+        observation(capture, farthest_points(&w.sim.particles(), K)?, grid, None)
     }
 
     fn noisy(&self) -> bool {
@@ -286,18 +287,19 @@ impl Observer for Oracle {
     }
 }
 
-/// An observation of `state` with the top camera's image and the CNN's voxels of `grid`
-/// (classes and colours over the occupancy grid).
+/// An observation of `state` with the top camera's image, the CNN's voxels of `grid`
+/// (classes and colours over the occupancy grid) and the plasticine `occupancy` seen.
 fn observation(
     capture: &Capture,
     state: Vec<Point>,
     grid: Option<(Vec<u8>, Vec<u8>)>,
+    occupancy: Option<Vec<u8>>,
 ) -> anyhow::Result<Observation> {
     let spec = GridSpec::occupancy();
     Ok(Observation {
         state,
         voxels: grid.map(|(c, rgb)| Voxels::from_grid(&spec, &c, Some(&rgb))),
-        occupancy: None,
+        occupancy,
         top: top_camera(capture)?.rgb.clone(),
     })
 }
