@@ -151,6 +151,10 @@ pub struct BenchShapeArgs {
     /// Directory of the trained models.
     #[arg(long, default_value = "models")]
     pub models: PathBuf,
+    /// A rerun recording of the runs made now, each goal under its name (cameras, occupancy, state, goal, fingers, grips, scores;
+    /// open it with `rerun FILE.rrd`). Needs a build with `--features rerun`.
+    #[arg(long, value_name = "FILE.rrd")]
+    pub record: Option<PathBuf>,
 }
 
 /// `clayform bench sim`.
@@ -638,6 +642,10 @@ pub struct ShapeArgs {
     /// Directory of the trained models (dyn-VARIANT.mpk).
     #[arg(long, default_value = "models")]
     pub models: PathBuf,
+    /// A rerun recording of the run (cameras, occupancy, state, goal, fingers, grips, scores;
+    /// open it with `rerun FILE.rrd`). Needs a build with `--features rerun`.
+    #[arg(long, value_name = "FILE.rrd")]
+    pub record: Option<PathBuf>,
     /// Seconds of planning per grip, all of it (the voxel features, every start); no model
     /// evaluation starts that would end past it, by the mean of those before.
     #[arg(long, default_value_t = 1.0)]

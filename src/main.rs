@@ -4,8 +4,10 @@
 
 mod args;
 mod cmd;
+mod figures;
 mod preview;
 mod progress;
+mod record;
 mod scenes;
 
 use std::process::ExitCode;

@@ -84,6 +84,10 @@ pub fn shape(args: BenchShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
             std::fs::remove_file(p).with_context(|| p.display().to_string())?;
         }
     }
+    let recorder = match &args.record {
+        Some(p) => Some(crate::record::Recorder::create(p, "clayform bench shape")?),
+        None => None,
+    };
     let t0 = Instant::now();
     let mut rows = Vec::new();
     for (i, g) in suite.goals.iter().enumerate() {
@@ -98,7 +102,15 @@ pub fn shape(args: BenchShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
         let metrics_path = run_dir.join("metrics.json");
         let metrics: serde_json::Value = match read_metrics(&metrics_path)? {
             Some(m) if m["planner"] == args.planner.name() => {
-                eprintln!("bench shape: {} already scored, skipped", g.name);
+                eprintln!(
+                    "bench shape: {} already scored, skipped{}",
+                    g.name,
+                    if recorder.is_some() {
+                        " (not in the recording)"
+                    } else {
+                        ""
+                    }
+                );
                 m
             }
             Some(m) => anyhow::bail!(
@@ -167,8 +179,13 @@ pub fn shape(args: BenchShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
                 else {
                     unreachable!("parsed as shape")
                 };
-                super::shape::execute(&shape_args, device)
-                    .with_context(|| format!("goal `{}`", g.name))?
+                let prefix = entity_name(&g.name);
+                super::shape::execute(
+                    &shape_args,
+                    device,
+                    recorder.as_ref().map(|r| (r, prefix.as_str())),
+                )
+                .with_context(|| format!("goal `{}`", g.name))?
             }
         };
         rows.push(row(g, &metrics));
@@ -206,6 +223,12 @@ pub fn shape(args: BenchShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
         "seconds": t0.elapsed().as_secs_f64(),
     });
     write_summary_html(&summary_html, &summary)?;
+    if let Some(r) = recorder {
+        eprintln!(
+            "bench shape: recorded {} (open it with `rerun`)",
+            r.finish()?.display()
+        );
+    }
     let tmp = summary_json.with_extension("partial");
     std::fs::write(&tmp, serde_json::to_string_pretty(&summary)?)
         .with_context(|| tmp.display().to_string())?;
@@ -222,6 +245,19 @@ pub fn shape(args: BenchShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
     );
     println!("{}", serde_json::to_string(&summary["means"])?);
     Ok(())
+}
+
+/// A goal's name as one part of a rerun entity path (`stamp:1/2` → `stamp_1_2`).
+fn entity_name(name: &str) -> String {
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }
 
 /// `shape`'s default number of grips: what a drawn goal of a suite gets unless it says.
@@ -314,29 +350,35 @@ fn row(g: &SuiteGoal, m: &serde_json::Value) -> serde_json::Value {
     })
 }
 
-/// DIR/summary.html: a row a goal — the goal over the final state, the final top view, the
-/// scores — and the means.
+/// DIR/summary.html: a row a goal — its scores, and the pictures of its report at the end (the
+/// top camera with the goal's outline, the final and the goal's heightmaps, their difference,
+/// on every report's colour scales) — and the means.
 fn write_summary_html(path: &Path, summary: &serde_json::Value) -> anyhow::Result<()> {
+    use super::shape::report::{STYLE, legends_html};
     let f =
         |v: &serde_json::Value, d: usize| v.as_f64().map_or("—".into(), |x| format!("{x:.d$}"));
     let mut html = format!(
         "<!doctype html><html><head><meta charset=\"utf-8\"><title>clayform bench shape — {p}</title>\
-         <style>body{{font-family:sans-serif;margin:2em}}td,th{{padding:4px 8px;text-align:right}}td:first-child{{text-align:left}}img{{height:150px}}</style></head><body>\
+         <style>{STYLE} .pics img{{height:150px}}</style></head><body>\
          <h1>Shaping benchmark — planner {p}</h1><p>suite {suite}, scene {scene}, seed {seed}. \
          Occupancy IoU of the plasticine on the 2 mm grid (and 4 mm), the top view's IoU, the heightmap's mean error; \
-         <i>gap closed</i> = (IoU<sub>final</sub> − IoU<sub>initial</sub>) / (1 − IoU<sub>initial</sub>) for the reachable goals, whose top score is 1.</p>\
-         <table><tr><th>goal</th><th>grips (allowed)</th><th>IoU 2 mm</th><th>IoU 4 mm</th><th>top-view IoU</th><th>height error mm</th><th>gap closed</th><th>CD mm</th><th>plan s / grip</th><th>goal (orange) over the final state (blue)</th><th>final top camera</th></tr>",
+         <i>gap closed</i> = (IoU<sub>final</sub> − IoU<sub>initial</sub>) / (1 − IoU<sub>initial</sub>) for the reachable goals, whose top score is 1. \
+         Each goal's name opens its run's report.</p>{legends}\
+         <table><tr><th>goal</th><th>grips (allowed)</th><th>IoU 2 mm</th><th>IoU 4 mm</th><th>top-view IoU</th><th>height error mm</th><th>gap closed</th><th>CD mm</th><th>plan s / grip</th>\
+         <th>at the end: top camera, heightmap, goal, state − goal</th></tr>",
         p = summary["planner"].as_str().unwrap_or(""),
         suite = summary["suite"].as_str().unwrap_or(""),
         scene = summary["scene"].as_str().unwrap_or(""),
         seed = summary["seed"],
+        legends = legends_html(),
     );
     for r in summary["goals"].as_array().into_iter().flatten() {
         let dir = r["dir"].as_str().unwrap_or("");
+        let name = r["name"].as_str().unwrap_or("");
         html += &format!(
-            "<tr><td>{}</td><td>{} ({})</td><td>{} → {}</td><td>{} → {}</td><td>{} → {}</td><td>{} → {}</td><td>{}</td><td>{} → {}</td><td>{}</td>\
-             <td><img src=\"{dir}/final_state.png\" alt=\"final state\"></td><td><img src=\"{dir}/final_top.png\" alt=\"final top view\"></td></tr>",
-            r["name"].as_str().unwrap_or(""),
+            "<tr><td><a href=\"{dir}/report.html\">{name}</a></td><td>{} ({})</td><td>{} → {}</td><td>{} → {}</td><td>{} → {}</td><td>{} → {}</td><td>{}</td><td>{} → {}</td><td>{}</td>\
+             <td class=\"pics\"><img src=\"{dir}/final_top.png\" alt=\"{name}: final top camera\"><img src=\"{dir}/final_height.png\" alt=\"{name}: final heightmap\">\
+             <img src=\"{dir}/goal_height.png\" alt=\"{name}: goal heightmap\"><img src=\"{dir}/final_difference.png\" alt=\"{name}: state − goal\"></td></tr>",
             r["grips"],
             r["grips_allowed"],
             f(&r["initial_iou_2mm"], 3),

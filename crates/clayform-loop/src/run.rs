@@ -28,6 +28,10 @@ use crate::{Init, K, LoopConfig, LoopGoal, Planner};
 pub struct GripRecord {
     /// The executed grip `[x, y, z, rz, l]`.
     pub grip: GripParams,
+    /// The grip the planner chose, before it was made executable (clamped to the search box,
+    /// its height fitted to the object); `None` where no planner chose it (replay).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub planned: Option<GripParams>,
     /// EMD to the goal after it (m).
     pub emd: f64,
     /// CD to the goal after it (m).
@@ -55,10 +59,23 @@ pub struct GripRecord {
 /// What the planner saw at one point of a run: before a grip, or at the end.
 #[derive(Clone, Debug)]
 pub struct Snapshot {
-    /// The top camera's image.
-    pub top: clayform_geom::io::png::RgbImage,
+    /// Every camera's frame, and the fingers' capsules at capture time.
+    pub capture: Capture,
     /// The state the planner saw (before a grip) or the run is scored on (at the end).
     pub state: Vec<Point>,
+    /// The plasticine occupancy the run is scored on at that point (`GridSpec::occupancy()`):
+    /// the simulator's particles', or the observed one on a rig; `None` where there is none.
+    pub occupancy: Option<Vec<u8>>,
+    /// The plasticine occupancy the planner's observation saw, where its method has one
+    /// (occ-gt, occ-pred).
+    pub observed: Option<Vec<u8>>,
+}
+
+impl Snapshot {
+    /// The top camera's frame (its image and calibration).
+    pub fn top(&self) -> anyhow::Result<&clayform_robot::CameraFrame> {
+        top_camera(&self.capture)
+    }
 }
 
 /// What a run did.
@@ -86,6 +103,18 @@ pub struct LoopResult {
     pub stop_reason: String,
     /// Seconds the run took.
     pub seconds: f64,
+}
+
+/// What [`ShapeLoop::scored`] finds of a capture.
+struct Scored {
+    /// The points the run is scored on.
+    state: Vec<Point>,
+    /// The planner's observation of the same capture, where it sees the object the same way.
+    seen: Option<Observation>,
+    /// The sampling-free scores against the goal.
+    scores: Option<ShapeScores>,
+    /// The plasticine occupancy the scores are of.
+    occupancy: Option<Vec<u8>>,
 }
 
 /// Where a grip of a run is, for progress reports.
@@ -185,20 +214,25 @@ impl<'a> ShapeLoop<'a> {
         world: &impl World,
         observer: &dyn Observer,
         capture: &Capture,
-    ) -> anyhow::Result<(Vec<Point>, Option<Observation>, Option<ShapeScores>)> {
+    ) -> anyhow::Result<Scored> {
         let goal = self.goal.occupancy.as_deref();
         let spec = GridSpec::occupancy();
         match world.particles() {
             Some(p) => {
-                let scores = match (goal, world.simulator()) {
-                    (Some(g), Some(w)) => {
-                        let cell = w.renderer().config().surface_cell;
-                        let o = occupancy(&p, particle_volume(self.scene), cell);
-                        Some(shape_scores(&o, g, &spec))
-                    }
+                let occ = world.simulator().map(|w| {
+                    let cell = w.renderer().config().surface_cell;
+                    occupancy(&p, particle_volume(self.scene), cell)
+                });
+                let scores = match (goal, &occ) {
+                    (Some(g), Some(o)) => Some(shape_scores(o, g, &spec)),
                     _ => None,
                 };
-                Ok((farthest_points(&p, K)?, None, scores))
+                Ok(Scored {
+                    state: farthest_points(&p, K)?,
+                    seen: None,
+                    scores,
+                    occupancy: occ,
+                })
             }
             None => {
                 let reuse = observer.method() == StateMethod::OccGt;
@@ -211,7 +245,12 @@ impl<'a> ShapeLoop<'a> {
                     (Some(g), Some(o)) => Some(shape_scores(o, g, &spec)),
                     _ => None,
                 };
-                Ok((obs.state.clone(), reuse.then_some(obs), scores))
+                Ok(Scored {
+                    state: obs.state.clone(),
+                    occupancy: obs.occupancy.clone(),
+                    seen: reuse.then_some(obs),
+                    scores,
+                })
             }
         }
     }
@@ -314,7 +353,12 @@ impl<'a> ShapeLoop<'a> {
         };
         let grips = replay.as_ref().map_or(cfg.grips, Vec::len);
         let mut capture = world.capture().context("observing the object")?;
-        let (mut state, mut seen, initial_scores) = self.scored(world, observer, &capture)?;
+        let Scored {
+            mut state,
+            mut seen,
+            scores: initial_scores,
+            occupancy: mut scored_occupancy,
+        } = self.scored(world, observer, &capture)?;
         let mut last_scores = initial_scores;
         let noise = self.observation_noise(world, observer, &capture, &mut seen)?;
         let tolerance = rules::tolerance(noise);
@@ -332,12 +376,14 @@ impl<'a> ShapeLoop<'a> {
                 None => self.observe(world, observer, &capture)?,
             };
             snapshots.push(Snapshot {
-                top: obs.top.clone(),
+                capture: capture.clone(),
                 state: obs.state.clone(),
+                occupancy: scored_occupancy.clone(),
+                observed: obs.occupancy.clone(),
             });
             // Replay and the simulator planner choose the grip without the model.
             let direct = match (&replay, cfg.planner) {
-                (Some(g), _) => Some((g[k], f64::NAN, f64::NAN, 0.0, Timing::default())),
+                (Some(g), _) => Some((g[k], None, f64::NAN, f64::NAN, 0.0, Timing::default())),
                 (None, Planner::Sim) => {
                     progress(Phase::Planning(k));
                     let t0 = Instant::now();
@@ -368,11 +414,19 @@ impl<'a> ShapeLoop<'a> {
                         break;
                     }
                     let seconds = t0.elapsed().as_secs_f64();
-                    Some((p.grip, p.loss, p.rest_loss, seconds, p.timing))
+                    Some((
+                        p.grip,
+                        Some(p.grip.to_array()),
+                        p.loss,
+                        p.rest_loss,
+                        seconds,
+                        p.timing,
+                    ))
                 }
                 _ => None,
             };
-            let (grip, predicted_loss, rest_loss, plan_seconds, timing) = match direct {
+            let (grip, planned_grip, predicted_loss, rest_loss, plan_seconds, timing) = match direct
+            {
                 Some(d) => d,
                 None => {
                     progress(Phase::Planning(k));
@@ -461,6 +515,7 @@ impl<'a> ShapeLoop<'a> {
                         executable(scene, &width_points, &obs.state, b.clamp(planned.grip), k)?;
                     (
                         grip,
+                        Some(planned.grip),
                         planned.loss,
                         planned.rest_loss,
                         plan_seconds,
@@ -475,13 +530,15 @@ impl<'a> ShapeLoop<'a> {
             capture = world
                 .capture()
                 .with_context(|| format!("observing the object after grip {}", k + 1))?;
-            let scores;
-            (state, seen, scores) = self.scored(world, observer, &capture)?;
+            let scored = self.scored(world, observer, &capture)?;
+            let scores = scored.scores;
+            (state, seen, scored_occupancy) = (scored.state, scored.seen, scored.occupancy);
             let d = distances(&state, goal, self.eval_dcd)?;
             last = d;
             last_scores = scores;
             records.push(GripRecord {
                 grip: grip.to_array(),
+                planned: planned_grip,
                 emd: d.emd.unwrap_or(f64::NAN),
                 cd: d.cd,
                 dcd: d.dcd,
@@ -496,9 +553,12 @@ impl<'a> ShapeLoop<'a> {
             executed.push((grip, done));
             progress(Phase::Done(k));
         }
+        top_camera(&capture)?;
         snapshots.push(Snapshot {
-            top: top_camera(&capture)?.rgb.clone(),
+            capture,
             state: state.clone(),
+            occupancy: scored_occupancy,
+            observed: seen.and_then(|o| o.occupancy),
         });
         Ok(LoopResult {
             records,

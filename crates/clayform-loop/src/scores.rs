@@ -92,8 +92,8 @@ fn pooled(mask: &[u8], dims: [usize; 3]) -> (Vec<u8>, [usize; 3]) {
 }
 
 /// Each column's top above the plane z = 0 (m): the top face of its highest set voxel (0 where
-/// empty).
-fn heights(mask: &[u8], spec: &GridSpec) -> Vec<f64> {
+/// empty), column `i·ny + j` at (x, y) index (i, j) of `spec`.
+pub fn heightmap(mask: &[u8], spec: &GridSpec) -> Vec<f64> {
     let [nx, ny, nz] = spec.dims;
     (0..nx * ny)
         .map(|col| {
@@ -121,7 +121,7 @@ pub fn shape_scores(state: &[u8], goal: &[u8], spec: &GridSpec) -> ShapeScores {
     );
     let (s4, _) = pooled(state, spec.dims);
     let (g4, _) = pooled(goal, spec.dims);
-    let (hs, hg) = (heights(state, spec), heights(goal, spec));
+    let (hs, hg) = (heightmap(state, spec), heightmap(goal, spec));
     let top = |h: &[f64]| h.iter().map(|&v| u8::from(v > 0.0)).collect::<Vec<u8>>();
     let (mut sum, mut n) = (0.0, 0usize);
     for (&a, &b) in hs.iter().zip(&hg) {

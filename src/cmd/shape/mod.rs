@@ -9,10 +9,9 @@ use clayform_data::DatasetSpec;
 use clayform_dynamics::{Dynamics, file};
 use clayform_geom::StateMethod;
 use clayform_geom::io::npy::write_points_f32;
-use clayform_geom::io::png::write_rgb;
 use clayform_loop::observe::{ORACLE_NEEDS_SIM, observer};
 use clayform_loop::scores::gap_closed;
-use clayform_loop::{LoopConfig, LoopGoal, LoopResult, Observer, Phase, Planner, ShapeLoop, World};
+use clayform_loop::{LoopConfig, LoopGoal, Observer, Phase, Planner, ShapeLoop, World};
 use clayform_occgt::OccGtConfig;
 use clayform_robot::rig::Rig;
 use clayform_robot::ros::{FingerGeometry, RosRig};
@@ -21,11 +20,12 @@ use clayform_sim::Simulator;
 use serde_json::json;
 
 use crate::args::{DeviceChoice, RobotKind, ShapeArgs};
+use crate::record::Recorder;
 use crate::{progress, scenes};
 
-mod report;
+pub mod report;
 
-use report::{write_report, write_state_panels};
+use report::{write_pictures, write_report};
 
 /// The state method `--state` names, or the planner's own: the occupancy pipeline's for
 /// `ours` and `replay`, RoboCraft's crop for `robocraft`, the particles for `sim`.
@@ -40,13 +40,28 @@ fn state_method(state: Option<StateMethod>, planner: Planner) -> StateMethod {
 
 /// Runs `clayform shape`: the run's files, and `metrics.json` as one line on stdout.
 pub fn run(args: ShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
-    let metrics = execute(&args, device)?;
+    let recorder = match &args.record {
+        Some(p) => Some(Recorder::create(p, "clayform shape")?),
+        None => None,
+    };
+    let metrics = execute(&args, device, recorder.as_ref().map(|r| (r, "")))?;
+    if let Some(r) = recorder {
+        eprintln!(
+            "shape: recorded {} (open it with `rerun`)",
+            r.finish()?.display()
+        );
+    }
     println!("{}", serde_json::to_string(&metrics)?);
     Ok(())
 }
 
-/// A `clayform shape` run: writes its files into `args.out` and returns `metrics.json`.
-pub fn execute(args: &ShapeArgs, device: DeviceChoice) -> anyhow::Result<serde_json::Value> {
+/// A `clayform shape` run: writes its files into `args.out` (and, where given, the run into
+/// the recorder, under its prefix) and returns `metrics.json`.
+pub fn execute(
+    args: &ShapeArgs,
+    device: DeviceChoice,
+    recorder: Option<(&Recorder, &str)>,
+) -> anyhow::Result<serde_json::Value> {
     let (text, path) = scenes::load_text(&args.scene).context("--scene")?;
     let spec = DatasetSpec::new(text.clone(), &path, args.seed, 1, None, true)?;
     let scene = spec.scene.clone();
@@ -99,7 +114,7 @@ pub fn execute(args: &ShapeArgs, device: DeviceChoice) -> anyhow::Result<serde_j
         RobotKind::Sim => {
             let mut world =
                 SimWorld::new(Simulator::new(scene.clone()), spec.renderer()?, args.seed);
-            drive(&shape, &mut world, observer.as_ref(), args)
+            drive(&shape, &mut world, observer.as_ref(), args, recorder)
         }
         RobotKind::Ros => {
             if method == StateMethod::Oracle {
@@ -117,7 +132,7 @@ pub fn execute(args: &ShapeArgs, device: DeviceChoice) -> anyhow::Result<serde_j
                 length: scene.fingers.length,
             };
             let mut world = RosRig::connect(&master, rig, geometry)?;
-            drive(&shape, &mut world, observer.as_ref(), args)
+            drive(&shape, &mut world, observer.as_ref(), args, recorder)
         }
     }
 }
@@ -128,6 +143,7 @@ fn drive<W: World>(
     world: &mut W,
     observer: &dyn Observer,
     args: &ShapeArgs,
+    recorder: Option<(&Recorder, &str)>,
 ) -> anyhow::Result<serde_json::Value> {
     let (scene, goal) = (shape.scene, shape.goal);
     write_points_f32(&args.out.join("goal.npy"), &goal.points)?;
@@ -145,7 +161,7 @@ fn drive<W: World>(
     });
     pb.finish_and_clear();
     let run = run?;
-    let pictures = write_pictures(&args.out, &run, &goal.points)?;
+    let pictures = write_pictures(&args.out, &run, goal.occupancy.as_deref())?;
     let executed: Vec<serde_json::Value> = run
         .executed
         .iter()
@@ -208,6 +224,10 @@ fn drive<W: World>(
         }
     }
     write_report(&args.out, &goal.name, &metrics, &pictures)?;
+    if let Some((r, prefix)) = recorder {
+        r.log_run(prefix, &run, goal, scene, &metrics)
+            .with_context(|| format!("--record {}", r.path().display()))?;
+    }
     let mpath = args.out.join("metrics.json");
     let tmp = mpath.with_extension("partial");
     std::fs::write(&tmp, serde_json::to_string_pretty(&metrics)?)
@@ -260,30 +280,4 @@ fn drive<W: World>(
         );
     }
     Ok(metrics)
-}
-
-/// The run's pictures, before every grip and at the end: (top camera, state over the goal).
-fn write_pictures(
-    out: &std::path::Path,
-    run: &LoopResult,
-    goal: &[clayform_geom::Point],
-) -> anyhow::Result<Vec<(String, String)>> {
-    let last = run.snapshots.len().saturating_sub(1);
-    run.snapshots
-        .iter()
-        .enumerate()
-        .map(|(k, s)| {
-            let (top, panels) = if k == last {
-                ("final_top.png".to_string(), "final_state.png".to_string())
-            } else {
-                (
-                    format!("grip{k}_before_top.png"),
-                    format!("grip{k}_before_state.png"),
-                )
-            };
-            write_rgb(&out.join(&top), &s.top)?;
-            write_state_panels(&out.join(&panels), &s.state, goal)?;
-            Ok((top, panels))
-        })
-        .collect()
 }
