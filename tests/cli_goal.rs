@@ -287,7 +287,17 @@ fn the_benchmark_replays_its_reachable_goals_to_one() {
     assert_eq!(goals.len(), 1, "{summary}");
     assert_eq!(goals[0]["name"], "one");
     assert_eq!(goals[0]["final_iou_2mm"], 1.0);
-    assert!(out.join("summary.html").is_file());
+    // The summary shows each run's final pictures, every one of them there.
+    let html = std::fs::read_to_string(out.join("summary.html")).unwrap();
+    let shown: Vec<&str> = html
+        .split("<img src=\"")
+        .skip(1)
+        .map(|p| p.split('"').next().unwrap())
+        .collect();
+    assert_eq!(shown.len(), 4, "{html}");
+    for name in shown {
+        assert!(out.join(name).is_file(), "{name}");
+    }
     assert!(out.join("goals/one.occ.npy").is_file());
     let again = run(&args);
     assert!(String::from_utf8_lossy(&again.stderr).contains("already scored, skipped"));

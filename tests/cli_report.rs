@@ -126,7 +126,7 @@ fn the_report_opens_in_a_browser_with_every_image() {
             "--window-size=1400,1600",
         ],
     );
-    let img = common::read_rgb(&shot).unwrap();
+    let img = clayform_geom::io::png::read_rgb(&shot).unwrap();
     assert_eq!((img.width, img.height), (1400, 1600));
     let px: Vec<[u8; 3]> = img.data.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
     let white = px.iter().filter(|p| p.iter().all(|&c| c > 245)).count();

@@ -75,7 +75,13 @@ fn one_grip_seen_by_the_occupancy_network() {
     assert_eq!(j["state"], "occ-pred");
     assert_eq!(j["per_grip"].as_array().unwrap().len(), 1);
     assert!(j["final_cd"].as_f64().unwrap().is_finite());
-    assert!(out.join("grip0_before_state.png").is_file());
+    for f in [
+        "grip0_before_top.png",
+        "grip0_before_height.png",
+        "grip0_before_difference.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
     // The RGB views carry no sensor noise (the depth images do), and the network is
     // deterministic: five views of the slab give one loss.
     assert_eq!(j["observation_noise"], 0.0, "{j}");

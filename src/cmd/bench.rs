@@ -359,7 +359,7 @@ fn write_summary_html(path: &Path, summary: &serde_json::Value) -> anyhow::Resul
         |v: &serde_json::Value, d: usize| v.as_f64().map_or("—".into(), |x| format!("{x:.d$}"));
     let mut html = format!(
         "<!doctype html><html><head><meta charset=\"utf-8\"><title>clayform bench shape — {p}</title>\
-         <style>{STYLE} .pics img{{height:150px}}</style></head><body>\
+         <style>{STYLE} .pics img{{height:150px}} td{{white-space:nowrap}}</style></head><body>\
          <h1>Shaping benchmark — planner {p}</h1><p>suite {suite}, scene {scene}, seed {seed}. \
          Occupancy IoU of the plasticine on the 2 mm grid (and 4 mm), the top view's IoU, the heightmap's mean error; \
          <i>gap closed</i> = (IoU<sub>final</sub> − IoU<sub>initial</sub>) / (1 − IoU<sub>initial</sub>) for the reachable goals, whose top score is 1. \

@@ -37,7 +37,7 @@ pub struct Pictures {
 pub const STYLE: &str = "body{font-family:sans-serif;margin:2em;color:#222}\
     td,th{padding:3px 8px;text-align:right}td:first-child,th:first-child{text-align:left}\
     table{border-collapse:collapse}tr:nth-child(even){background:#f4f4f4}\
-    figure{display:inline-block;margin:0 12px 8px 0;vertical-align:top}\
+    .pics{white-space:nowrap}figure{display:inline-block;margin:0 12px 8px 0;vertical-align:top;white-space:normal}\
     figcaption{font-size:12px;color:#555;max-width:340px}\
     .pics img{height:260px;image-rendering:pixelated;border:1px solid #ccc}\
     .legend{display:inline-block;margin:4px 24px 4px 0;font-size:12px}\
