@@ -154,13 +154,15 @@ fn grip_text(g: &serde_json::Value) -> String {
     match g.as_array() {
         Some(a) if a.len() == 5 => {
             let v: Vec<f64> = a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect();
+            // Rounded first, so that −0.4 mm reads 0, not −0.
+            let r = |x: f64| x.round() + 0.0;
             format!(
-                "({:.0}, {:.0}, {:.0}) mm, {:.0}°, {:.0} mm",
-                v[0] * 1e3,
-                v[1] * 1e3,
-                v[2] * 1e3,
-                v[3].to_degrees(),
-                v[4] * 1e3
+                "({}, {}, {}) mm, {}°, {} mm",
+                r(v[0] * 1e3),
+                r(v[1] * 1e3),
+                r(v[2] * 1e3),
+                r(v[3].to_degrees()),
+                r(v[4] * 1e3)
             )
         }
         _ => "—".into(),
