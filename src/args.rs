@@ -320,8 +320,14 @@ pub enum EvalCommand {
     /// A state representation (paper Table I) against FPS of the particles: EMD, DCD, CD.
     State(EvalStateArgs),
     /// The dynamics models of a directory on the held-out episodes (paper Tables II–III):
-    /// one-step and full-grip rollout EMD, DCD, CD against FPS of the particles.
+    /// one-step and full-grip rollout EMD, DCD, CD against FPS of the particles, each node's
+    /// rollout error, and the share of the gap from no motion to the particles' own motion
+    /// each rollout closes.
     Dynamics(EvalDynamicsArgs),
+    /// What MPC needs of a model: on states no model saw and candidate grips drawn as the
+    /// datasets draw them, Spearman's rank correlation between the model's predicted loss to
+    /// each reachable goal of a suite and the simulator's.
+    Ranking(EvalRankingArgs),
     /// The occupancy network on held-out frames: per-class IoU against the simulator's oracle
     /// and against occ_gt.npy; one JSON line.
     Occnet(EvalOccnetArgs),
@@ -491,6 +497,40 @@ pub struct EvalDynamicsArgs {
     /// Evaluation DCD density exponent λ.
     #[arg(long, default_value_t = 0.5)]
     pub lambda: f64,
+}
+
+/// `clayform eval ranking`.
+#[derive(Debug, clap::Args)]
+pub struct EvalRankingArgs {
+    /// The suite whose reachable goals the grips are ranked toward (and its scene).
+    #[arg(long, default_value = "configs/bench-shape.toml")]
+    pub suite: PathBuf,
+    /// Directory of dyn-VARIANT.mpk files.
+    #[arg(long, default_value = "models")]
+    pub models: PathBuf,
+    /// The variants compared.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "ours,no-cnn,robocraft"
+    )]
+    pub variants: Vec<Variant>,
+    /// States: the slab after 0, 1, 2, 0, … random grips.
+    #[arg(long, default_value_t = 16)]
+    pub states: usize,
+    /// Candidate grips per state.
+    #[arg(long, default_value_t = 16)]
+    pub grips: usize,
+    /// Seed of the states' and candidates' draws (the benchmark's goals use 0–3).
+    #[arg(long, default_value_t = 1000)]
+    pub seed: u64,
+    /// Output directory: DIR/goals/ (the suite's reachable goals), DIR/ranking.json.
+    #[arg(long, default_value = "runs/ranking")]
+    pub out: PathBuf,
+    /// One JSON line instead of the Markdown table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `clayform eval state DIR --method M`.

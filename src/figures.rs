@@ -251,9 +251,12 @@ pub fn heightmaps(occupancies: &[&[u8]]) -> Vec<Vec<f64>> {
     occupancies.iter().map(|o| heightmap(o, &spec)).collect()
 }
 
+/// An outline's edge: its two ends (x, y) and its height (m).
+type Edge = ((f64, f64), (f64, f64), f64);
+
 /// The edges of a heightmap's top view (columns holding material against those without), as
 /// world segments at the material's height: `((x, y), (x, y), z)`.
-fn outline(heights: &[f64], spec: &GridSpec) -> Vec<((f64, f64), (f64, f64), f64)> {
+fn outline(heights: &[f64], spec: &GridSpec) -> Vec<Edge> {
     let [nx, ny, _] = spec.dims;
     let v = spec.voxel;
     let filled = |i: i64, j: i64| {

@@ -111,6 +111,28 @@ fn train_resume_and_eval() {
     }
     assert_eq!(j["episodes"], serde_json::json!([2]));
     assert!(d.join("eval_dynamics.png").is_file());
+    // The gap each rollout closes, worked out by hand from the printed means: from no motion
+    // (0) to the particles' own motion (1).
+    let (none, moved) = (
+        &j["reference"]["static-occ-gt"],
+        &j["reference"]["material-occ-gt"],
+    );
+    for v in ["ours", "no-cnn"] {
+        let r = &j["variants"][v];
+        for k in ["emd", "dcd", "cd"] {
+            let mean = |e: &serde_json::Value| e["rollout"][k]["mean"].as_f64().unwrap();
+            let want = (mean(none) - mean(r)) / (mean(none) - mean(moved));
+            let got = r["gap_closed"][k].as_f64().unwrap();
+            assert!((got - want).abs() < 1e-9, "{v} {k}: {got} vs {want}");
+        }
+        // Each node's distance from where the particles carried it: millimetres.
+        let e = r["rollout"]["node_error"]["mean"].as_f64().unwrap();
+        assert!(e > 0.0 && e < 0.02, "{j}");
+    }
+    // The particles' motion is the targets themselves; no motion leaves every node where the
+    // grip found it.
+    assert_eq!(moved["rollout"]["node_error"]["mean"], 0.0, "{j}");
+    assert!(none["rollout"]["node_error"]["mean"].as_f64().unwrap() > 0.0);
 
     // Fine-tuning `ours` on that dataset and a second one of other grips (drawn by a
     // `--generate` section on the same scene): the model keeps its configuration, and what

@@ -120,27 +120,7 @@ pub fn shape(args: BenchShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
                 args.planner.name()
             ),
             None => {
-                let spec = match &g.source {
-                    Source::Spec(s) => s.clone(),
-                    Source::Grips(grips) => reachable_goal(&args.out, g, &scene, |s| {
-                        clayform_loop::goal::reachable(s, grips, K, cell, &mut |_| {})
-                    })?,
-                    Source::Random { grips, seed } => {
-                        let generate =
-                            clayform_data::GenerateConfig::from_toml(&text, &scene_path)?;
-                        reachable_goal(&args.out, g, &scene, |s| {
-                            clayform_loop::goal::random_reachable(
-                                s,
-                                &generate,
-                                *grips,
-                                *seed,
-                                K,
-                                cell,
-                                &mut |_| {},
-                            )
-                        })?
-                    }
-                };
+                let spec = goal_spec(&args.out, g, &scene, &text, &scene_path, cell)?;
                 eprintln!(
                     "bench shape: goal {}/{} `{}` with {} ({} grips)",
                     i + 1,
@@ -276,6 +256,38 @@ fn read_metrics(path: &Path) -> anyhow::Result<Option<serde_json::Value>> {
     Ok(Some(
         serde_json::from_str(&text).with_context(|| path.display().to_string())?,
     ))
+}
+
+/// What `shape --goal` is given for suite entry `g`: its spec, or the file of its reachable
+/// goal in DIR/goals/ (made there unless it is there already; `text` is the suite's scene).
+pub(super) fn goal_spec(
+    out: &Path,
+    g: &SuiteGoal,
+    scene: &clayform_sim::Scene,
+    text: &str,
+    scene_path: &Path,
+    cell: f64,
+) -> anyhow::Result<String> {
+    Ok(match &g.source {
+        Source::Spec(s) => s.clone(),
+        Source::Grips(grips) => reachable_goal(out, g, scene, |s| {
+            clayform_loop::goal::reachable(s, grips, K, cell, &mut |_| {})
+        })?,
+        Source::Random { grips, seed } => {
+            let generate = clayform_data::GenerateConfig::from_toml(text, scene_path)?;
+            reachable_goal(out, g, scene, |s| {
+                clayform_loop::goal::random_reachable(
+                    s,
+                    &generate,
+                    *grips,
+                    *seed,
+                    K,
+                    cell,
+                    &mut |_| {},
+                )
+            })?
+        }
+    })
 }
 
 /// The reachable goal of suite entry `g` in DIR/goals/NAME.npy, made by `make` unless it is

@@ -9,6 +9,7 @@ mod metrics;
 mod occgt;
 mod occnet;
 mod predictor;
+mod ranking;
 mod rig;
 mod shape;
 mod sim;
@@ -44,6 +45,7 @@ pub fn run(command: Command, device: DeviceChoice) -> anyhow::Result<()> {
         Command::Eval(crate::args::EvalCommand::Occgt(a)) => occgt::eval(a),
         Command::Eval(crate::args::EvalCommand::State(a)) => occgt::state(a, device),
         Command::Eval(crate::args::EvalCommand::Dynamics(a)) => dynamics::eval(a, device),
+        Command::Eval(crate::args::EvalCommand::Ranking(a)) => ranking::run(a, device),
         Command::Train(crate::args::TrainCommand::Dynamics(a)) => dynamics::train(a, device),
         Command::Train(crate::args::TrainCommand::Occnet(a)) => occnet::train(a, device),
         Command::Eval(crate::args::EvalCommand::Occnet(a)) => occnet::eval(a, device),

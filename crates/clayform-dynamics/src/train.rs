@@ -334,6 +334,55 @@ pub struct Evaluation {
     pub one_step_count: usize,
     /// Rollouts scored.
     pub rollouts: usize,
+    /// The mean distance of each node at the end of the rollout from where the particles
+    /// carried it (`states::advect`: the training targets), per grip (m); where the targets
+    /// were given.
+    pub rollout_node_error: Option<Stat>,
+}
+
+/// The mean distance between corresponding nodes of `pred` and `target` (m).
+pub fn node_error(pred: &[Point], target: &[Point]) -> Result<f64> {
+    if pred.len() != target.len() || pred.is_empty() {
+        return Err(DynamicsError::Input(format!(
+            "{} predicted nodes against {} targets",
+            pred.len(),
+            target.len()
+        )));
+    }
+    Ok(pred
+        .iter()
+        .zip(target)
+        .map(|(p, t)| (p - t).norm())
+        .sum::<f64>()
+        / pred.len() as f64)
+}
+
+/// The share of the gap from `reference` (predicting no motion) to `perfect` (the particles'
+/// own motion) that a score of `model` closes: (reference − model) / (reference − perfect);
+/// `None` where the two ends coincide.
+pub fn gap_closed(reference: f64, model: f64, perfect: f64) -> Option<f64> {
+    let span = reference - perfect;
+    (span.abs() > 1e-15 && span.is_finite()).then(|| (reference - model) / span)
+}
+
+/// The rollouts' node errors against `targets` (one whole-grip target per sequence).
+fn node_errors(finals: &[Vec<Point>], targets: Option<&[Vec<Point>]>) -> Result<Option<Stat>> {
+    let Some(t) = targets else {
+        return Ok(None);
+    };
+    if t.len() != finals.len() {
+        return Err(DynamicsError::Input(format!(
+            "{} rollout targets for {} grips",
+            t.len(),
+            finals.len()
+        )));
+    }
+    let e = finals
+        .iter()
+        .zip(t)
+        .map(|(p, t)| node_error(p, t))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(Some(Stat::of(&e)))
 }
 
 fn has_truth(seq: &GripSequence) -> Result<()> {
@@ -354,10 +403,12 @@ pub fn evaluate(
     dcd: DcdParams,
     spec: &GridSpec,
     device: &Device,
+    targets: Option<&[Vec<Point>]>,
     mut progress: impl FnMut(),
 ) -> Result<Evaluation> {
     let mut one = Vec::new();
     let mut whole = Vec::new();
+    let mut finals = Vec::new();
     for seq in seqs {
         has_truth(seq)?;
         let fingers: Vec<&[Point]> = seq.fingers.iter().map(|f| &f[..]).collect();
@@ -375,12 +426,9 @@ pub fn evaluate(
         // The whole grip from step 0, reusing that step's inputs and CNN features.
         let (past, features) = first.expect("a grip has steps");
         let preds = model.rollout(past, &fingers, features.as_ref())?;
-        let last = preds.last().expect("a grip has steps");
-        whole.push(distances(
-            &to_points(last)?,
-            seq.truth.last().expect("checked"),
-            dcd,
-        )?);
+        let last = to_points(preds.last().expect("a grip has steps"))?;
+        whole.push(distances(&last, seq.truth.last().expect("checked"), dcd)?);
+        finals.push(last);
         progress();
     }
     Ok(Evaluation {
@@ -388,6 +436,7 @@ pub fn evaluate(
         rollout: Scores::of(&whole),
         one_step_count: one.len(),
         rollouts: whole.len(),
+        rollout_node_error: node_errors(&finals, targets)?,
     })
 }
 
@@ -395,12 +444,17 @@ pub fn evaluate(
 /// grip's first state as its last — from the same states and against the same truth as
 /// [`evaluate`]: the floor that the state representation alone sets, and what a model must
 /// beat to have learnt any dynamics.
-pub fn evaluate_static(seqs: &[GripSequence], dcd: DcdParams) -> Result<Evaluation> {
+pub fn evaluate_static(
+    seqs: &[GripSequence],
+    dcd: DcdParams,
+    targets: Option<&[Vec<Point>]>,
+) -> Result<Evaluation> {
     evaluate_predictions(
         seqs,
         dcd,
         |i, j| Ok(seqs[i].states[j].clone()),
         |i| Ok(seqs[i].states[0].clone()),
+        targets,
     )
 }
 
@@ -412,24 +466,56 @@ pub fn evaluate_predictions(
     dcd: DcdParams,
     one: impl Fn(usize, usize) -> Result<Vec<Point>>,
     whole: impl Fn(usize) -> Result<Vec<Point>>,
+    targets: Option<&[Vec<Point>]>,
 ) -> Result<Evaluation> {
     let mut ones = Vec::new();
     let mut wholes = Vec::new();
+    let mut finals = Vec::new();
     for (i, seq) in seqs.iter().enumerate() {
         has_truth(seq)?;
         for j in 0..seq.steps() {
             ones.push(distances(&one(i, j)?, &seq.truth[j + 1], dcd)?);
         }
-        wholes.push(distances(
-            &whole(i)?,
-            seq.truth.last().expect("checked"),
-            dcd,
-        )?);
+        let last = whole(i)?;
+        wholes.push(distances(&last, seq.truth.last().expect("checked"), dcd)?);
+        finals.push(last);
     }
     Ok(Evaluation {
         one_step: Scores::of(&ones),
         rollout: Scores::of(&wholes),
         one_step_count: ones.len(),
         rollouts: wholes.len(),
+        rollout_node_error: node_errors(&finals, targets)?,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn node_error_is_the_mean_distance_of_corresponding_nodes() {
+        let p = [Point::new(0.0, 0.0, 0.0), Point::new(1.0, 0.0, 0.0)];
+        // Moved by 3-4-5 and by 1: (5 + 1) / 2.
+        let t = [Point::new(3.0, 4.0, 0.0), Point::new(1.0, 0.0, 1.0)];
+        assert!((node_error(&p, &t).unwrap() - 3.0).abs() < 1e-12);
+        assert!(node_error(&p, &t[..1]).is_err());
+        let s = node_errors(&[p.to_vec(), t.to_vec()], Some(&[t.to_vec(), t.to_vec()]))
+            .unwrap()
+            .unwrap();
+        assert!((s.mean - 1.5).abs() < 1e-12 && (s.std - 1.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn gap_closed_runs_from_no_motion_to_the_particles() {
+        assert_eq!(gap_closed(5.0, 5.0, 4.0), Some(0.0));
+        assert_eq!(gap_closed(5.0, 4.0, 4.0), Some(1.0));
+        assert_eq!(
+            gap_closed(5.05, 4.75, 4.38).map(|g| (g * 100.0).round()),
+            Some(45.0)
+        );
+        // Worse than no motion: negative.
+        assert_eq!(gap_closed(5.0, 6.0, 4.0), Some(-1.0));
+        assert_eq!(gap_closed(5.0, 4.0, 5.0), None);
+    }
 }

@@ -12,6 +12,8 @@
 //! - [`goal`]: the goals `clayform shape --goal` names (letters, stamps, files), and the
 //!   reachable goals: the simulator's result of a grip sequence.
 //! - [`bench`]: the shaping benchmark's suite of goals.
+//! - [`ranking`]: whether a model ranks candidate grips as the simulator does (what MPC needs
+//!   of it).
 //! - [`scores`]: sampling-free shape scores (occupancy IoU at 2 and 4 mm, the top view's IoU,
 //!   the heightmap's error).
 //!
@@ -22,6 +24,7 @@ pub mod bench;
 pub mod config;
 pub mod goal;
 pub mod observe;
+pub mod ranking;
 pub mod rules;
 mod run;
 pub mod scores;

@@ -180,6 +180,59 @@ impl<'a> ShapeLoop<'a> {
         }
     }
 
+    /// What the planner sees of the object now: a fresh capture through `observer` (with the
+    /// CNN's voxels where the model has one).
+    pub fn observation(
+        &self,
+        world: &mut impl World,
+        observer: &dyn Observer,
+    ) -> anyhow::Result<Observation> {
+        let capture = world.capture().context("observing the object")?;
+        self.observe(world, observer, &capture)
+    }
+
+    /// The model's state at the end of each of `grips` from `obs`, as the planner predicts it
+    /// (the same finger motion, start widths and CNN features as a plan's loss).
+    pub fn predict_grips(
+        &self,
+        obs: &Observation,
+        grips: &[Grip],
+    ) -> anyhow::Result<Vec<Vec<Point>>> {
+        let features = match &obs.voxels {
+            Some(v) => {
+                self.model
+                    .voxel_features(v, &obs.state, &GridSpec::occupancy(), self.device)?
+            }
+            None => None,
+        };
+        let start_width = |p: &GripParams| {
+            Grip {
+                x: p[0],
+                y: p[1],
+                z: p[2],
+                rz: p[3],
+                l: p[4],
+            }
+            .start_width(self.scene, &obs.state)
+        };
+        let problem = Problem {
+            model: self.model,
+            state: &obs.state,
+            features,
+            goal: &self.goal.points,
+            fingers: self.fingers(),
+            start_width: &start_width,
+            bounds: bounds(self.scene, &obs.state, self.config.min_gap),
+            dcd: self.plan_dcd,
+            weights: LossWeights::PAPER,
+            device: self.device,
+        };
+        grips
+            .iter()
+            .map(|g| Ok(problem.predict(&g.to_array())?))
+            .collect()
+    }
+
     /// A stamp goal's layers on the simulator's particles now (null for another goal: the
     /// particles are not copied for it).
     fn stamp_layers(&self, world: &impl World) -> serde_json::Value {

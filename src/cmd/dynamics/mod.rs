@@ -11,9 +11,9 @@ use clayform_data::layout::*;
 use clayform_dynamics::file::{self, DatasetUse, DynamicsTraining, TrainingRecord};
 use clayform_dynamics::states::{ADVECT_NEIGHBOURS, advect};
 use clayform_dynamics::train::{
-    Evaluation, adam, evaluate, evaluate_predictions, evaluate_static, fit, resume,
+    Evaluation, adam, evaluate, evaluate_predictions, evaluate_static, fit, gap_closed, resume,
 };
-use clayform_dynamics::{Dynamics, DynamicsConfig, GripSequence, StateMethod, Variant};
+use clayform_dynamics::{Dynamics, DynamicsConfig, GripSequence, Variant};
 use clayform_geom::io::npy::read_points;
 use clayform_geom::metrics::DcdParams;
 use clayform_geom::{GridSpec, Point};
@@ -266,10 +266,11 @@ pub fn eval(args: EvalDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()> 
     let t0 = Instant::now();
     let mut rows: BTreeMap<&str, Evaluation> = BTreeMap::new();
     let mut order = Vec::new();
-    // No motion, from each state representation in use: what the models must beat; and for
-    // occupancy states the particles' own motion, what a perfect model would score. Rows of
-    // (name, states, what moves them).
+    // No motion, from each state representation in use: what the models must beat; and the
+    // particles' own motion from the same states, what a perfect model would score (and, node
+    // for node, the rollouts' targets). Rows of (name, states, what moves them).
     let mut references: Vec<(String, &str, &str, Evaluation)> = Vec::new();
+    let mut targets: BTreeMap<&str, Vec<Vec<Point>>> = BTreeMap::new();
     let mut picture: Vec<(Variant, Vec<Point>, Vec<Point>)> = Vec::new();
     for (v, l) in &models {
         let m = &l.model;
@@ -282,8 +283,29 @@ pub fn eval(args: EvalDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()> 
             true,
             &m.config,
         )?;
+        let method = v.state_method().name();
+        if !targets.contains_key(method) {
+            let (moved, e) = material_motion(&ds, &seqs, dcd)?;
+            let s = evaluate_static(&seqs, dcd, Some(&moved))?;
+            references.push((format!("static-{method}"), method, "no motion", s));
+            references.push((
+                format!("material-{method}"),
+                method,
+                "the particles' motion",
+                e,
+            ));
+            targets.insert(method, moved);
+        }
         let pb = progress::bar(seqs.len() as u64, &format!("eval {v}"));
-        let e = evaluate(m, &seqs, dcd, &spec, &device, || pb.inc(1))?;
+        let e = evaluate(
+            m,
+            &seqs,
+            dcd,
+            &spec,
+            &device,
+            Some(&targets[method]),
+            || pb.inc(1),
+        )?;
         pb.finish_and_clear();
         let preds = m.rollout_grip(&seqs[0], &spec, &device)?;
         picture.push((
@@ -293,17 +315,28 @@ pub fn eval(args: EvalDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()> 
         ));
         rows.insert(v.name(), e);
         order.push(*v);
-        let method = v.state_method().name();
-        if !references.iter().any(|(_, m, _, _)| *m == method) {
-            let e = evaluate_static(&seqs, dcd)?;
-            references.push((format!("static-{method}"), method, "no motion", e));
-            if v.state_method() == StateMethod::OccGt {
-                let e = material_motion(&ds, &seqs, dcd)?;
-                let moved = "the particles' motion";
-                references.push((format!("material-{method}"), method, moved, e));
-            }
-        }
     }
+    // The share of the gap from no motion to the particles' motion that each rollout closes,
+    // from the variant's own states.
+    let reference = |prefix: &str, method: &str| {
+        references
+            .iter()
+            .find(|(n, ..)| *n == format!("{prefix}-{method}"))
+            .map(|(.., e)| e.rollout)
+            .expect("references of every method in use")
+    };
+    let gaps = |v: &Variant| -> [Option<f64>; 3] {
+        let e = rows[v.name()].rollout;
+        let (s, p) = (
+            reference("static", v.state_method().name()),
+            reference("material", v.state_method().name()),
+        );
+        [
+            gap_closed(s.emd.mean, e.emd.mean, p.emd.mean),
+            gap_closed(s.dcd.mean, e.dcd.mean, p.dcd.mean),
+            gap_closed(s.cd.mean, e.cd.mean, p.cd.mean),
+        ]
+    };
     let png = ds.dir.join("eval_dynamics.png");
     write_picture(&png, &picture)?;
     let count = rows.values().next().map_or(0, |e| e.one_step_count);
@@ -314,14 +347,17 @@ pub fn eval(args: EvalDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()> 
         let scored = |e: &Evaluation| {
             serde_json::json!({
                 "emd": stat(e.one_step.emd), "dcd": stat(e.one_step.dcd), "cd": stat(e.one_step.cd),
-                "rollout": {"emd": stat(e.rollout.emd), "dcd": stat(e.rollout.dcd), "cd": stat(e.rollout.cd)},
+                "rollout": {"emd": stat(e.rollout.emd), "dcd": stat(e.rollout.dcd), "cd": stat(e.rollout.cd),
+                    "node_error": e.rollout_node_error.map(stat)},
             })
         };
         let variants: serde_json::Map<String, serde_json::Value> = order
             .iter()
             .map(|v| {
-                let e = &rows[v.name()];
-                (v.name().to_string(), scored(e))
+                let mut j = scored(&rows[v.name()]);
+                let [emd, dcd, cd] = gaps(v);
+                j["gap_closed"] = serde_json::json!({"emd": emd, "dcd": dcd, "cd": cd});
+                (v.name().to_string(), j)
             })
             .collect();
         let reference: serde_json::Map<String, serde_json::Value> = references
@@ -336,31 +372,40 @@ pub fn eval(args: EvalDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()> 
         );
     } else {
         println!(
-            "| variant | states | model | EMD ×1e-3 | DCD (α {:.0}, λ {}) | CD ×1e-3 | rollout EMD ×1e-3 | rollout DCD | rollout CD ×1e-3 |",
+            "| variant | states | model | EMD ×1e-3 | DCD (α {:.0}, λ {}) | CD ×1e-3 | rollout EMD ×1e-3 | rollout DCD | rollout CD ×1e-3 | rollout node error mm | gap closed EMD / DCD / CD |",
             dcd.alpha, dcd.lambda
         );
-        println!("|---|---|---|---|---|---|---|---|---|");
+        println!("|---|---|---|---|---|---|---|---|---|---|---|");
         let pm = |s: clayform_dynamics::train::Stat, k: f64| {
             format!("{:.2} ± {:.2}", s.mean * k, s.std * k)
         };
         let pd = |s: clayform_dynamics::train::Stat| format!("{:.4} ± {:.4}", s.mean, s.std);
-        let line = |name: &str, states: &str, model: &str, e: &Evaluation| {
+        let line = |name: &str, states: &str, model: &str, e: &Evaluation, gap: String| {
             println!(
-                "| {name} | {states} | {model} | {} | {} | {} | {} | {} | {} |",
+                "| {name} | {states} | {model} | {} | {} | {} | {} | {} | {} | {} | {gap} |",
                 pm(e.one_step.emd, 1e3),
                 pd(e.one_step.dcd),
                 pm(e.one_step.cd, 1e3),
                 pm(e.rollout.emd, 1e3),
                 pd(e.rollout.dcd),
                 pm(e.rollout.cd, 1e3),
+                e.rollout_node_error.map_or("—".into(), |s| pm(s, 1e3)),
             )
         };
+        let pct = |g: Option<f64>| g.map_or("—".into(), |g| format!("{:.0} %", g * 100.0));
         for v in &order {
             let model = if v.uses_cnn() { "3D CNN + GNN" } else { "GNN" };
-            line(v.name(), v.state_method().name(), model, &rows[v.name()]);
+            let gap = gaps(v).map(pct).join(" / ");
+            line(
+                v.name(),
+                v.state_method().name(),
+                model,
+                &rows[v.name()],
+                gap,
+            );
         }
         for (name, states, model, e) in &references {
-            line(name, states, model, e);
+            line(name, states, model, e, "—".into());
         }
     }
     eprintln!(
@@ -380,7 +425,7 @@ fn material_motion(
     ds: &Dataset,
     seqs: &[GripSequence],
     dcd: DcdParams,
-) -> anyhow::Result<Evaluation> {
+) -> anyhow::Result<(Vec<Vec<Point>>, Evaluation)> {
     type Moved = (Vec<Vec<Point>>, Vec<Point>);
     let moved: Vec<Moved> = seqs
         .par_iter()
@@ -408,12 +453,15 @@ fn material_motion(
             Ok((one, whole))
         })
         .collect::<anyhow::Result<_>>()?;
-    Ok(evaluate_predictions(
+    let wholes: Vec<Vec<Point>> = moved.iter().map(|m| m.1.clone()).collect();
+    let e = evaluate_predictions(
         seqs,
         dcd,
         |i, j| Ok(moved[i].0[j].clone()),
         |i| Ok(moved[i].1.clone()),
-    )?)
+        Some(&wholes),
+    )?;
+    Ok((wholes, e))
 }
 
 /// Per variant: the truth at the end of the first held-out grip and its rollout, from above

@@ -1,0 +1,161 @@
+//! What MPC needs of a dynamics model: that it ranks candidate grips as the simulator does.
+//! For states no model saw (the slab after 0–2 random grips of fresh seeds) and candidate grips
+//! drawn as the datasets draw them (the same draws for every model), the simulator's result of
+//! each grip is the truth; a model ranks the grips by the planner's loss of its predicted state
+//! to a goal, the simulator by the loss of its result, and the two rankings are compared by
+//! Spearman's rank correlation.
+
+use anyhow::Context;
+use clayform_data::GenerateConfig;
+use clayform_data::sample::sample_grip;
+use clayform_geom::{Point, farthest_points};
+use clayform_sim::{Grip, Scene, Simulator};
+use rand::SeedableRng;
+
+/// Draws tried for a grip that touches the object with both fingers (the datasets' number).
+const TRIES: usize = 500;
+
+/// One state and its candidate grips, with the simulator's result of each.
+#[derive(Clone)]
+pub struct Case {
+    /// The simulator at the state (its particles at rest).
+    pub before: Simulator,
+    /// The random grips that made the state from the slab.
+    pub made_by: Vec<Grip>,
+    /// The candidate grips.
+    pub grips: Vec<Grip>,
+    /// FPS of the simulator's particles after each candidate grip (k points).
+    pub after: Vec<Vec<Point>>,
+}
+
+/// `states` cases of `grips` candidates each on `scene`'s object, drawn from `generate` (the
+/// dataset's grip distribution) with `seed`; state `i` is the slab after `i mod 3` random
+/// grips. `progress(done, total)` hears each simulated grip.
+pub fn draw_cases(
+    scene: &Scene,
+    generate: &GenerateConfig,
+    states: usize,
+    grips: usize,
+    seed: u64,
+    k: usize,
+    progress: &mut dyn FnMut(usize, usize),
+) -> anyhow::Result<Vec<Case>> {
+    let total = states * (grips + 1);
+    let mut done = 0;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut cases = Vec::with_capacity(states);
+    let draw = |rng: &mut rand_chacha::ChaCha8Rng, sim: &Simulator, what: &str| {
+        sample_grip(rng, &sim.particles(), scene, generate, TRIES).with_context(|| {
+            format!(
+                "{what}: no grip in {TRIES} draws touches the object with both fingers (check [generate])"
+            )
+        })
+    };
+    for s in 0..states {
+        let mut before = Simulator::new(scene.clone());
+        let mut made_by = Vec::new();
+        for i in 0..s % 3 {
+            let g = draw(&mut rng, &before, &format!("state {}", s + 1))?;
+            let _ = before.execute_grip(&g, i, &mut |_| std::ops::ControlFlow::Continue(()))?;
+            made_by.push(g);
+        }
+        done += 1;
+        progress(done, total);
+        let mut candidates = Vec::with_capacity(grips);
+        let mut after = Vec::with_capacity(grips);
+        for _ in 0..grips {
+            let g = draw(&mut rng, &before, &format!("state {} candidate", s + 1))?;
+            let mut sim = before.clone();
+            let _ = sim.execute_grip(&g, made_by.len(), &mut |_| {
+                std::ops::ControlFlow::Continue(())
+            })?;
+            after.push(farthest_points(&sim.particles(), k)?);
+            candidates.push(g);
+            done += 1;
+            progress(done, total);
+        }
+        cases.push(Case {
+            before,
+            made_by,
+            grips: candidates,
+            after,
+        });
+    }
+    Ok(cases)
+}
+
+/// Ranks of `v` from 1, ties sharing their mean rank.
+fn ranks(v: &[f64]) -> Vec<f64> {
+    let mut idx: Vec<usize> = (0..v.len()).collect();
+    idx.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
+    let mut r = vec![0.0; v.len()];
+    let mut i = 0;
+    while i < idx.len() {
+        let mut j = i;
+        while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
+            j += 1;
+        }
+        let mean = (i + j) as f64 / 2.0 + 1.0;
+        for &k in &idx[i..=j] {
+            r[k] = mean;
+        }
+        i = j + 1;
+    }
+    r
+}
+
+/// Spearman's rank correlation of `a` and `b` (Pearson's of their ranks, ties averaged);
+/// `None` where either is constant or they differ in length.
+pub fn spearman(a: &[f64], b: &[f64]) -> Option<f64> {
+    if a.len() != b.len() || a.len() < 2 {
+        return None;
+    }
+    let (ra, rb) = (ranks(a), ranks(b));
+    let n = a.len() as f64;
+    let (ma, mb) = (ra.iter().sum::<f64>() / n, rb.iter().sum::<f64>() / n);
+    let (mut cov, mut va, mut vb) = (0.0, 0.0, 0.0);
+    for (x, y) in ra.iter().zip(&rb) {
+        cov += (x - ma) * (y - mb);
+        va += (x - ma).powi(2);
+        vb += (y - mb).powi(2);
+    }
+    (va > 0.0 && vb > 0.0).then(|| cov / (va * vb).sqrt())
+}
+
+/// The true rank (1 = best) of the grip `predicted` ranks best.
+pub fn true_rank_of_predicted_best(predicted: &[f64], truth: &[f64]) -> Option<usize> {
+    let best = (0..predicted.len()).min_by(|&a, &b| predicted[a].total_cmp(&predicted[b]))?;
+    Some(1 + truth.iter().filter(|&&t| t < truth[best]).count())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spearman_of_hand_worked_cases() {
+        // The same order: 1; reversed: −1.
+        assert_eq!(spearman(&[1.0, 2.0, 3.0], &[10.0, 20.0, 30.0]), Some(1.0));
+        assert_eq!(spearman(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]), Some(-1.0));
+        // Ranks (1, 2, 3, 4) against (2, 1, 4, 3): 1 − 6·Σd²/(n(n²−1)) = 1 − 6·4/60 = 0.6.
+        let r = spearman(&[0.1, 0.2, 0.3, 0.4], &[5.0, 1.0, 9.0, 7.0]).unwrap();
+        assert!((r - 0.6).abs() < 1e-12, "{r}");
+        // Ties share their mean rank: (1.5, 1.5, 3) against (1, 2, 3).
+        assert_eq!(ranks(&[2.0, 2.0, 5.0]), vec![1.5, 1.5, 3.0]);
+        let r = spearman(&[2.0, 2.0, 5.0], &[1.0, 2.0, 3.0]).unwrap();
+        assert!((r - 0.75f64.sqrt()).abs() < 1e-12, "{r}");
+        assert_eq!(spearman(&[1.0, 1.0], &[1.0, 2.0]), None);
+    }
+
+    #[test]
+    fn the_predicted_best_grips_true_rank() {
+        assert_eq!(
+            true_rank_of_predicted_best(&[3.0, 1.0, 2.0], &[0.1, 0.3, 0.2]),
+            Some(3)
+        );
+        assert_eq!(
+            true_rank_of_predicted_best(&[3.0, 1.0, 2.0], &[0.5, 0.3, 0.4]),
+            Some(1)
+        );
+    }
+}

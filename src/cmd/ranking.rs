@@ -1,0 +1,189 @@
+//! `clayform eval ranking`: whether each model ranks candidate grips toward the suite's
+//! reachable goals as the simulator does (`clayform_loop::ranking`).
+
+use std::time::Instant;
+
+use anyhow::Context;
+use burn::module::Module;
+use clayform_data::{DatasetSpec, GenerateConfig};
+use clayform_dynamics::{Variant, file};
+use clayform_geom::metrics::LossWeights;
+use clayform_loop::bench::Suite;
+use clayform_loop::observe::observer;
+use clayform_loop::ranking::{draw_cases, spearman, true_rank_of_predicted_best};
+use clayform_loop::{K, LoopConfig, LoopGoal, Planner, ShapeLoop};
+use clayform_occgt::OccGtConfig;
+use clayform_plan::mpc::goal_loss;
+use clayform_robot::sim::SimWorld;
+use serde_json::json;
+
+use crate::args::{DeviceChoice, EvalRankingArgs};
+use crate::{progress, scenes};
+
+/// Runs `clayform eval ranking`.
+pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
+    if args.states == 0 || args.grips < 2 {
+        anyhow::bail!(
+            "--states {} --grips {}: a ranking needs a state and two grips at least",
+            args.states,
+            args.grips
+        );
+    }
+    let suite = Suite::load(&args.suite)?;
+    let (text, scene_path) = scenes::load_text(&suite.scene)
+        .with_context(|| format!("{}: scene", args.suite.display()))?;
+    let spec = DatasetSpec::new(text.clone(), &scene_path, args.seed, 1, None, true)?;
+    let scene = spec.scene.clone();
+    let occgt = OccGtConfig::from_toml(&text, &scene_path)?;
+    let generate = GenerateConfig::from_toml(&text, &scene_path)?;
+    let cell = spec.render.render.surface_cell;
+    let base = super::device(device)?;
+    let device = base.clone().autodiff();
+    // Every model is loaded before anything is simulated: a missing one fails at once.
+    let mut models = Vec::new();
+    for v in &args.variants {
+        let p = args.models.join(format!("dyn-{}.mpk", v.name()));
+        let mut m = file::load(&p, Some(*v), &device)?.model;
+        m.net = m.net.no_grad();
+        models.push((*v, m));
+    }
+    std::fs::create_dir_all(&args.out).with_context(|| args.out.display().to_string())?;
+    let json_path = args.out.join("ranking.json");
+    if json_path.exists() {
+        std::fs::remove_file(&json_path).with_context(|| json_path.display().to_string())?;
+    }
+    let mut goals = Vec::new();
+    for g in suite.goals.iter().filter(|g| g.reachable()) {
+        let spec = super::bench::goal_spec(&args.out, g, &scene, &text, &scene_path, cell)
+            .with_context(|| format!("goal `{}`", g.name))?;
+        goals.push((g.name.clone(), LoopGoal::resolve(&spec, &scene, cell)?));
+    }
+    if goals.is_empty() {
+        anyhow::bail!("{}: no reachable goal to rank toward", args.suite.display());
+    }
+    let t0 = Instant::now();
+    let total = args.states * (args.grips + 1);
+    let pb = progress::bar(total as u64, "simulate");
+    let cases = draw_cases(
+        &scene,
+        &generate,
+        args.states,
+        args.grips,
+        args.seed,
+        K,
+        &mut |done, _| pb.set_position(done as u64),
+    )?;
+    pb.finish_and_clear();
+    let simulated = t0.elapsed().as_secs_f64();
+    let config = LoopConfig::new(spec.generate.min_gap);
+    let plan_dcd =
+        ShapeLoop::new(config, &scene, &goals[0].1, &models[0].1, &device, &occgt).plan_dcd;
+    let loss = |pts: &[clayform_geom::Point], goal: &LoopGoal| {
+        goal_loss(pts, &goal.points, plan_dcd, LossWeights::PAPER, &device)
+    };
+    // The simulator's loss of every candidate to every goal: the truth, the same for all.
+    let truth: Vec<Vec<Vec<f64>>> = cases
+        .iter()
+        .map(|c| {
+            goals
+                .iter()
+                .map(|(_, g)| c.after.iter().map(|a| loss(a, g)).collect())
+                .collect::<Result<Vec<Vec<f64>>, _>>()
+        })
+        .collect::<Result<_, _>>()?;
+    let mut variants = serde_json::Map::new();
+    let mut table = Vec::new();
+    for (v, model) in &models {
+        let planner = if matches!(v, Variant::Robocraft) {
+            Planner::Robocraft
+        } else {
+            Planner::Ours
+        };
+        let config = LoopConfig {
+            planner,
+            ..LoopConfig::new(spec.generate.min_gap)
+        };
+        let shape = ShapeLoop::new(config, &scene, &goals[0].1, model, &device, &occgt);
+        let obs_method = observer(v.state_method(), &occgt, None)?;
+        let pb = progress::bar(cases.len() as u64, &format!("rank {v}"));
+        let (mut rhos, mut best, mut pairs) = (Vec::new(), Vec::new(), Vec::new());
+        for (i, c) in cases.iter().enumerate() {
+            let mut world = SimWorld::new(c.before.clone(), spec.renderer()?, args.seed + i as u64);
+            let obs = shape.observation(&mut world, obs_method.as_ref())?;
+            let preds = shape.predict_grips(&obs, &c.grips)?;
+            for (j, (name, g)) in goals.iter().enumerate() {
+                let predicted: Vec<f64> =
+                    preds.iter().map(|p| loss(p, g)).collect::<Result<_, _>>()?;
+                let rho = spearman(&predicted, &truth[i][j]);
+                let rank = true_rank_of_predicted_best(&predicted, &truth[i][j]);
+                if let Some(r) = rho {
+                    rhos.push(r);
+                }
+                if let Some(r) = rank {
+                    best.push(r as f64);
+                }
+                pairs.push(json!({"state": i, "goal": name, "spearman": rho,
+                    "predicted": predicted, "truth": truth[i][j], "best_true_rank": rank}));
+            }
+            pb.inc(1);
+        }
+        pb.finish_and_clear();
+        let (mean, std) = clayform_geom::math::mean_std(&rhos);
+        let sem = std / (rhos.len().max(1) as f64).sqrt();
+        let best_mean = best.iter().sum::<f64>() / best.len().max(1) as f64;
+        let at_least = rhos.iter().filter(|&&r| r >= 0.8).count() as f64 / rhos.len().max(1) as f64;
+        table.push(format!(
+            "| {v} | {} | {mean:.3} ± {sem:.3} | {std:.3} | {:.0} % | {best_mean:.1} of {} |",
+            v.state_method().name(),
+            at_least * 100.0,
+            args.grips
+        ));
+        variants.insert(
+            v.name().to_string(),
+            json!({"spearman": {"mean": mean, "std": std, "sem": sem}, "pairs": rhos.len(),
+                "share_at_least_0_8": at_least, "best_true_rank": best_mean, "cases": pairs}),
+        );
+    }
+    let summary = json!({
+        "suite": args.suite, "states": args.states, "grips": args.grips, "seed": args.seed,
+        "goals": goals.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
+        "states_made_by": cases.iter().map(|c| c.made_by.iter().map(|g| g.to_array()).collect::<Vec<_>>()).collect::<Vec<_>>(),
+        "candidates": cases.iter().map(|c| c.grips.iter().map(|g| g.to_array()).collect::<Vec<_>>()).collect::<Vec<_>>(),
+        "variants": variants,
+        "simulate_seconds": simulated,
+        "seconds": t0.elapsed().as_secs_f64(),
+    });
+    let tmp = json_path.with_extension("partial");
+    std::fs::write(&tmp, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| tmp.display().to_string())?;
+    std::fs::rename(&tmp, &json_path).with_context(|| json_path.display().to_string())?;
+    if args.json {
+        let mut line = summary.clone();
+        for v in line["variants"]
+            .as_object_mut()
+            .into_iter()
+            .flat_map(|m| m.values_mut())
+        {
+            v.as_object_mut().map(|o| o.remove("cases"));
+        }
+        println!("{}", serde_json::to_string(&line)?);
+    } else {
+        println!(
+            "| variant | states | Spearman ρ, mean ± s.e. | std | pairs with ρ ≥ 0.8 | true rank of its best grip |"
+        );
+        println!("|---|---|---|---|---|---|");
+        for row in &table {
+            println!("{row}");
+        }
+    }
+    eprintln!(
+        "eval ranking: {} states × {} candidate grips (simulated in {simulated:.0} s) toward {} reachable goals, {} models, {:.0} s; wrote {}",
+        args.states,
+        args.grips,
+        goals.len(),
+        models.len(),
+        t0.elapsed().as_secs_f64(),
+        json_path.display()
+    );
+    Ok(())
+}

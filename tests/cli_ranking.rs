@@ -1,0 +1,99 @@
+//! `clayform eval ranking` as a user runs it (issue #31): on a suite of one reachable goal,
+//! two states and three candidate grips, every model's rank correlation is the one worked out
+//! by hand from the losses it wrote; bad input is refused in one line.
+
+mod common;
+use common::{ok, run, s, tmp};
+
+/// Spearman's ρ of three or more distinct values, by the textbook formula
+/// 1 − 6·Σd² / (n(n² − 1)).
+fn spearman_by_hand(a: &[f64], b: &[f64]) -> f64 {
+    let rank = |v: &[f64]| -> Vec<f64> {
+        v.iter()
+            .map(|x| 1.0 + v.iter().filter(|y| *y < x).count() as f64)
+            .collect()
+    };
+    let (ra, rb) = (rank(a), rank(b));
+    let n = a.len() as f64;
+    let d2: f64 = ra.iter().zip(&rb).map(|(x, y)| (x - y).powi(2)).sum();
+    1.0 - 6.0 * d2 / (n * (n * n - 1.0))
+}
+
+#[test]
+fn ranking_correlations_match_the_losses_it_wrote() {
+    let dir = tmp("cli-ranking", "r");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let suite = dir.join("suite.toml");
+    std::fs::write(
+        &suite,
+        "[[goal]]\nname = \"X\"\ngoal = \"X\"\n\n[[goal]]\nname = \"one\"\nfrom_grips = \"0.005,0,0.08,0.3,0.035\"\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let j = ok(&run(&[
+        "eval",
+        "ranking",
+        "--suite",
+        s(&suite),
+        "--states",
+        "2",
+        "--grips",
+        "3",
+        "--out",
+        s(&out),
+        "--json",
+    ]));
+    // Only the reachable goal is ranked toward.
+    assert_eq!(j["goals"], serde_json::json!(["one"]));
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("ranking.json")).unwrap()).unwrap();
+    // State 0 is the slab, state 1 the slab after one random grip.
+    assert_eq!(file["states_made_by"][0].as_array().unwrap().len(), 0);
+    assert_eq!(file["states_made_by"][1].as_array().unwrap().len(), 1);
+    for v in ["ours", "no-cnn", "robocraft"] {
+        let cases = file["variants"][v]["cases"].as_array().unwrap();
+        assert_eq!(cases.len(), 2, "{v}");
+        let mut rhos = Vec::new();
+        for c in cases {
+            let f = |k: &str| -> Vec<f64> {
+                c[k].as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect()
+            };
+            let (p, t) = (f("predicted"), f("truth"));
+            assert_eq!((p.len(), t.len()), (3, 3));
+            let want = spearman_by_hand(&p, &t);
+            let got = c["spearman"].as_f64().unwrap();
+            assert!((got - want).abs() < 1e-12, "{v}: {got} vs {want}");
+            rhos.push(got);
+        }
+        let mean = j["variants"][v]["spearman"]["mean"].as_f64().unwrap();
+        assert!((mean - (rhos[0] + rhos[1]) / 2.0).abs() < 1e-12);
+        // The one line leaves the per-case losses to the file.
+        assert!(j["variants"][v].get("cases").is_none());
+    }
+    // The truth is the simulator's, the same for every model.
+    assert_eq!(
+        file["variants"]["ours"]["cases"][0]["truth"],
+        file["variants"]["robocraft"]["cases"][0]["truth"]
+    );
+}
+
+#[test]
+fn bad_input_is_refused_in_one_line() {
+    let out = tmp("cli-ranking", "bad");
+    let refused = |args: &[&str], want: &str| common::refused("eval", args, &out, want);
+    refused(&["ranking", "--grips", "1"], "two grips at least");
+    refused(
+        &["ranking", "--variants", "ours,cem"],
+        "invalid value 'cem'",
+    );
+    refused(
+        &["ranking", "--models", "no/such/dir"],
+        "no/such/dir/dyn-ours.mpk",
+    );
+    assert!(!out.join("ranking.json").exists());
+}
