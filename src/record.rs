@@ -58,6 +58,10 @@ impl Recorder {
             if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
                 std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
             }
+            // An earlier run's recording must not stand for this one until it finishes.
+            if path.exists() {
+                std::fs::remove_file(path).with_context(|| path.display().to_string())?;
+            }
             let stream = re_sdk::RecordingStreamBuilder::new(app)
                 .save(&partial)
                 .with_context(|| format!("--record {}", partial.display()))?;
@@ -215,15 +219,13 @@ mod log {
             }
         };
         let voxel = GridSpec::occupancy().voxel as f32;
+        let voxels = |mask: &[u8], colour| cloud(voxel_centres(mask), 0.5 * voxel, colour);
         rec.log_static(
             path("goal/points"),
             &cloud(points(&goal.points), 0.0015, GOAL),
         )?;
         if let Some(o) = &goal.occupancy {
-            rec.log_static(
-                path("goal/occupancy"),
-                &cloud(voxel_centres(o), 0.5 * voxel, GOAL),
-            )?;
+            rec.log_static(path("goal/occupancy"), &voxels(o, GOAL))?;
         }
         let per = metrics["per_grip"].as_array().cloned().unwrap_or_default();
         let mut t = 0.0;
@@ -241,17 +243,13 @@ mod log {
                 path("state/points"),
                 &cloud(points(&s.state), 0.0015, STATE),
             )?;
-            if let Some(o) = &s.occupancy {
-                rec.log(
-                    path("state/occupancy"),
-                    &cloud(voxel_centres(o), 0.5 * voxel, TRUTH),
-                )?;
-            }
-            if let Some(o) = &s.observed {
-                rec.log(
-                    path("state/observed"),
-                    &cloud(voxel_centres(o), 0.5 * voxel, OBSERVED),
-                )?;
+            for (name, mask, colour) in [
+                ("state/occupancy", &s.occupancy, TRUTH),
+                ("state/observed", &s.observed, OBSERVED),
+            ] {
+                if let Some(o) = mask {
+                    rec.log(path(name), &voxels(o, colour))?;
+                }
             }
             // The scores at this point: before the first grip, or after grip k.
             let (scores, dist) = if k == 0 {

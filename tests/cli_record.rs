@@ -3,27 +3,11 @@
 //! refused in one line and writes nothing.
 
 mod common;
-use common::{run, s, tmp};
+use common::{s, tmp};
 
 /// `clayform shape` for one grip on T with a recording to `rrd`.
 fn recorded(out: &std::path::Path, rrd: &std::path::Path) -> std::process::Output {
-    run(&[
-        "shape",
-        "--goal",
-        "T",
-        "--grips",
-        "1",
-        "--min-grips",
-        "1",
-        "--state",
-        "occ-gt",
-        "--plan-budget",
-        "1",
-        "--record",
-        s(rrd),
-        "--out",
-        s(out),
-    ])
+    common::one_grip_run("T", "occ-gt", out, &["--record", s(rrd)])
 }
 
 #[cfg(feature = "rerun")]

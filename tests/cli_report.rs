@@ -7,7 +7,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{ok, run, s, tmp};
+use common::{ok, tmp};
 
 /// The browser: `$CHROMIUM`, else Debian's `chromium` or `chromium-browser` on the PATH.
 fn browser() -> Option<PathBuf> {
@@ -73,21 +73,7 @@ fn the_report_opens_in_a_browser_with_every_image() {
         return;
     };
     let out = tmp("cli-report", "t");
-    let j = ok(&run(&[
-        "shape",
-        "--goal",
-        "T",
-        "--grips",
-        "1",
-        "--min-grips",
-        "1",
-        "--state",
-        "oracle",
-        "--plan-budget",
-        "1",
-        "--out",
-        s(&out),
-    ]));
+    let j = ok(&common::one_grip_run("T", "oracle", &out, &[]));
     assert_eq!(j["per_grip"].as_array().unwrap().len(), 1);
     // The page as written, with a script that writes onto <body> what the browser loaded.
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();

@@ -5,24 +5,9 @@
 mod common;
 use common::{ok, run, s, tmp};
 
-/// `clayform shape --goal GOAL --state STATE` for one grip, made whatever the model expects
-/// of it, with a 1 s planning budget, into `out`: its JSON line.
+/// `clayform shape --goal GOAL --state STATE` for one grip into `out`: its JSON line.
 fn one_grip(goal: &str, state: &str, out: &std::path::Path) -> serde_json::Value {
-    ok(&run(&[
-        "shape",
-        "--goal",
-        goal,
-        "--grips",
-        "1",
-        "--min-grips",
-        "1",
-        "--state",
-        state,
-        "--plan-budget",
-        "1",
-        "--out",
-        s(out),
-    ]))
+    ok(&common::one_grip_run(goal, state, out, &[]))
 }
 
 #[test]

@@ -107,7 +107,11 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         let obs_method = observer(v.state_method(), &occgt, None)?;
         let pb = progress::bar(cases.len() as u64, &format!("rank {v}"));
         let (mut rhos, mut best, mut pairs) = (Vec::new(), Vec::new(), Vec::new());
+        // The goals' pairs of one state share its candidates: the standard error is over the
+        // states' means.
+        let mut state_means = Vec::new();
         for (i, c) in cases.iter().enumerate() {
+            let before = rhos.len();
             let mut world = SimWorld::new(c.before.clone(), spec.renderer()?, args.seed + i as u64);
             let obs = shape.observation(&mut world, obs_method.as_ref())?;
             let preds = shape.predict_grips(&obs, &c.grips)?;
@@ -125,11 +129,18 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
                 pairs.push(json!({"state": i, "goal": name, "spearman": rho,
                     "predicted": predicted, "truth": truth[i][j], "best_true_rank": rank}));
             }
+            if rhos.len() > before {
+                let here = &rhos[before..];
+                state_means.push(here.iter().sum::<f64>() / here.len() as f64);
+            }
             pb.inc(1);
         }
         pb.finish_and_clear();
         let (mean, std) = clayform_geom::math::mean_std(&rhos);
-        let sem = std / (rhos.len().max(1) as f64).sqrt();
+        let (_, state_std) = clayform_geom::math::mean_std(&state_means);
+        let n = state_means.len().max(2) as f64;
+        // The sample standard deviation of the states' means, over √n.
+        let sem = state_std * (n / (n - 1.0)).sqrt() / n.sqrt();
         let best_mean = best.iter().sum::<f64>() / best.len().max(1) as f64;
         let at_least = rhos.iter().filter(|&&r| r >= 0.8).count() as f64 / rhos.len().max(1) as f64;
         table.push(format!(
@@ -169,7 +180,7 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string(&line)?);
     } else {
         println!(
-            "| variant | states | Spearman ρ, mean ± s.e. | std | pairs with ρ ≥ 0.8 | true rank of its best grip |"
+            "| variant | states | Spearman ρ, mean ± s.e. (over states) | std (over pairs) | pairs with ρ ≥ 0.8 | true rank of its best grip |"
         );
         println!("|---|---|---|---|---|---|");
         for row in &table {

@@ -64,6 +64,28 @@ pub fn refused(cmd: &str, args: &[&str], out: &Path, want: &str) {
     assert!(err.contains(want), "{err}");
 }
 
+/// `clayform shape --goal GOAL --state STATE` for one grip (at least one: `--min-grips 1`),
+/// with a 1 s planning budget, into `out`, with `extra` arguments.
+pub fn one_grip_run(goal: &str, state: &str, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "shape",
+        "--goal",
+        goal,
+        "--grips",
+        "1",
+        "--min-grips",
+        "1",
+        "--state",
+        state,
+        "--plan-budget",
+        "1",
+        "--out",
+        s(out),
+    ];
+    args.extend_from_slice(extra);
+    run(&args)
+}
+
 /// A fresh dataset in `dir` of `episodes` one-grip episodes of the tabletop scene, 160 × 120
 /// views, seed 4 (the scene file goes beside it as `one-grip.toml`).
 pub fn one_grip_dataset(dir: &Path, episodes: usize) {

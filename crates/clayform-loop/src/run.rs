@@ -105,6 +105,12 @@ pub struct LoopResult {
     pub seconds: f64,
 }
 
+/// The grip `[x, y, z, rz, l]`.
+fn grip_of(p: &GripParams) -> Grip {
+    let [x, y, z, rz, l] = *p;
+    Grip { x, y, z, rz, l }
+}
+
 /// What [`ShapeLoop::scored`] finds of a capture.
 struct Scored {
     /// The points the run is scored on.
@@ -180,6 +186,17 @@ impl<'a> ShapeLoop<'a> {
         }
     }
 
+    /// The CNN's features of the observed state (CNN variants), computed once per plan.
+    fn features(&self, obs: &Observation) -> anyhow::Result<Option<burn::tensor::Tensor<2>>> {
+        Ok(match &obs.voxels {
+            Some(v) => {
+                self.model
+                    .voxel_features(v, &obs.state, &GridSpec::occupancy(), self.device)?
+            }
+            None => None,
+        })
+    }
+
     /// What the planner sees of the object now: a fresh capture through `observer` (with the
     /// CNN's voxels where the model has one).
     pub fn observation(
@@ -198,27 +215,11 @@ impl<'a> ShapeLoop<'a> {
         obs: &Observation,
         grips: &[Grip],
     ) -> anyhow::Result<Vec<Vec<Point>>> {
-        let features = match &obs.voxels {
-            Some(v) => {
-                self.model
-                    .voxel_features(v, &obs.state, &GridSpec::occupancy(), self.device)?
-            }
-            None => None,
-        };
-        let start_width = |p: &GripParams| {
-            Grip {
-                x: p[0],
-                y: p[1],
-                z: p[2],
-                rz: p[3],
-                l: p[4],
-            }
-            .start_width(self.scene, &obs.state)
-        };
+        let start_width = |p: &GripParams| grip_of(p).start_width(self.scene, &obs.state);
         let problem = Problem {
             model: self.model,
             state: &obs.state,
-            features,
+            features: self.features(obs)?,
             goal: &self.goal.points,
             fingers: self.fingers(),
             start_width: &start_width,
@@ -484,23 +485,9 @@ impl<'a> ShapeLoop<'a> {
                 None => {
                     progress(Phase::Planning(k));
                     let t0 = Instant::now();
-                    let features = match &obs.voxels {
-                        Some(v) => {
-                            model.voxel_features(v, &obs.state, &GridSpec::occupancy(), device)?
-                        }
-                        None => None,
-                    };
+                    let features = self.features(&obs)?;
                     let b = bounds(scene, &obs.state, cfg.min_gap);
-                    let start_width = |p: &GripParams| {
-                        Grip {
-                            x: p[0],
-                            y: p[1],
-                            z: p[2],
-                            rz: p[3],
-                            l: p[4],
-                        }
-                        .start_width(scene, &obs.state)
-                    };
+                    let start_width = |p: &GripParams| grip_of(p).start_width(scene, &obs.state);
                     let problem = Problem {
                         model,
                         state: &obs.state,
@@ -606,6 +593,8 @@ impl<'a> ShapeLoop<'a> {
             executed.push((grip, done));
             progress(Phase::Done(k));
         }
+        // Every snapshot has a top view (`Snapshot::top`): the last one is checked here, the
+        // others were observed through it.
         top_camera(&capture)?;
         snapshots.push(Snapshot {
             capture,
