@@ -5,7 +5,6 @@
 
 use clayform_geom::io::png::RgbImage;
 use clayform_geom::{Camera, GridSpec, Point};
-use clayform_loop::scores::heightmap;
 use clayform_robot::FingerSample;
 
 /// Pixels a 2 mm column of the occupancy grid takes in a heightmap picture.
@@ -243,12 +242,6 @@ impl ColourScale {
             0.5 * (lo + hi)
         )
     }
-}
-
-/// A run's heightmaps (m) from occupancies of `GridSpec::occupancy()`.
-pub fn heightmaps(occupancies: &[&[u8]]) -> Vec<Vec<f64>> {
-    let spec = GridSpec::occupancy();
-    occupancies.iter().map(|o| heightmap(o, &spec)).collect()
 }
 
 /// An outline's edge: its two ends (x, y) and its height (m).

@@ -193,8 +193,7 @@ mod log {
 
     /// A grip as the segment between its fingers' centres when closed.
     fn grip_strip(g: &[f64; 5], label: &str, colour: [u8; 3]) -> anyhow::Result<LineStrips3D> {
-        let [x, y, z, rz, l] = *g;
-        let grip = Grip { x, y, z, rz, l };
+        let grip = Grip::from_array(*g);
         let (a, b) = grip.finger_centres(grip.l);
         let f = |p: [f64; 3]| [p[0] as f32, p[1] as f32, p[2] as f32];
         Ok(LineStrips3D::new([[f(a), f(b)]])

@@ -75,9 +75,7 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
     )?;
     pb.finish_and_clear();
     let simulated = t0.elapsed().as_secs_f64();
-    let config = LoopConfig::new(spec.generate.min_gap);
-    let plan_dcd =
-        ShapeLoop::new(config, &scene, &goals[0].1, &models[0].1, &device, &occgt).plan_dcd;
+    let plan_dcd = ShapeLoop::planning_dcd(&scene);
     let loss = |pts: &[clayform_geom::Point], goal: &LoopGoal| {
         goal_loss(pts, &goal.points, plan_dcd, LossWeights::PAPER, &device)
     };

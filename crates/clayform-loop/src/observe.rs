@@ -52,8 +52,6 @@ pub struct Observation {
     pub voxels: Option<Voxels>,
     /// The plasticine occupancy seen (`scores`), where the method has one: occ-gt, occ-pred.
     pub occupancy: Option<Vec<u8>>,
-    /// The top camera's colour image.
-    pub top: RgbImage,
 }
 
 /// A state method: how a capture becomes the object's state.
@@ -124,12 +122,7 @@ impl Observer for OccGt {
         let state = clayform_occgt::state::occupancy_state(&spec, &o.classes, K)
             .context("the observed occupancy")?;
         let seen = plasticine(&o.classes);
-        observation(
-            capture,
-            state,
-            voxels.then_some((o.classes, o.rgb)),
-            Some(seen),
-        )
+        observation(state, voxels.then_some((o.classes, o.rgb)), Some(seen))
     }
 }
 
@@ -172,7 +165,7 @@ impl Observer for OccPred<'_> {
             let rgb = colours(&spec, &p.classes, top);
             (p.classes, rgb)
         });
-        observation(capture, state, grid, Some(seen))
+        observation(state, grid, Some(seen))
     }
 }
 
@@ -208,7 +201,7 @@ impl Observer for Crop {
         } else {
             None
         };
-        observation(capture, state, grid, None)
+        observation(state, grid, None)
     }
 }
 
@@ -237,7 +230,7 @@ impl Observer for Surface {
         let up = upper_views(&capture.frames, &all);
         let state =
             clayform_occgt::state::surface_state(&up, &self.cfg, K).context("the surface state")?;
-        observation(capture, state, None, None)
+        observation(state, None, None)
     }
 }
 
@@ -253,10 +246,11 @@ impl Observer for Oracle {
 
     fn observe(
         &self,
-        capture: &Capture,
+        _capture: &Capture,
         sim: Option<&SimWorld>,
         voxels: bool,
     ) -> anyhow::Result<Observation> {
+        // The particles themselves: no camera needed.
         let w = sim.context(ORACLE_NEEDS_SIM)?;
         let spec = GridSpec::occupancy();
         let grid = voxels.then(|| {
@@ -279,7 +273,7 @@ impl Observer for Oracle {
                 .collect();
             (o.data, rgb)
         });
-        observation(capture, farthest_points(&w.sim.particles(), K)?, grid, None)
+        observation(farthest_points(&w.sim.particles(), K)?, grid, None)
     }
 
     fn noisy(&self) -> bool {
@@ -287,10 +281,9 @@ impl Observer for Oracle {
     }
 }
 
-/// An observation of `state` with the top camera's image, the CNN's voxels of `grid`
-/// (classes and colours over the occupancy grid) and the plasticine `occupancy` seen.
+/// An observation of `state` with the CNN's voxels of `grid` (classes and colours over the
+/// occupancy grid) and the plasticine `occupancy` seen.
 fn observation(
-    capture: &Capture,
     state: Vec<Point>,
     grid: Option<(Vec<u8>, Vec<u8>)>,
     occupancy: Option<Vec<u8>>,
@@ -300,7 +293,6 @@ fn observation(
         state,
         voxels: grid.map(|(c, rgb)| Voxels::from_grid(&spec, &c, Some(&rgb))),
         occupancy,
-        top: top_camera(capture)?.rgb.clone(),
     })
 }
 

@@ -72,6 +72,23 @@ pub struct Snapshot {
 }
 
 impl Snapshot {
+    /// A snapshot of `capture`, refused if no camera looks down at the object (the report's
+    /// view of it).
+    fn new(
+        capture: Capture,
+        state: Vec<Point>,
+        occupancy: Option<Vec<u8>>,
+        observed: Option<Vec<u8>>,
+    ) -> anyhow::Result<Snapshot> {
+        top_camera(&capture)?;
+        Ok(Snapshot {
+            capture,
+            state,
+            occupancy,
+            observed,
+        })
+    }
+
     /// The top camera's frame (its image and calibration).
     pub fn top(&self) -> anyhow::Result<&clayform_robot::CameraFrame> {
         top_camera(&self.capture)
@@ -103,12 +120,6 @@ pub struct LoopResult {
     pub stop_reason: String,
     /// Seconds the run took.
     pub seconds: f64,
-}
-
-/// The grip `[x, y, z, rz, l]`.
-fn grip_of(p: &GripParams) -> Grip {
-    let [x, y, z, rz, l] = *p;
-    Grip { x, y, z, rz, l }
 }
 
 /// What [`ShapeLoop::scored`] finds of a capture.
@@ -179,10 +190,15 @@ impl<'a> ShapeLoop<'a> {
                 alpha: scene.scaled_dcd_alpha(500.0),
                 lambda: 0.5,
             },
-            plan_dcd: DcdParams {
-                alpha: scene.scaled_dcd_alpha(20.0),
-                lambda: 0.1,
-            },
+            plan_dcd: Self::planning_dcd(scene),
+        }
+    }
+
+    /// The planner's DCD on `scene`: the paper's α = 20, λ = 0.1, α scaled to the object.
+    pub fn planning_dcd(scene: &Scene) -> DcdParams {
+        DcdParams {
+            alpha: scene.scaled_dcd_alpha(20.0),
+            lambda: 0.1,
         }
     }
 
@@ -215,7 +231,7 @@ impl<'a> ShapeLoop<'a> {
         obs: &Observation,
         grips: &[Grip],
     ) -> anyhow::Result<Vec<Vec<Point>>> {
-        let start_width = |p: &GripParams| grip_of(p).start_width(self.scene, &obs.state);
+        let start_width = |p: &GripParams| Grip::from_array(*p).start_width(self.scene, &obs.state);
         let problem = Problem {
             model: self.model,
             state: &obs.state,
@@ -429,12 +445,12 @@ impl<'a> ShapeLoop<'a> {
                 Some(o) => o,
                 None => self.observe(world, observer, &capture)?,
             };
-            snapshots.push(Snapshot {
-                capture: capture.clone(),
-                state: obs.state.clone(),
-                occupancy: scored_occupancy.clone(),
-                observed: obs.occupancy.clone(),
-            });
+            snapshots.push(Snapshot::new(
+                capture.clone(),
+                obs.state.clone(),
+                scored_occupancy.clone(),
+                obs.occupancy.clone(),
+            )?);
             // Replay and the simulator planner choose the grip without the model.
             let direct = match (&replay, cfg.planner) {
                 (Some(g), _) => Some((g[k], None, f64::NAN, f64::NAN, 0.0, Timing::default())),
@@ -487,7 +503,8 @@ impl<'a> ShapeLoop<'a> {
                     let t0 = Instant::now();
                     let features = self.features(&obs)?;
                     let b = bounds(scene, &obs.state, cfg.min_gap);
-                    let start_width = |p: &GripParams| grip_of(p).start_width(scene, &obs.state);
+                    let start_width =
+                        |p: &GripParams| Grip::from_array(*p).start_width(scene, &obs.state);
                     let problem = Problem {
                         model,
                         state: &obs.state,
@@ -593,15 +610,12 @@ impl<'a> ShapeLoop<'a> {
             executed.push((grip, done));
             progress(Phase::Done(k));
         }
-        // Every snapshot has a top view (`Snapshot::top`): the last one is checked here, the
-        // others were observed through it.
-        top_camera(&capture)?;
-        snapshots.push(Snapshot {
+        snapshots.push(Snapshot::new(
             capture,
-            state: state.clone(),
-            occupancy: scored_occupancy,
-            observed: seen.and_then(|o| o.occupancy),
-        });
+            state.clone(),
+            scored_occupancy,
+            seen.and_then(|o| o.occupancy),
+        )?);
         Ok(LoopResult {
             records,
             executed,

@@ -46,6 +46,11 @@ impl Grip {
         [self.x, self.y, self.z, self.rz, self.l]
     }
 
+    /// From `[x, y, z, rz, l]` ([`Grip::to_array`]'s inverse).
+    pub fn from_array([x, y, z, rz, l]: [f64; 5]) -> Grip {
+        Grip { x, y, z, rz, l }
+    }
+
     /// Centres of the (left, right) fingers when they are `width` apart.
     pub fn finger_centres(&self, width: f64) -> ([f64; 3], [f64; 3]) {
         let (s, c) = self.rz.sin_cos();

@@ -9,9 +9,10 @@ use anyhow::Context;
 use clayform_geom::io::png::write_rgb;
 use clayform_loop::LoopResult;
 
+use clayform_loop::scores::heightmap;
+
 use crate::figures::{
-    ColourScale, Series, Window, camera_image, difference_image, heightmap_image, heightmaps,
-    line_chart,
+    ColourScale, Series, Window, camera_image, difference_image, heightmap_image, line_chart,
 };
 
 /// Heights on every report's pictures: 0 to 50 mm (the slab is 21–29 mm tall; a letter of its volume and a stamp's
@@ -66,11 +67,11 @@ pub(super) fn write_pictures(
     goal_occupancy: Option<&[u8]>,
 ) -> anyhow::Result<Vec<Pictures>> {
     let spec = clayform_geom::GridSpec::occupancy();
-    let goal_h = goal_occupancy.map(|g| heightmaps(&[g]).remove(0));
+    let goal_h = goal_occupancy.map(|g| heightmap(g, &spec));
     let states: Vec<Option<Vec<f64>>> = run
         .snapshots
         .iter()
-        .map(|s| s.occupancy.as_deref().map(|o| heightmaps(&[o]).remove(0)))
+        .map(|s| s.occupancy.as_deref().map(|o| heightmap(o, &spec)))
         .collect();
     let all: Vec<&[f64]> = states
         .iter()
