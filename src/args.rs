@@ -457,6 +457,10 @@ pub struct TrainDynamicsArgs {
     /// Model steps unrolled per training sample (default: the preset's, 1).
     #[arg(long)]
     pub horizon: Option<usize>,
+    /// Samples per optimisation step, rolled out together as one disjoint graph (default: the
+    /// preset's, 1). Each step follows the gradient of the batch's mean loss.
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    pub batch: Option<usize>,
     /// Share of the episodes held out for evaluation (the last ones).
     #[arg(long, default_value_t = 0.25)]
     pub holdout: f64,

@@ -1,6 +1,8 @@
-//! `--record FILE.rrd` (issue #33): with the `rerun` feature, a one-grip run's recording read
-//! back with rerun's own decoder holds every entity on its timelines; without it, the flag is
-//! refused in one line and writes nothing.
+//! `--record FILE.rrd` (issue #33): with the `rerun` feature (`cargo test --release --features
+//! rerun --test cli_record`), a one-grip run's recording read back with rerun's own decoder
+//! holds every entity on its timelines; without it, the flag is refused in one line and writes
+//! nothing. The writer itself is tested in `clayform-record` (`.ci/run` runs that with the
+//! feature); this test checks what a run gives it.
 
 mod common;
 use common::{s, tmp};
@@ -13,8 +15,6 @@ fn recorded(out: &std::path::Path, rrd: &std::path::Path) -> std::process::Outpu
 #[cfg(feature = "rerun")]
 #[test]
 fn a_recording_holds_every_entity_of_the_run() {
-    use std::collections::{BTreeMap, BTreeSet};
-
     let out = tmp("cli-record", "t");
     let rrd = tmp("cli-record", "run.rrd");
     let j = common::ok(&recorded(&out, &rrd));
@@ -22,17 +22,7 @@ fn a_recording_holds_every_entity_of_the_run() {
     assert!(!rrd.with_extension("rrd.partial").exists());
 
     // Entity → the timelines it was logged on, from rerun's own reader.
-    let file = std::io::BufReader::new(std::fs::File::open(&rrd).unwrap());
-    let mut entities: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
-    for msg in re_log_encoding::DecoderApp::decode_lazy(file) {
-        if let re_sdk::log::LogMsg::ArrowMsg(_, arrow) = msg.unwrap() {
-            let chunk = re_sdk::log::Chunk::from_arrow_msg(&arrow).unwrap();
-            entities
-                .entry(chunk.entity_path().to_string())
-                .or_default()
-                .extend(chunk.timelines().keys().map(|t| t.as_str().to_string()));
-        }
-    }
+    let entities = clayform_record::entities(&rrd).unwrap();
     let on = |entity: &str, timeline: &str| {
         let t = entities
             .get(entity)

@@ -85,7 +85,7 @@ pub fn shape(args: BenchShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
         }
     }
     let recorder = match &args.record {
-        Some(p) => Some(crate::record::Recorder::create(p, "clayform bench shape")?),
+        Some(p) => Some(crate::record::create(p, "clayform bench shape")?),
         None => None,
     };
     let t0 = Instant::now();
@@ -206,7 +206,9 @@ pub fn shape(args: BenchShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
     if let Some(r) = recorder {
         eprintln!(
             "bench shape: recorded {} (open it with `rerun`)",
-            r.finish()?.display()
+            r.finish()
+                .map_err(|e| anyhow::anyhow!("--record {e}"))?
+                .display()
         );
     }
     let tmp = summary_json.with_extension("partial");

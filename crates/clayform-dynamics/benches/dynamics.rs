@@ -1,12 +1,13 @@
 //! The dynamics model on the flex backend: one rollout step for k = 300 object nodes and 22
 //! finger nodes at the `cpu` preset's width (graph build + GNN, inference), the CNN's voxel
-//! features of a tabletop-sized occupancy (computed once per rollout), and one training step
-//! of `ours` (CNN + a 4-step unroll + losses + backward + Adam).
+//! features of a tabletop-sized occupancy (computed once per rollout), one training step of
+//! `ours` (CNN + a one-step unroll + losses + backward + Adam), and training steps of `no-cnn`
+//! on one sample and on a batch of 16.
 
 use burn::optim::AdamConfig;
 use burn::tensor::Device;
 use clayform_dynamics::model::points_tensor;
-use clayform_dynamics::train::{TrainOptions, train_step};
+use clayform_dynamics::train::{TrainOptions, train_batch, train_step};
 use clayform_dynamics::{Dynamics, DynamicsConfig, GripSequence, Variant, Voxels};
 use clayform_geom::metrics::DcdParams;
 use clayform_geom::{GridSpec, Point};
@@ -199,6 +200,32 @@ fn bench(c: &mut Criterion) {
             l
         })
     });
+    // Training throughput of the GNN (no-cnn, one step a sample): one sample a step against a
+    // batch of 16 rolled out as one disjoint graph (samples/s = 16 / the batch's time).
+    let mut model = Some(Dynamics::new(DynamicsConfig::new(Variant::NoCnn, 64), &ad));
+    let mut optim = AdamConfig::new().init();
+    let gnn = TrainOptions { cnn: false, ..opts };
+    let grips: Vec<GripSequence> = (0..16)
+        .map(|i| GripSequence {
+            states: (0..5).map(|s| slab(100 * i + s)).collect(),
+            ..seq.clone()
+        })
+        .collect();
+    for size in [1, 16] {
+        let batch: Vec<(&GripSequence, usize)> = grips[..size].iter().map(|s| (s, 0)).collect();
+        g.bench_function(
+            format!("training batch of {size} (no-cnn, one step)"),
+            |b| {
+                b.iter(|| {
+                    let (m, l) =
+                        train_batch(model.take().unwrap(), &mut optim, &batch, &gnn, &spec, &ad)
+                            .unwrap();
+                    model = Some(m);
+                    l
+                })
+            },
+        );
+    }
     g.finish();
 }
 

@@ -35,6 +35,9 @@ pub struct DynamicsTraining {
     pub preset: String,
     /// Steps unrolled per training sample.
     pub horizon: usize,
+    /// Samples per optimisation step (files without it: 1).
+    #[serde(default = "one")]
+    pub batch: usize,
     /// Training DCD's α (1/m²).
     pub dcd_alpha: f64,
     /// Training DCD's λ.
@@ -56,6 +59,10 @@ pub struct DynamicsTraining {
     /// it: none).
     #[serde(default)]
     pub gnn_warmup: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 fn constant() -> String {

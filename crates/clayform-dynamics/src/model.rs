@@ -15,8 +15,9 @@ use burn::tensor::{Device, Tensor, TensorData};
 use clayform_geom::metrics::LossWeights;
 use clayform_geom::{GridSpec, Point};
 use clayform_nn::backbone::{SparseBackbone, WIDTHS, voxel_set_abstraction};
-use clayform_nn::gnn::{Graph, Mlp, PropNet, PropNetConfig, Relation, indices};
+use clayform_nn::gnn::{Batch, Graph, Mlp, PropNet, PropNetConfig, Relation, indices};
 use clayform_nn::losses::to_points;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{DynamicsError, Result};
@@ -415,20 +416,35 @@ pub fn push_out_of_fingers(
     per_finger: usize,
     radius: f64,
 ) -> Tensor<2> {
-    let [f, _] = fingers.dims();
-    let [k, _] = nodes.dims();
+    push_out_of_fingers_batch(nodes, fingers, per_finger, radius, 1)
+}
+
+/// [`push_out_of_fingers`] of `graphs` states at once: `nodes` holds each graph's object
+/// nodes after the other (`[G·K, 3]`), `fingers` each graph's finger nodes (`[G·F, 3]`), and
+/// each graph's nodes meet only its own fingers.
+pub fn push_out_of_fingers_batch(
+    nodes: Tensor<2>,
+    fingers: &Tensor<2>,
+    per_finger: usize,
+    radius: f64,
+    graphs: usize,
+) -> Tensor<2> {
+    let [rows, _] = nodes.dims();
+    let f = fingers.dims()[0] / graphs;
+    let device = nodes.device();
+    let per = per_graph(graphs, rows / graphs);
     let mut out = nodes;
     for start in (0..f).step_by(per_finger.max(1)) {
-        let tip = fingers.clone().slice([start..start + 1, 0..3]); // [1, 3]
+        let tips: Vec<usize> = (0..graphs).map(|g| g * f + start).collect();
+        let tip = per(fingers.clone().select(0, indices(&tips, &device))); // [G·K, 3]
         let (tx, ty, tz) = (
-            tip.clone().slice([0..1, 0..1]),
-            tip.clone().slice([0..1, 1..2]),
-            tip.slice([0..1, 2..3]),
+            tip.clone().slice([0..rows, 0..1]),
+            tip.clone().slice([0..rows, 1..2]),
+            tip.slice([0..rows, 2..3]),
         );
-        let z = out.clone().slice([0..k, 2..3]);
+        let z = out.clone().slice([0..rows, 2..3]);
         // The nearest point of the axis: at the node's height, or the tip below it.
-        let qz = z.clone().max_pair(tz.expand([k, 1]));
-        let q = Tensor::cat(vec![tx.expand([k, 1]), ty.expand([k, 1]), qz], 1);
+        let q = Tensor::cat(vec![tx, ty, z.max_pair(tz)], 1);
         let d = out.clone() - q.clone();
         let dist = d
             .clone()
@@ -437,27 +453,48 @@ pub fn push_out_of_fingers(
             .add_scalar(1e-12)
             .sqrt();
         let scale = dist.recip().mul_scalar(radius as f32);
-        let inside = scale.clone().greater_elem(1.0).expand([k, 3]);
+        let inside = scale.clone().greater_elem(1.0).expand([rows, 3]);
         // Nodes outside keep their exact values (q + d is not bit-equal to the node).
         out = out.mask_where(inside, q + d * scale);
     }
     out
 }
 
+/// Spreads one row per graph (`[G, C]`) over the graph's `k` rows (`[G·k, C]`).
+fn per_graph(graphs: usize, k: usize) -> impl Fn(Tensor<2>) -> Tensor<2> {
+    move |t: Tensor<2>| {
+        let c = t.dims()[1];
+        t.reshape([graphs, 1, c])
+            .expand([graphs, k, c])
+            .reshape([graphs * k, c])
+    }
+}
+
 /// The displacement `[K, 3]` of every node of `nodes` (`[K, 3]`) under a planar rigid motion
 /// of the whole object: a turn by `turn` (`[1, 1]`, rad, counter-clockwise seen from above)
 /// about the vertical through the nodes' centroid, then a slide by `slide` (`[1, 2]`, x and
-/// y). Heights stay. Differentiable in all three.
+/// y). Heights stay. Differentiable in all three. With `G` rows of `slide` and `turn`, `nodes`
+/// holds `G` objects after each other (`[G·K, 3]`), each moved by its own.
 pub fn planar_motion(nodes: &Tensor<2>, slide: Tensor<2>, turn: Tensor<2>) -> Tensor<2> {
-    let [k, _] = nodes.dims();
-    let (cos, sin) = (turn.clone().cos().expand([k, 1]), turn.sin().expand([k, 1]));
-    let xy = nodes.clone().slice([0..k, 0..2]);
-    let rel = xy.clone() - xy.mean_dim(0);
-    let (rx, ry) = (rel.clone().slice([0..k, 0..1]), rel.slice([0..k, 1..2]));
+    let g = slide.dims()[0];
+    let [rows, _] = nodes.dims();
+    let per = per_graph(g, rows / g);
+    let (cos, sin) = (per(turn.clone().cos()), per(turn.sin()));
+    let xy = nodes.clone().slice([0..rows, 0..2]);
+    let centre = xy
+        .clone()
+        .reshape([g, rows / g, 2])
+        .mean_dim(1)
+        .reshape([g, 2]);
+    let rel = xy - per(centre);
+    let (rx, ry) = (
+        rel.clone().slice([0..rows, 0..1]),
+        rel.slice([0..rows, 1..2]),
+    );
     let dx = cos.clone() * rx.clone() - sin.clone() * ry.clone() - rx.clone();
     let dy = sin * rx + cos * ry.clone() - ry;
-    let planar = Tensor::cat(vec![dx, dy], 1) + slide.expand([k, 2]);
-    Tensor::cat(vec![planar, Tensor::zeros([k, 1], &nodes.device())], 1)
+    let planar = Tensor::cat(vec![dx, dy], 1) + per(slide);
+    Tensor::cat(vec![planar, Tensor::zeros([rows, 1], &nodes.device())], 1)
 }
 
 /// `[N, 3]` tensor of points.
@@ -602,6 +639,21 @@ impl Dynamics {
         fingers: (&Tensor<2>, &Tensor<2>),
         projected: Option<&Tensor<2>>,
     ) -> Result<Tensor<2>> {
+        self.step_batch(past, fingers, projected, 1)
+    }
+
+    /// [`Dynamics::step_projected`] of `graphs` states at once, as one disjoint graph: every
+    /// tensor holds the graphs' rows one graph after the other (object nodes `[G·K, 3]`, finger
+    /// nodes `[G·F, 3]`, projected features `[G·K, width]`), and each graph is stepped as it
+    /// would be alone (its own edges, centroid, graph-level mean, rigid motion and fingers).
+    /// Returns the object nodes at t + 1, `[G·K, 3]`.
+    pub fn step_batch(
+        &self,
+        past: &[Tensor<2>],
+        fingers: (&Tensor<2>, &Tensor<2>),
+        projected: Option<&Tensor<2>>,
+        graphs: usize,
+    ) -> Result<Tensor<2>> {
         let c = &self.config;
         if past.len() != c.history + 1 {
             return Err(DynamicsError::Input(format!(
@@ -614,34 +666,63 @@ impl Dynamics {
         let device = now.device();
         let [k, _] = now.dims();
         let [f, _] = fingers.0.dims();
+        if graphs == 0 || k % graphs != 0 || f % graphs != 0 {
+            return Err(DynamicsError::Input(format!(
+                "{k} object and {f} finger nodes are not {graphs} graphs of equal size"
+            )));
+        }
+        let batch = Batch {
+            graphs,
+            objects: k / graphs,
+            fingers: f / graphs,
+        };
         let host_objects = to_points(&now)?;
         let host_fingers = to_points(fingers.0)?;
-        let graph = Graph::radius_split(
-            &host_objects,
-            &host_fingers,
-            c.radius,
-            c.finger_radius,
-            c.neighbours,
-            (c.finger_nodes, c.finger_neighbours),
-        );
+        let one = |objects: &[Point], fingers: &[Point]| {
+            Graph::radius_split(
+                objects,
+                fingers,
+                c.radius,
+                c.finger_radius,
+                c.neighbours,
+                (c.finger_nodes, c.finger_neighbours),
+            )
+        };
+        let graph = if graphs == 1 {
+            one(&host_objects, &host_fingers)
+        } else {
+            let each: Vec<Graph> = host_objects
+                .par_chunks_exact(batch.objects)
+                .zip(host_fingers.par_chunks_exact(batch.fingers.max(1)))
+                .map(|(o, f)| one(o, f))
+                .collect();
+            batch.merge(&each)
+        };
 
         // Node features.
         let unit_p = (1.0 / POSITION_UNIT) as f32;
         let unit_m = (1.0 / MOTION_UNIT) as f32;
-        let origin = if c.centred {
+        let (origin_objects, origin_fingers) = if c.centred {
             let xy = Tensor::<1>::from_data(TensorData::new(vec![1.0f32, 1.0, 0.0], [3]), &device);
-            now.clone().mean_dim(0) * xy.unsqueeze_dim::<2>(0)
+            let centroid = batch.object_means(now.clone()) * xy.unsqueeze_dim::<2>(0);
+            (
+                per_graph(graphs, batch.objects)(centroid.clone()),
+                per_graph(graphs, batch.fingers)(centroid),
+            )
         } else {
-            Tensor::zeros([1, 3], &device)
+            (
+                Tensor::zeros([k, 3], &device),
+                Tensor::zeros([f, 3], &device),
+            )
         };
-        let mut object_cols = vec![(now.clone() - origin.clone()).mul_scalar(unit_p)];
+        let mut object_cols = vec![(now.clone() - origin_objects).mul_scalar(unit_p)];
         for w in past.windows(2).rev() {
             object_cols.push((w[1].clone() - w[0].clone()).mul_scalar(unit_m));
         }
         object_cols.push(Tensor::zeros([k, 3], &device));
         object_cols.push(Tensor::ones([k, 1], &device));
         object_cols.push(Tensor::zeros([k, 1], &device));
-        let mut finger_cols = vec![(fingers.0.clone() - origin).mul_scalar(unit_p)];
+        let mut finger_cols = vec![(fingers.0.clone() - origin_fingers).mul_scalar(unit_p)];
         if c.history > 0 {
             finger_cols.push(Tensor::zeros([f, 3 * c.history], &device));
         }
@@ -703,22 +784,25 @@ impl Dynamics {
             let rel = Tensor::<2>::from_data(TensorData::new(rel, [e, 2]), &device);
             Tensor::cat(vec![offset, length, rel], 1)
         };
-        let h = self.net.propnet.forward_states(nodes, tail, edges, &graph);
+        let h = self
+            .net
+            .propnet
+            .forward_states_batch(nodes, tail, edges, &graph, batch);
         let out = self.net.propnet.predict(h.clone());
         let motion = tanh(out.slice([0..k, 0..3])).mul_scalar(c.max_motion as f32);
         let mut next = now.clone() + motion;
         if let Some(head) = &self.net.rigid {
             let width = h.dims()[1];
-            let o = tanh(head.forward(h.slice([0..k, 0..width]).mean_dim(0))); // [1, 3]
+            let o = tanh(head.forward(batch.object_means(h.slice([0..k, 0..width])))); // [G, 3]
             let slide = o
                 .clone()
-                .slice([0..1, 0..2])
+                .slice([0..graphs, 0..2])
                 .mul_scalar(c.max_motion as f32);
-            let turn = o.slice([0..1, 2..3]).mul_scalar(MAX_TURN as f32);
+            let turn = o.slice([0..graphs, 2..3]).mul_scalar(MAX_TURN as f32);
             next = next + planar_motion(&now, slide, turn);
         }
         Ok(if c.finger_capsule > 0.0 {
-            push_out_of_fingers(next, fingers.1, c.finger_nodes, c.finger_capsule)
+            push_out_of_fingers_batch(next, fingers.1, c.finger_nodes, c.finger_capsule, graphs)
         } else {
             next
         })
@@ -728,14 +812,26 @@ impl Dynamics {
     /// (`history + 1` states ending at t = 0): the predicted object nodes at t = 1 … T.
     pub fn rollout(
         &self,
+        past: Vec<Tensor<2>>,
+        fingers: &[Tensor<2>],
+        features: Option<&Tensor<2>>,
+    ) -> Result<Vec<Tensor<2>>> {
+        self.rollout_batch(past, fingers, features, 1)
+    }
+
+    /// [`Dynamics::rollout`] of `graphs` states at once, laid out as [`Dynamics::step_batch`]
+    /// takes them.
+    pub fn rollout_batch(
+        &self,
         mut past: Vec<Tensor<2>>,
         fingers: &[Tensor<2>],
         features: Option<&Tensor<2>>,
+        graphs: usize,
     ) -> Result<Vec<Tensor<2>>> {
         let mut out = Vec::with_capacity(fingers.len().saturating_sub(1));
         let projected = self.project(features)?;
         for w in fingers.windows(2) {
-            let next = self.step_projected(&past, (&w[0], &w[1]), projected.as_ref())?;
+            let next = self.step_batch(&past, (&w[0], &w[1]), projected.as_ref(), graphs)?;
             past.remove(0);
             past.push(next.clone());
             out.push(next);

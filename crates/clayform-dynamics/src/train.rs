@@ -7,7 +7,7 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 use clayform_geom::metrics::{DcdParams, distances};
 use clayform_geom::{GridSpec, Point};
-use clayform_nn::losses::{point_losses, to_points};
+use clayform_nn::losses::{batch_point_losses, to_points};
 use clayform_nn::training::{
     DatasetUse, Progress, checkpoint_path, optimizer_state, resumed_optimizer, run_epochs,
 };
@@ -67,23 +67,66 @@ pub fn rollout_loss_from(
     features: Option<&Tensor<2>>,
     device: &Device,
 ) -> Result<Tensor<1>> {
-    if start + horizon > seq.steps() {
-        return Err(DynamicsError::Input(format!(
-            "steps {start}+{horizon} past the grip's {}",
-            seq.steps()
-        )));
+    batch_rollout_loss(model, &[(seq, start)], horizon, dcd, features, device)
+}
+
+/// [`rollout_loss_from`] of every sample `(grip, start step)` of `samples` at once: one rollout
+/// of the disjoint graph of all of them ([`Dynamics::step_batch`]) and one pass of the losses
+/// ([`batch_point_losses`]); `features` are the samples' CNN features stacked in their order.
+/// Returns each sample's loss, `[samples]`: equal to its [`rollout_loss_from`] alone, and so
+/// are the gradients of their sum. The samples' grips must have as many object and finger
+/// nodes as each other.
+pub fn batch_rollout_loss(
+    model: &Dynamics,
+    samples: &[(&GripSequence, usize)],
+    horizon: usize,
+    dcd: DcdParams,
+    features: Option<&Tensor<2>>,
+    device: &Device,
+) -> Result<Tensor<1>> {
+    let Some(&(first, _)) = samples.first() else {
+        return Err(DynamicsError::Input("a batch of no samples".into()));
+    };
+    let (k, f) = (first.states[0].len(), first.fingers[0].len());
+    for &(seq, start) in samples {
+        if start + horizon > seq.steps() {
+            return Err(DynamicsError::Input(format!(
+                "steps {start}+{horizon} past the grip's {}",
+                seq.steps()
+            )));
+        }
+        if seq.states[0].len() != k || seq.fingers[0].len() != f {
+            return Err(DynamicsError::Input(format!(
+                "episode {} grip {}: {} object and {} finger nodes in a batch of {k} and {f}",
+                seq.episode,
+                seq.grip,
+                seq.states[0].len(),
+                seq.fingers[0].len()
+            )));
+        }
     }
-    let past = tensors(&seq.past(start, model.config.history), device);
-    let fingers: Vec<&[Point]> = seq.fingers[start..=start + horizon]
-        .iter()
-        .map(|f| &f[..])
+    // Row block `t` of each sample, stacked in the samples' order.
+    let stacked = |pick: &dyn Fn(&GripSequence, usize) -> &[Point]| -> Tensor<2> {
+        let rows: Vec<Point> = samples
+            .iter()
+            .flat_map(|&(seq, start)| pick(seq, start).iter().copied())
+            .collect();
+        points_tensor(&rows, device)
+    };
+    let history = model.config.history;
+    let past: Vec<Tensor<2>> = (0..=history)
+        .map(|h| stacked(&|seq, start| seq.past(start, history)[h]))
         .collect();
-    let preds = model.rollout(past, &tensors(&fingers, device), features)?;
+    let fingers: Vec<Tensor<2>> = (0..=horizon)
+        .map(|t| stacked(&|seq, start| &seq.fingers[start + t]))
+        .collect();
+    let graphs = samples.len();
+    let preds = model.rollout_batch(past, &fingers, features, graphs)?;
     let w = model.config.variant.loss_weights();
     let mut total: Option<Tensor<1>> = None;
     for (h, p) in preds.iter().enumerate() {
-        let target = points_tensor(&seq.states[start + h + 1], device);
-        let l = point_losses(p, &target, dcd)?.total(w);
+        let target = stacked(&|seq, start| &seq.states[start + h + 1]);
+        let l = batch_point_losses(p, &target, graphs, dcd)?.total(w);
         total = Some(match total {
             Some(t) => t + l,
             None => l,
@@ -116,38 +159,55 @@ pub fn epoch_samples(
 
 /// One optimisation step on one sample; returns the model and the sample's loss.
 pub fn train_step(
-    mut model: Dynamics,
+    model: Dynamics,
     optim: &mut ModuleOptimizer,
     sample: (&GripSequence, usize),
     opts: &TrainOptions,
     spec: &GridSpec,
     device: &Device,
 ) -> Result<(Dynamics, f64)> {
-    let (seq, start) = sample;
-    let features = if opts.cnn {
-        model.features_at(seq, start, spec, device)?
-    } else {
-        model.blank_features(seq.states[start].len(), device)
-    };
-    let loss = rollout_loss_from(
+    let (model, losses) = train_batch(model, optim, &[sample], opts, spec, device)?;
+    Ok((model, losses[0]))
+}
+
+/// One optimisation step on a batch of samples ([`batch_rollout_loss`]), down the gradient of
+/// their mean loss; returns the model and each sample's loss.
+pub fn train_batch(
+    mut model: Dynamics,
+    optim: &mut ModuleOptimizer,
+    samples: &[(&GripSequence, usize)],
+    opts: &TrainOptions,
+    spec: &GridSpec,
+    device: &Device,
+) -> Result<(Dynamics, Vec<f64>)> {
+    let mut features = Vec::new();
+    for &(seq, start) in samples {
+        let f = if opts.cnn {
+            model.features_at(seq, start, spec, device)?
+        } else {
+            model.blank_features(seq.states[start].len(), device)
+        };
+        features.extend(f);
+    }
+    let features = (!features.is_empty()).then(|| Tensor::cat(features, 0));
+    let losses = batch_rollout_loss(
         &model,
-        seq,
-        start,
+        samples,
         opts.horizon,
         opts.dcd,
         features.as_ref(),
         device,
     )?;
-    let value = scalar(&loss)?;
-    if !value.is_finite() {
+    let values = values(&losses)?;
+    if let Some((&(seq, _), v)) = samples.iter().zip(&values).find(|(_, v)| !v.is_finite()) {
         return Err(DynamicsError::Input(format!(
-            "episode {} grip {}: the loss is {value}",
-            sample.0.episode, sample.0.grip
+            "episode {} grip {}: the loss is {v}",
+            seq.episode, seq.grip
         )));
     }
-    let grads = GradientsParams::from_grads(loss.backward(), &model.net);
+    let grads = GradientsParams::from_grads(losses.mean().backward(), &model.net);
     model.net = optim.step(opts.learning_rate, model.net, grads);
-    Ok((model, value))
+    Ok((model, values))
 }
 
 /// The symmetry of sample `n` of `epoch`: a fixed function of the seed, so that a resumed run
@@ -223,6 +283,7 @@ pub fn fit(
         cnn: true,
     };
     let (epochs, warmup, augment) = (record.epochs, record.model.gnn_warmup, record.model.augment);
+    let batch = record.model.batch.max(1);
     let rates: Vec<f64> = (0..epochs).map(|e| learning_rate_at(record, e)).collect();
     let epoch = |(mut model, mut optim): (Dynamics, ModuleOptimizer),
                  epoch: usize,
@@ -237,20 +298,30 @@ pub fn fit(
         let note = if opts.cnn { "" } else { "GNN warm-up" };
         progress.epoch_start(epoch, epochs, samples.len(), note);
         let mut sum = 0.0;
-        for (n, &(i, j)) in samples.iter().enumerate() {
+        for (b, chunk) in samples.chunks(batch).enumerate() {
             // Each sample under one of the square's eight symmetries (plasticine on a plane
             // deforms the same under all of them): eight times the grips to learn from.
-            let image;
-            let seq = if augment {
-                image = seqs[i].symmetric(symmetry(opts.seed, epoch, n));
-                &image
-            } else {
-                &seqs[i]
-            };
-            let (m, l) = train_step(model, &mut optim, (seq, j), &opts, spec, device)?;
+            let images: Vec<(GripSequence, usize)> = chunk
+                .iter()
+                .enumerate()
+                .map(|(c, &(i, j))| {
+                    let n = b * batch + c;
+                    let seq = if augment {
+                        seqs[i].symmetric(symmetry(opts.seed, epoch, n))
+                    } else {
+                        seqs[i].clone()
+                    };
+                    (seq, j)
+                })
+                .collect();
+            let batch_samples: Vec<(&GripSequence, usize)> =
+                images.iter().map(|(s, j)| (s, *j)).collect();
+            let (m, losses) = train_batch(model, &mut optim, &batch_samples, &opts, spec, device)?;
             model = m;
-            sum += l;
-            progress.sample(sum / (n + 1) as f64);
+            for (c, l) in losses.into_iter().enumerate() {
+                sum += l;
+                progress.sample(sum / (b * batch + c + 1) as f64);
+            }
         }
         Ok(((model, optim), sum / samples.len().max(1) as f64))
     };
@@ -268,12 +339,17 @@ pub fn fit(
 
 /// Host value of a one-element tensor.
 pub fn scalar(t: &Tensor<1>) -> Result<f64> {
+    Ok(values(t)?[0])
+}
+
+/// Host values of a tensor.
+pub fn values(t: &Tensor<1>) -> Result<Vec<f64>> {
     let v: Vec<f32> = t
         .to_data()
         .convert::<f32>()
         .try_into_vec()
         .map_err(|e| DynamicsError::Input(format!("{e:?}")))?;
-    Ok(v[0] as f64)
+    Ok(v.into_iter().map(f64::from).collect())
 }
 
 /// Mean and standard deviation.

@@ -7,7 +7,10 @@ use burn::optim::AdamConfig;
 use burn::tensor::{Device, Tensor};
 use clayform_dynamics::file::{self, TrainingRecord};
 use clayform_dynamics::model::points_tensor;
-use clayform_dynamics::train::{TrainOptions, rollout_loss, scalar, train_step};
+use clayform_dynamics::train::{
+    TrainOptions, batch_rollout_loss, rollout_loss, rollout_loss_from, scalar, train_batch,
+    train_step, values,
+};
 use clayform_dynamics::{Dynamics, DynamicsConfig, GripSequence, Variant, Voxels};
 use clayform_geom::metrics::DcdParams;
 use clayform_geom::{GridSpec, Point};
@@ -60,10 +63,15 @@ fn push(points: &[Point], f: &[Point], next: &[Point]) -> Vec<Point> {
 }
 
 fn sequence(steps: usize) -> GripSequence {
-    let mut states = vec![slab(60, 1)];
-    let mut fs = vec![fingers(0, 0.004)];
+    sequence_of(steps, 1, 0.004)
+}
+
+/// [`sequence`] from the slab of `seed`, the fingers closing by `close` a step.
+fn sequence_of(steps: usize, seed: u64, close: f64) -> GripSequence {
+    let mut states = vec![slab(60, seed)];
+    let mut fs = vec![fingers(0, close)];
     for j in 1..=steps {
-        let f = fingers(j, 0.004);
+        let f = fingers(j, close);
         let next = push(states.last().unwrap(), fs.last().unwrap(), &f);
         states.push(next);
         fs.push(f);
@@ -493,4 +501,147 @@ fn warm_up_steps_train_the_gnn_and_leave_the_cnn() {
         .unwrap()
         .0;
     assert_ne!(cnn(&model), cnn0);
+}
+
+/// Every parameter's gradient of `loss`, flattened, in the module's order.
+fn parameter_gradients(model: &Dynamics, loss: Tensor<1>) -> Vec<Vec<f32>> {
+    struct Collect<'a> {
+        grads: &'a burn::tensor::Gradients,
+        out: Vec<Vec<f32>>,
+    }
+    impl burn::module::ModuleVisitor for Collect<'_> {
+        fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+            let g = param.val().grad(self.grads).map_or_else(Vec::new, |g| {
+                g.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
+            });
+            self.out.push(g);
+        }
+    }
+    let grads = loss.backward();
+    let mut c = Collect {
+        grads: &grads,
+        out: Vec::new(),
+    };
+    model.net.visit(&mut c);
+    c.out
+}
+
+#[test]
+fn a_batched_step_equals_its_samples_alone() {
+    // Three grips of their own (slab, closing speed, start), stepped as one disjoint graph:
+    // each sample's loss and the gradients of their sum must be those of the samples alone.
+    // Every per-graph part is on: the centroid origin, the graph-level mean, the rigid head,
+    // the fingers' push, and (for `ours`) CNN features of each sample's own.
+    let _serial = serial();
+    let device = Device::flex().autodiff();
+    let seqs = [
+        sequence_of(4, 1, 0.004),
+        sequence_of(4, 2, 0.006),
+        sequence_of(4, 3, 0.003),
+    ];
+    let starts = [0, 2, 1];
+    let samples: Vec<(&GripSequence, usize)> = seqs.iter().zip(starts).collect();
+    let spec = GridSpec::occupancy();
+    for variant in [Variant::NoCnn, Variant::Ours] {
+        device.seed(7);
+        let mut model = Dynamics::new(
+            DynamicsConfig {
+                finger_nodes: PER_FINGER,
+                finger_capsule: 0.0075,
+                ..DynamicsConfig::new(variant, 32)
+            },
+            &device,
+        );
+        assert!(model.config.centred && model.config.global && model.config.rigid);
+        // A few batched steps first: the zero-initialised outputs become non-zero.
+        let mut optim = AdamConfig::new().init();
+        for _ in 0..3 {
+            model = train_batch(
+                model,
+                &mut optim,
+                &samples,
+                &options(1e-2, 2, false),
+                &spec,
+                &device,
+            )
+            .unwrap()
+            .0;
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let features: Vec<Option<Tensor<2>>> = seqs
+            .iter()
+            .map(|s| {
+                model.blank_features(s.states[0].len(), &device).map(|z| {
+                    let [k, c] = z.dims();
+                    let v: Vec<f32> = (0..k * c).map(|_| rng.gen_range(-1.0..1.0)).collect();
+                    Tensor::from_data(burn::tensor::TensorData::new(v, [k, c]), &device)
+                })
+            })
+            .collect();
+        let stacked = features[0]
+            .is_some()
+            .then(|| Tensor::cat(features.iter().flatten().cloned().collect(), 0));
+        let dcd = options(0.0, 2, true).dcd;
+        let batch =
+            batch_rollout_loss(&model, &samples, 2, dcd, stacked.as_ref(), &device).unwrap();
+        let alone: Vec<Tensor<1>> = samples
+            .iter()
+            .zip(&features)
+            .map(|(&(seq, start), f)| {
+                rollout_loss_from(&model, seq, start, 2, dcd, f.as_ref(), &device).unwrap()
+            })
+            .collect();
+        let (b, a) = (
+            values(&batch).unwrap(),
+            alone.iter().map(|l| scalar(l).unwrap()).collect::<Vec<_>>(),
+        );
+        assert_eq!(b.len(), 3);
+        for (x, y) in b.iter().zip(&a) {
+            assert!(
+                (x - y).abs() <= 1e-5 * y.abs(),
+                "{variant}: batched {b:?}, alone {a:?}"
+            );
+        }
+        // The samples differ, so a mix-up of their graphs would show.
+        assert!((a[0] - a[1]).abs() > 1e-3 * a[0] && (a[1] - a[2]).abs() > 1e-3 * a[1]);
+
+        let batched = parameter_gradients(&model, batch.sum());
+        let mut summed: Vec<Vec<f32>> = Vec::new();
+        for l in alone {
+            let g = parameter_gradients(&model, l);
+            if summed.is_empty() {
+                summed = g;
+            } else {
+                for (s, g) in summed.iter_mut().zip(g) {
+                    if s.is_empty() {
+                        *s = g;
+                    } else if !g.is_empty() {
+                        s.iter_mut().zip(g).for_each(|(s, g)| *s += g);
+                    }
+                }
+            }
+        }
+        assert_eq!(batched.len(), summed.len());
+        let mut compared = 0;
+        for (p, (x, y)) in batched.iter().zip(&summed).enumerate() {
+            assert_eq!(
+                x.len(),
+                y.len(),
+                "{variant}: parameter {p} has a gradient in one only"
+            );
+            let scale = y.iter().fold(0f32, |m, v| m.max(v.abs()));
+            for (u, v) in x.iter().zip(y) {
+                assert!(
+                    (u - v).abs() <= 1e-4 * scale + 1e-7,
+                    "{variant}: parameter {p}: batched {u}, summed {v} (largest {scale})"
+                );
+            }
+            compared += usize::from(scale > 0.0);
+        }
+        // The rigid head, the predictor and the propagation network all had gradients.
+        assert!(
+            compared >= 10,
+            "{variant}: {compared} parameters with gradients"
+        );
+    }
 }

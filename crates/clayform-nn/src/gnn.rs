@@ -116,6 +116,76 @@ impl Graph {
     }
 }
 
+/// How a batch of equal-sized state graphs is laid out as one disjoint graph: the object nodes
+/// of every graph (`objects` each, graph after graph), then the finger nodes of every graph
+/// (`fingers` each, in the same order). Objects first keeps the per-node predictions of all
+/// graphs one slice, as in a single graph.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Batch {
+    /// Graphs.
+    pub graphs: usize,
+    /// Object nodes per graph.
+    pub objects: usize,
+    /// Finger nodes per graph.
+    pub fingers: usize,
+}
+
+impl Batch {
+    /// Total object nodes.
+    pub fn object_rows(&self) -> usize {
+        self.graphs * self.objects
+    }
+
+    /// Every row of `rows` (`[G·(objects + fingers), C]`, laid out as the batch) replaced by
+    /// the mean of its graph's rows.
+    pub fn graph_means(&self, rows: &Tensor<2>) -> Tensor<2> {
+        let (g, k, f) = (self.graphs, self.objects, self.fingers);
+        let [v, c] = rows.dims();
+        let objects = rows.clone().slice([0..g * k, 0..c]).reshape([g, k, c]);
+        let mut sum = objects.sum_dim(1);
+        if f > 0 {
+            let fingers = rows.clone().slice([g * k..v, 0..c]).reshape([g, f, c]);
+            sum = sum + fingers.sum_dim(1);
+        }
+        let mean = sum.div_scalar((k + f) as f32); // [G, 1, C]
+        let mut parts = vec![mean.clone().expand([g, k, c]).reshape([g * k, c])];
+        if f > 0 {
+            parts.push(mean.expand([g, f, c]).reshape([g * f, c]));
+        }
+        Tensor::cat(parts, 0)
+    }
+
+    /// The per-graph mean `[G, C]` of the object rows `[G·objects, C]`.
+    pub fn object_means(&self, rows: Tensor<2>) -> Tensor<2> {
+        let c = rows.dims()[1];
+        rows.reshape([self.graphs, self.objects, c])
+            .mean_dim(1)
+            .reshape([self.graphs, c])
+    }
+
+    /// The graphs' own edges merged into one graph of the batch: `graphs[g]` numbers its nodes
+    /// as a single graph does (its objects, then its fingers).
+    pub fn merge(&self, graphs: &[Graph]) -> Graph {
+        let (k, f) = (self.objects, self.fingers);
+        let fingers_start = self.object_rows();
+        let node = |g: usize, i: usize| {
+            if i < k {
+                g * k + i
+            } else {
+                fingers_start + g * f + (i - k)
+            }
+        };
+        let mut out = Graph::default();
+        for (g, one) in graphs.iter().enumerate() {
+            out.senders.extend(one.senders.iter().map(|&i| node(g, i)));
+            out.receivers
+                .extend(one.receivers.iter().map(|&i| node(g, i)));
+            out.relations.extend_from_slice(&one.relations);
+        }
+        out
+    }
+}
+
 /// A multi-layer perceptron with ReLU between layers (none after the last).
 #[derive(Module, Debug)]
 pub struct Mlp {
@@ -360,6 +430,36 @@ impl PropNet {
         edges: Tensor<2>,
         graph: &Graph,
     ) -> Tensor<2> {
+        self.states(nodes, tail, edges, graph, None)
+    }
+
+    /// [`PropNet::forward_states`] of a batch of graphs laid out as `batch` says: the same
+    /// function of each graph, its graph-level block the mean over that graph's own nodes.
+    /// Equal to `forward_states` of every graph alone, in one pass of tensor operations.
+    pub fn forward_states_batch(
+        &self,
+        nodes: Tensor<2>,
+        tail: Option<Tensor<2>>,
+        edges: Tensor<2>,
+        graph: &Graph,
+        batch: Batch,
+    ) -> Tensor<2> {
+        if batch.graphs == 1 {
+            return self.forward_states(nodes, tail, edges, graph);
+        }
+        self.states(nodes, tail, edges, graph, Some(batch))
+    }
+
+    /// The propagation rounds: over one graph (`batch` `None`; on the host where no gradient is
+    /// wanted) or a batch of them.
+    fn states(
+        &self,
+        nodes: Tensor<2>,
+        tail: Option<Tensor<2>>,
+        edges: Tensor<2>,
+        graph: &Graph,
+        batch: Option<Batch>,
+    ) -> Tensor<2> {
         let device = nodes.device();
         let [v, _] = nodes.dims();
         let node_code = self.node_encoder.forward_split(nodes, tail);
@@ -372,7 +472,7 @@ impl PropNet {
         for &i in &graph.receivers {
             deg[i] += 1.0;
         }
-        if !device.is_autodiff() {
+        if !device.is_autodiff() && batch.is_none() {
             return self.rounds_on_host(node_code, edges, graph, &deg);
         }
         let width = node_code.dims()[1];
@@ -405,7 +505,10 @@ impl PropNet {
             }
             let mut input = vec![node_code.clone(), summed, h.clone()];
             if self.global {
-                input.push(h.clone().mean_dim(0).expand([v, width]));
+                input.push(match batch {
+                    None => h.clone().mean_dim(0).expand([v, width]),
+                    Some(b) => b.graph_means(&h),
+                });
             }
             // Residual: each round refines the nodes' state.
             h = h + self.node_propagator.forward(Tensor::cat(input, 1));

@@ -2,7 +2,7 @@
 //! run time): the point-set losses of the paper as differentiable tensor operations, and sparse
 //! 3D convolution over occupied voxels from a rulebook.
 //!
-//! Entry points: [`losses::point_losses`] (EMD, CD, DCD sharing one distance matrix),
+//! Entry points: [`losses::point_losses`] (EMD, CD, DCD sharing one matching),
 //! [`losses::emd_loss`], [`losses::chamfer_loss`], [`losses::dcd_loss`],
 //! [`losses::PointLosses::total`] with `clayform_geom::metrics::LossWeights`;
 //! [`sparse::Rulebook`] (submanifold, strided) and [`sparse::sparse_conv`]; the state

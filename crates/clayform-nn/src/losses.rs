@@ -9,8 +9,9 @@
 //! metrics (tests: to 1e-5 relative in f32).
 
 use burn::tensor::{Int, Tensor, TensorData};
-use clayform_geom::Point;
 use clayform_geom::metrics::{DcdParams, LossWeights};
+use clayform_geom::{Point, PointIndex};
+use rayon::prelude::*;
 
 use crate::error::{NnError, Result};
 
@@ -18,7 +19,8 @@ use crate::error::{NnError, Result};
 /// distance by at most 1e-9 m).
 const SQRT_EPS: f32 = 1e-18;
 
-/// EMD, CD and DCD of one prediction, each a one-element tensor.
+/// EMD, CD and DCD of one prediction, each a one-element tensor ([`batch_point_losses`]: one
+/// element per prediction of the batch).
 #[derive(Clone, Debug)]
 pub struct PointLosses {
     /// `mean_i ‖a_i − b_σ(i)‖` with σ the optimal assignment.
@@ -56,32 +58,6 @@ pub fn to_points(t: &Tensor<2>) -> Result<Vec<Point>> {
         .collect())
 }
 
-/// `[N, M]` squared distances.
-fn sq_dists(a: &Tensor<2>, b: &Tensor<2>) -> Tensor<2> {
-    let [n, _] = a.dims();
-    let [m, _] = b.dims();
-    let d = a.clone().unsqueeze_dim::<3>(1).expand([n, m, 3])
-        - b.clone().unsqueeze_dim::<3>(0).expand([n, m, 3]);
-    d.powf_scalar(2.0).sum_dim(2).squeeze_dim::<2>(2)
-}
-
-/// Nearest neighbour in the other set along `dim` of the `[N, M]` distance matrix: host indices
-/// and the differentiable squared distances `[K]`.
-fn nearest(d2: &Tensor<2>, dim: usize) -> Result<(Vec<usize>, Tensor<1>)> {
-    let idx = d2.clone().argmin(dim);
-    let host: Vec<i64> = idx
-        .to_data()
-        .convert::<i64>()
-        .try_into_vec()
-        .map_err(|e| NnError::Shape(format!("{e:?}")))?;
-    let nn = d2.clone().gather(dim, idx);
-    let k = host.len();
-    Ok((
-        host.into_iter().map(|i| i as usize).collect(),
-        nn.reshape([k]),
-    ))
-}
-
 fn check(a: &Tensor<2>, b: &Tensor<2>) -> Result<()> {
     let ([n, ca], [m, cb]) = (a.dims(), b.dims());
     if ca != 3 || cb != 3 || n == 0 || m == 0 {
@@ -92,77 +68,183 @@ fn check(a: &Tensor<2>, b: &Tensor<2>) -> Result<()> {
     Ok(())
 }
 
+/// What is discrete in the losses of `graphs` stacked pairs of sets, decided on the host: each
+/// point's nearest neighbour in the other set of its pair, and (if asked) EMD's optimal
+/// assignment. Indices are rows of the stacked tensors. The pairs are matched in parallel.
+struct Matching {
+    graphs: usize,
+    /// Points per predicted set (N) and per target set (M).
+    sizes: (usize, usize),
+    /// Per predicted row, the target row of its nearest target point.
+    pred_to_target: Vec<usize>,
+    /// Per target row, the predicted row of its nearest predicted point.
+    target_to_pred: Vec<usize>,
+    /// Per predicted row, the target row EMD assigns it.
+    assignment: Option<Vec<usize>>,
+}
+
+impl Matching {
+    fn new(pred: &Tensor<2>, target: &Tensor<2>, graphs: usize, emd: bool) -> Result<Matching> {
+        check(pred, target)?;
+        let (p, t) = (to_points(pred)?, to_points(target)?);
+        if graphs == 0 || p.len() % graphs != 0 || t.len() % graphs != 0 {
+            return Err(NnError::Shape(format!(
+                "{} and {} points are not {graphs} pairs of sets of equal sizes",
+                p.len(),
+                t.len()
+            )));
+        }
+        let (n, m) = (p.len() / graphs, t.len() / graphs);
+        if emd && n != m {
+            return Err(NnError::Shape(format!(
+                "EMD needs sets of equal size, got {n} and {m}"
+            )));
+        }
+        let nearest = |from: &[Point], to: &[Point], offset: usize| -> Vec<usize> {
+            let index = PointIndex::new(to);
+            from.iter()
+                .map(|q| offset + index.nearest(q).expect("a non-empty set").index)
+                .collect()
+        };
+        let each: Vec<(Vec<usize>, Vec<usize>, Vec<usize>)> = (0..graphs)
+            .into_par_iter()
+            .map(|g| {
+                let (a, b) = (&p[g * n..(g + 1) * n], &t[g * m..(g + 1) * m]);
+                let assignment = if emd {
+                    let e = clayform_geom::metrics::emd(a, b)
+                        .map_err(|e| NnError::Shape(e.to_string()))?;
+                    e.assignment.iter().map(|&j| g * m + j).collect()
+                } else {
+                    Vec::new()
+                };
+                Ok((nearest(a, b, g * m), nearest(b, a, g * n), assignment))
+            })
+            .collect::<Result<_>>()?;
+        let mut out = Matching {
+            graphs,
+            sizes: (n, m),
+            pred_to_target: Vec::with_capacity(p.len()),
+            target_to_pred: Vec::with_capacity(t.len()),
+            assignment: emd.then(|| Vec::with_capacity(p.len())),
+        };
+        for (ab, ba, e) in each {
+            out.pred_to_target.extend(ab);
+            out.target_to_pred.extend(ba);
+            if let Some(a) = &mut out.assignment {
+                a.extend(e);
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Squared distances `[G, N]` from the rows of `from` (`[G·N, 3]`) to the rows `to_rows` of
+/// `to`: differentiable in both.
+fn matched_sq(from: &Tensor<2>, to: &Tensor<2>, to_rows: &[usize], graphs: usize) -> Tensor<2> {
+    let rows = to_rows.len();
+    let d = from.clone() - to.clone().select(0, row_indices(to_rows, &from.device()));
+    d.powf_scalar(2.0)
+        .sum_dim(1)
+        .reshape([graphs, rows / graphs])
+}
+
+fn row_indices(rows: &[usize], device: &burn::tensor::Device) -> Tensor<1, Int> {
+    let v: Vec<i64> = rows.iter().map(|&i| i as i64).collect();
+    Tensor::from_data(TensorData::new(v, [rows.len()]), device)
+}
+
+/// Per-set mean distance `[G]` of squared distances `[G, N]`.
+fn mean_distance(d2: Tensor<2>) -> Tensor<1> {
+    let g = d2.dims()[0];
+    d2.add_scalar(SQRT_EPS).sqrt().mean_dim(1).reshape([g])
+}
+
 /// EMD with the assignment solved on the current values and held fixed.
 pub fn emd_loss(pred: &Tensor<2>, target: &Tensor<2>) -> Result<Tensor<1>> {
-    check(pred, target)?;
-    let (p, t) = (to_points(pred)?, to_points(target)?);
-    let emd = clayform_geom::metrics::emd(&p, &t).map_err(|e| NnError::Shape(e.to_string()))?;
-    let device = pred.device();
-    let idx: Vec<i64> = emd.assignment.iter().map(|&j| j as i64).collect();
-    let n = idx.len();
-    let idx = Tensor::<1, Int>::from_data(TensorData::new(idx, [n]), &device);
-    let matched = target.clone().select(0, idx);
-    let d = (pred.clone() - matched)
-        .powf_scalar(2.0)
-        .sum_dim(1)
-        .add_scalar(SQRT_EPS)
-        .sqrt();
-    Ok(d.mean())
+    let m = Matching::new(pred, target, 1, true)?;
+    Ok(emd_term(pred, target, &m))
+}
+
+fn emd_term(pred: &Tensor<2>, target: &Tensor<2>, m: &Matching) -> Tensor<1> {
+    let assignment = m.assignment.as_deref().expect("matched with EMD");
+    mean_distance(matched_sq(pred, target, assignment, m.graphs))
 }
 
 /// Chamfer distance `mean_a min_b ‖a − b‖ + mean_b min_a ‖b − a‖`.
 pub fn chamfer_loss(pred: &Tensor<2>, target: &Tensor<2>) -> Result<Tensor<1>> {
-    check(pred, target)?;
-    let d2 = sq_dists(pred, target);
-    let (_, ab) = nearest(&d2, 1)?;
-    let (_, ba) = nearest(&d2, 0)?;
-    Ok(ab.add_scalar(SQRT_EPS).sqrt().mean() + ba.add_scalar(SQRT_EPS).sqrt().mean())
+    let m = Matching::new(pred, target, 1, false)?;
+    let (ab, ba) = nearest_sq(pred, target, &m);
+    Ok(mean_distance(ab) + mean_distance(ba))
 }
 
-/// One direction of DCD: the points whose nearest neighbours in the other set (of `other`
-/// points) are `index`, at squared distances `d2`.
-fn dcd_term(index: &[usize], d2: Tensor<1>, other: usize, p: DcdParams) -> Tensor<1> {
+/// The squared distances of every point to its nearest in the other set, both ways.
+fn nearest_sq(pred: &Tensor<2>, target: &Tensor<2>, m: &Matching) -> (Tensor<2>, Tensor<2>) {
+    (
+        matched_sq(pred, target, &m.pred_to_target, m.graphs),
+        matched_sq(target, pred, &m.target_to_pred, m.graphs),
+    )
+}
+
+/// One direction of DCD for each of the sets: the points whose nearest neighbours in the
+/// other set (of `other` points, starting at row `g · other` in set `g`) are the rows `index`,
+/// at squared distances `d2` (`[G, N]`); `[G]`.
+fn dcd_term(index: &[usize], d2: Tensor<2>, other: usize, p: DcdParams) -> Tensor<1> {
+    let [g, n] = d2.dims();
+    let frac = n as f64 / other as f64;
+    let mut weights: Vec<f32> = Vec::with_capacity(index.len());
     let mut count = vec![0u32; other];
-    for &j in index {
-        count[j] += 1;
+    for (set, rows) in index.chunks_exact(n).enumerate() {
+        count.iter_mut().for_each(|c| *c = 0);
+        for &j in rows {
+            count[j - set * other] += 1;
+        }
+        weights.extend(
+            rows.iter()
+                .map(|&j| (frac / ((count[j - set * other] as f64).powf(p.lambda) + 1e-6)) as f32),
+        );
     }
-    let frac = index.len() as f64 / other as f64;
-    let weights: Vec<f32> = index
-        .iter()
-        .map(|&j| (frac / ((count[j] as f64).powf(p.lambda) + 1e-6)) as f32)
-        .collect();
-    let n = weights.len();
-    let w = Tensor::<1>::from_data(TensorData::new(weights, [n]), &d2.device());
+    let w = Tensor::<2>::from_data(TensorData::new(weights, [g, n]), &d2.device());
     // mean(1 − exp(−α d²)·w)
     (d2.mul_scalar(-p.alpha).exp() * w)
         .neg()
         .add_scalar(1.0)
-        .mean()
+        .mean_dim(1)
+        .reshape([g])
+}
+
+/// Both directions of DCD.
+fn dcd_both(ab: Tensor<2>, ba: Tensor<2>, m: &Matching, p: DcdParams) -> Tensor<1> {
+    let (n, k) = m.sizes;
+    (dcd_term(&m.pred_to_target, ab, k, p) + dcd_term(&m.target_to_pred, ba, n, p)).mul_scalar(0.5)
 }
 
 /// Density-aware Chamfer distance (the reference implementation's convention, docs/ARCHITECTURE.md "Metrics").
 pub fn dcd_loss(pred: &Tensor<2>, target: &Tensor<2>, params: DcdParams) -> Result<Tensor<1>> {
-    check(pred, target)?;
-    let d2 = sq_dists(pred, target);
-    let [n, m] = d2.dims();
-    let (ia, ab) = nearest(&d2, 1)?;
-    let (ib, ba) = nearest(&d2, 0)?;
-    Ok((dcd_term(&ia, ab, m, params) + dcd_term(&ib, ba, n, params)).mul_scalar(0.5))
+    let m = Matching::new(pred, target, 1, false)?;
+    let (ab, ba) = nearest_sq(pred, target, &m);
+    Ok(dcd_both(ab, ba, &m, params))
 }
 
-/// All three, sharing the distance matrix (EMD needs |pred| = |target|).
+/// All three, sharing the matching (EMD needs |pred| = |target|).
 pub fn point_losses(pred: &Tensor<2>, target: &Tensor<2>, dcd: DcdParams) -> Result<PointLosses> {
-    check(pred, target)?;
-    let d2 = sq_dists(pred, target);
-    let [n, m] = d2.dims();
-    let (ia, ab) = nearest(&d2, 1)?;
-    let (ib, ba) = nearest(&d2, 0)?;
-    let cd = ab.clone().add_scalar(SQRT_EPS).sqrt().mean()
-        + ba.clone().add_scalar(SQRT_EPS).sqrt().mean();
-    let dcd = (dcd_term(&ia, ab, m, dcd) + dcd_term(&ib, ba, n, dcd)).mul_scalar(0.5);
+    batch_point_losses(pred, target, 1, dcd)
+}
+
+/// [`point_losses`] of `graphs` predictions at once: `pred` and `target` hold `graphs` sets
+/// of equal size each, stacked (`[G·N, 3]`); each loss is `[G]`, one per set, equal to
+/// [`point_losses`] of that set alone. The sets are matched in parallel on the host, and the
+/// tensor work is one pass over the matched pairs for the whole batch.
+pub fn batch_point_losses(
+    pred: &Tensor<2>,
+    target: &Tensor<2>,
+    graphs: usize,
+    dcd: DcdParams,
+) -> Result<PointLosses> {
+    let m = Matching::new(pred, target, graphs, true)?;
+    let (ab, ba) = nearest_sq(pred, target, &m);
     Ok(PointLosses {
-        emd: emd_loss(pred, target)?,
-        cd,
-        dcd,
+        emd: emd_term(pred, target, &m),
+        cd: mean_distance(ab.clone()) + mean_distance(ba.clone()),
+        dcd: dcd_both(ab, ba, &m, dcd),
     })
 }

@@ -127,6 +127,7 @@ pub fn train(args: TrainDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()
             model: DynamicsTraining {
                 preset: args.preset.name().to_string(),
                 horizon: args.horizon.unwrap_or(p.horizon),
+                batch: args.batch.unwrap_or(1),
                 dcd_alpha: dcd.alpha,
                 dcd_lambda: dcd.lambda,
                 // A simulated dataset has the particles to follow the material by.

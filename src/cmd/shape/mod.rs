@@ -41,14 +41,16 @@ fn state_method(state: Option<StateMethod>, planner: Planner) -> StateMethod {
 /// Runs `clayform shape`: the run's files, and `metrics.json` as one line on stdout.
 pub fn run(args: ShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
     let recorder = match &args.record {
-        Some(p) => Some(Recorder::create(p, "clayform shape")?),
+        Some(p) => Some(crate::record::create(p, "clayform shape")?),
         None => None,
     };
     let metrics = execute(&args, device, recorder.as_ref().map(|r| (r, "")))?;
     if let Some(r) = recorder {
         eprintln!(
             "shape: recorded {} (open it with `rerun`)",
-            r.finish()?.display()
+            r.finish()
+                .map_err(|e| anyhow::anyhow!("--record {e}"))?
+                .display()
         );
     }
     println!("{}", serde_json::to_string(&metrics)?);
@@ -225,8 +227,7 @@ fn drive<W: World>(
     }
     write_report(&args.out, &goal.name, &metrics, &pictures)?;
     if let Some((r, prefix)) = recorder {
-        r.log_run(prefix, &run, goal, scene, &metrics)
-            .with_context(|| format!("--record {}", r.path().display()))?;
+        crate::record::log_run(r, prefix, &run, goal, scene, &metrics)?;
     }
     let mpath = args.out.join("metrics.json");
     let tmp = mpath.with_extension("partial");
