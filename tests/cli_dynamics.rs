@@ -70,12 +70,19 @@ fn train_resume_and_eval() {
         log.contains("epoch 2/2") && !log.contains("epoch 1/2"),
         "{log}"
     );
+    // Both training grips in one batch (one disjoint graph, one Adam step), as recorded.
     ok(&train(
         &d,
         "no-cnn",
         &m.join("dyn-no-cnn.mpk"),
-        &["--epochs", "1", "--holdout", "0.3"],
+        &["--epochs", "1", "--holdout", "0.3", "--batch", "2"],
     ));
+    let record = std::fs::read(m.join("dyn-no-cnn.mpk")).unwrap();
+    let record = String::from_utf8_lossy(&record);
+    assert!(
+        record.contains(r#""batch":2"#),
+        "no batch of 2 in the model's record"
+    );
 
     // The table over the held-out episode, as Markdown and as JSON.
     let table = run(&["eval", "dynamics", "--data", s(&d), "--models", s(&m)]);
