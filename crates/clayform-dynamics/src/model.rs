@@ -688,16 +688,17 @@ impl Dynamics {
                 (c.finger_nodes, c.finger_neighbours),
             )
         };
-        let graph = if graphs == 1 {
-            one(&host_objects, &host_fingers)
-        } else {
-            let each: Vec<Graph> = host_objects
-                .par_chunks_exact(batch.objects)
-                .zip(host_fingers.par_chunks_exact(batch.fingers.max(1)))
-                .map(|(o, f)| one(o, f))
-                .collect();
-            batch.merge(&each)
-        };
+        let (per_k, per_f) = (batch.objects, batch.fingers);
+        let each: Vec<Graph> = (0..graphs)
+            .into_par_iter()
+            .map(|g| {
+                one(
+                    &host_objects[g * per_k..(g + 1) * per_k],
+                    &host_fingers[g * per_f..(g + 1) * per_f],
+                )
+            })
+            .collect();
+        let graph = batch.merge(&each);
 
         // Node features.
         let unit_p = (1.0 / POSITION_UNIT) as f32;

@@ -1,6 +1,7 @@
 //! Multi-step rollout training (one step, and the whole run: epochs, the schedule, the warm-up,
 //! checkpoints, resume, the loss curve) and the evaluation of Tables II–III.
 
+use std::borrow::Cow;
 use std::path::Path;
 
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
@@ -301,21 +302,21 @@ pub fn fit(
         for (b, chunk) in samples.chunks(batch).enumerate() {
             // Each sample under one of the square's eight symmetries (plasticine on a plane
             // deforms the same under all of them): eight times the grips to learn from.
-            let images: Vec<(GripSequence, usize)> = chunk
+            let images: Vec<(Cow<GripSequence>, usize)> = chunk
                 .iter()
                 .enumerate()
                 .map(|(c, &(i, j))| {
                     let n = b * batch + c;
                     let seq = if augment {
-                        seqs[i].symmetric(symmetry(opts.seed, epoch, n))
+                        Cow::Owned(seqs[i].symmetric(symmetry(opts.seed, epoch, n)))
                     } else {
-                        seqs[i].clone()
+                        Cow::Borrowed(&seqs[i])
                     };
                     (seq, j)
                 })
                 .collect();
             let batch_samples: Vec<(&GripSequence, usize)> =
-                images.iter().map(|(s, j)| (s, *j)).collect();
+                images.iter().map(|(s, j)| (s.as_ref(), *j)).collect();
             let (m, losses) = train_batch(model, &mut optim, &batch_samples, &opts, spec, device)?;
             model = m;
             for (c, l) in losses.into_iter().enumerate() {
