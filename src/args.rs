@@ -284,6 +284,13 @@ fn parse_resolution(s: &str) -> Result<[u32; 2], String> {
     Ok([w, h])
 }
 
+fn non_negative(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("'{s}' is not a number ≥ 0")),
+    }
+}
+
 /// `clayform occgt DIR`.
 #[derive(Debug, clap::Args)]
 pub struct OccgtArgs {
@@ -301,7 +308,8 @@ pub struct OccgtArgs {
     /// Only this frame (of every selected episode).
     #[arg(long)]
     pub frame: Option<usize>,
-    /// Only the frames that are multiples of N (the dynamics model's steps: 10).
+    /// Only the frames that are multiples of N (the dynamics model's steps: 5; the states
+    /// before the grips of three-grip episodes, all that training needs: 40).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     pub every: Option<u64>,
     /// Write every stage's cloud and mesh as PLY into the frame's occgt_debug/ directory.
@@ -464,6 +472,11 @@ pub struct TrainDynamicsArgs {
     /// Share of the episodes held out for evaluation (the last ones).
     #[arg(long, default_value_t = 0.25)]
     pub holdout: f64,
+    /// Weight of a correspondence term added to the variant's EMD/DCD/CD loss: the mean
+    /// distance of every predicted node to its own target, where the particles carried its
+    /// material (default: the preset's; 0 is the paper's loss alone).
+    #[arg(long, value_parser = non_negative)]
+    pub node_loss: Option<f64>,
     /// Training DCD temperature α (1/m²); default: the paper's 20 scaled to the object size.
     #[arg(long)]
     pub alpha: Option<f64>,

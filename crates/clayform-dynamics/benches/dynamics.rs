@@ -180,6 +180,7 @@ fn bench(c: &mut Criterion) {
             alpha: 255.0,
             lambda: 0.1,
         },
+        node: 0.0,
         seed: 0,
         cnn: true,
     };

@@ -42,6 +42,10 @@ pub struct DynamicsTraining {
     pub dcd_alpha: f64,
     /// Training DCD's λ.
     pub dcd_lambda: f64,
+    /// Weight of the correspondence term added to the set losses (`train::batch_rollout_loss`;
+    /// files without it: 0, the paper's loss alone).
+    #[serde(default)]
+    pub node_loss: f64,
     /// What the states after a grip's first were: `observed` (each frame's own, matched by
     /// optimal transport) or `material` (the first carried along by the simulator's particles).
     #[serde(default = "observed")]

@@ -8,7 +8,7 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 use clayform_geom::metrics::{DcdParams, distances};
 use clayform_geom::{GridSpec, Point};
-use clayform_nn::losses::{batch_point_losses, to_points};
+use clayform_nn::losses::{batch_point_losses, correspondence_loss, to_points};
 use clayform_nn::training::{
     DatasetUse, Progress, checkpoint_path, optimizer_state, resumed_optimizer, run_epochs,
 };
@@ -30,6 +30,9 @@ pub struct TrainOptions {
     pub horizon: usize,
     /// Training DCD parameters.
     pub dcd: DcdParams,
+    /// Weight of the correspondence term added to the variant's set losses (0: the paper's
+    /// loss alone); see [`batch_rollout_loss`].
+    pub node: f64,
     /// Shuffling seed.
     pub seed: u64,
     /// Whether the CNN runs. `false` (the warm-up epochs of [`TrainingRecord`]'s
@@ -44,31 +47,45 @@ fn tensors(sets: &[&[Point]], device: &Device) -> Vec<Tensor<2>> {
 
 /// The variant's loss of unrolling `horizon` steps of `seq` from step `start`, averaged over
 /// the steps, against the sequence's own states (each variant learns its own representation's
-/// dynamics, as in the paper).
+/// dynamics, as in the paper), plus `node` times the correspondence term (see
+/// [`batch_rollout_loss`]).
+#[allow(clippy::too_many_arguments)]
 pub fn rollout_loss(
     model: &Dynamics,
     seq: &GripSequence,
     start: usize,
     horizon: usize,
     dcd: DcdParams,
+    node: f64,
     spec: &GridSpec,
     device: &Device,
 ) -> Result<Tensor<1>> {
     let features = model.features_at(seq, start, spec, device)?;
-    rollout_loss_from(model, seq, start, horizon, dcd, features.as_ref(), device)
+    rollout_loss_from(
+        model,
+        seq,
+        start,
+        horizon,
+        dcd,
+        node,
+        features.as_ref(),
+        device,
+    )
 }
 
 /// [`rollout_loss`] with the nodes' CNN features given (`None` for GNN-only variants).
+#[allow(clippy::too_many_arguments)]
 pub fn rollout_loss_from(
     model: &Dynamics,
     seq: &GripSequence,
     start: usize,
     horizon: usize,
     dcd: DcdParams,
+    node: f64,
     features: Option<&Tensor<2>>,
     device: &Device,
 ) -> Result<Tensor<1>> {
-    batch_rollout_loss(model, &[(seq, start)], horizon, dcd, features, device)
+    batch_rollout_loss(model, &[(seq, start)], horizon, dcd, node, features, device)
 }
 
 /// [`rollout_loss_from`] of every sample `(grip, start step)` of `samples` at once: one rollout
@@ -77,11 +94,19 @@ pub fn rollout_loss_from(
 /// Returns each sample's loss, `[samples]`: equal to its [`rollout_loss_from`] alone, and so
 /// are the gradients of their sum. The samples' grips must have as many object and finger
 /// nodes as each other.
+///
+/// `node > 0` adds `node` times the mean distance of every predicted node to its own target
+/// node ([`correspondence_loss`]) at every step. With material targets (the first state
+/// carried along by the simulator's particles) that is where the node's material went: the
+/// set losses let a node take any target point, and a rollout that barely moves scores
+/// nearly as well under them as the true motion (docs/HISTORY.md, "A correspondence term").
+#[allow(clippy::too_many_arguments)]
 pub fn batch_rollout_loss(
     model: &Dynamics,
     samples: &[(&GripSequence, usize)],
     horizon: usize,
     dcd: DcdParams,
+    node: f64,
     features: Option<&Tensor<2>>,
     device: &Device,
 ) -> Result<Tensor<1>> {
@@ -127,7 +152,10 @@ pub fn batch_rollout_loss(
     let mut total: Option<Tensor<1>> = None;
     for (h, p) in preds.iter().enumerate() {
         let target = stacked(&|seq, start| &seq.states[start + h + 1]);
-        let l = batch_point_losses(p, &target, graphs, dcd)?.total(w);
+        let mut l = batch_point_losses(p, &target, graphs, dcd)?.total(w);
+        if node > 0.0 {
+            l = l + correspondence_loss(p, &target, graphs)?.mul_scalar(node);
+        }
         total = Some(match total {
             Some(t) => t + l,
             None => l,
@@ -196,6 +224,7 @@ pub fn train_batch(
         samples,
         opts.horizon,
         opts.dcd,
+        opts.node,
         features.as_ref(),
         device,
     )?;
@@ -280,6 +309,7 @@ pub fn fit(
             alpha: record.model.dcd_alpha,
             lambda: record.model.dcd_lambda,
         },
+        node: record.model.node_loss,
         seed: record.seed,
         cnn: true,
     };

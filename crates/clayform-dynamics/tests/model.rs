@@ -192,7 +192,8 @@ fn learns_a_push() {
     let loss = |m: &Dynamics| {
         (0..=2)
             .map(|j| {
-                scalar(&rollout_loss(m, &seq, j, 2, opts.dcd, &spec, &device).unwrap()).unwrap()
+                scalar(&rollout_loss(m, &seq, j, 2, opts.dcd, opts.node, &spec, &device).unwrap())
+                    .unwrap()
             })
             .sum::<f64>()
     };
@@ -215,6 +216,7 @@ fn options(rate: f64, horizon: usize, cnn: bool) -> TrainOptions {
             alpha: 255.0,
             lambda: 0.1,
         },
+        node: 0.0,
         seed: 0,
         cnn,
     }
@@ -582,13 +584,15 @@ fn a_batched_step_equals_its_samples_alone() {
             .is_some()
             .then(|| Tensor::cat(features.iter().flatten().cloned().collect(), 0));
         let dcd = options(0.0, 2, true).dcd;
+        // With the correspondence term, so that it too is checked per sample.
+        let node = 0.5;
         let batch =
-            batch_rollout_loss(&model, &samples, 2, dcd, stacked.as_ref(), &device).unwrap();
+            batch_rollout_loss(&model, &samples, 2, dcd, node, stacked.as_ref(), &device).unwrap();
         let alone: Vec<Tensor<1>> = samples
             .iter()
             .zip(&features)
             .map(|(&(seq, start), f)| {
-                rollout_loss_from(&model, seq, start, 2, dcd, f.as_ref(), &device).unwrap()
+                rollout_loss_from(&model, seq, start, 2, dcd, node, f.as_ref(), &device).unwrap()
             })
             .collect();
         let (b, a) = (

@@ -225,6 +225,29 @@ pub fn dcd_loss(pred: &Tensor<2>, target: &Tensor<2>, params: DcdParams) -> Resu
     Ok(dcd_both(ab, ba, &m, params))
 }
 
+/// The correspondence loss of `graphs` stacked predictions against targets in correspondence
+/// (row `i` of a target is where row `i` of the prediction should be): each set's
+/// `mean_i ‖a_i − b_i‖`, `[G]`. EMD with the identity for its assignment: where the targets
+/// follow the material (the simulator's particles), it tells every node where its own
+/// material went, where EMD lets it take any target point.
+pub fn correspondence_loss(
+    pred: &Tensor<2>,
+    target: &Tensor<2>,
+    graphs: usize,
+) -> Result<Tensor<1>> {
+    let ([n, c], [m, d]) = (pred.dims(), target.dims());
+    if n != m || c != 3 || d != 3 || graphs == 0 || n % graphs != 0 {
+        return Err(NnError::Shape(format!(
+            "correspondence of [{n}, {c}] and [{m}, {d}] in {graphs} sets"
+        )));
+    }
+    let d2 = (pred.clone() - target.clone())
+        .powf_scalar(2.0)
+        .sum_dim(1)
+        .reshape([graphs, n / graphs]);
+    Ok(mean_distance(d2))
+}
+
 /// All three, sharing the matching (EMD needs |pred| = |target|).
 pub fn point_losses(pred: &Tensor<2>, target: &Tensor<2>, dcd: DcdParams) -> Result<PointLosses> {
     batch_point_losses(pred, target, 1, dcd)

@@ -4,7 +4,9 @@
 use burn::tensor::{Device, Tensor, TensorData};
 use clayform_geom::Point;
 use clayform_geom::metrics::{DcdParams, LossWeights, chamfer, dcd, emd};
-use clayform_nn::losses::{chamfer_loss, dcd_loss, emd_loss, point_losses, to_points};
+use clayform_nn::losses::{
+    chamfer_loss, correspondence_loss, dcd_loss, emd_loss, point_losses, to_points,
+};
 use rand::{Rng, SeedableRng};
 
 /// Random points in the tabletop slab, rounded to f32 so both sides see the same values.
@@ -124,4 +126,31 @@ fn bad_shapes_are_errors() {
     let b = tensor(&cloud(4, 1), &device);
     let e = chamfer_loss(&a, &b).unwrap_err().to_string();
     assert!(e.contains("[4, 2]"), "{e}");
+}
+
+#[test]
+fn correspondence_is_the_mean_distance_of_rows_and_bounds_emd() {
+    let device = Device::default();
+    let a = cloud(40, 3);
+    // Every row moved by (3, 4, 0) mm: each distance is 5 mm.
+    let shifted: Vec<Point> = a
+        .iter()
+        .map(|p| Point::new(p.x + 0.003, p.y + 0.004, p.z))
+        .collect();
+    let l = correspondence_loss(&tensor(&a, &device), &tensor(&shifted, &device), 1).unwrap();
+    assert!(close(scalar(l), 0.005, 1e-5));
+    // Against an unrelated set in its own order: the identity is one assignment, so never
+    // below EMD's optimal one.
+    let b = cloud(40, 4);
+    let c = scalar(correspondence_loss(&tensor(&a, &device), &tensor(&b, &device), 1).unwrap());
+    let e = emd(&a, &b).unwrap().value;
+    assert!(c >= e - 1e-6 && c > 1.2 * e, "correspondence {c}, EMD {e}");
+    // Two sets at once: one value each.
+    let both: Vec<Point> = a.iter().chain(&a).copied().collect();
+    let targets: Vec<Point> = shifted.iter().chain(&b).copied().collect();
+    let l = correspondence_loss(&tensor(&both, &device), &tensor(&targets, &device), 2).unwrap();
+    let v: Vec<f32> = l.into_data().convert::<f32>().try_into_vec().unwrap();
+    assert!(close(v[0] as f64, 0.005, 1e-5) && close(v[1] as f64, c, 1e-5));
+    assert!(correspondence_loss(&tensor(&a, &device), &tensor(&b[..30], &device), 1).is_err());
+    assert!(correspondence_loss(&tensor(&a, &device), &tensor(&b, &device), 3).is_err());
 }

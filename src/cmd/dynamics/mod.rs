@@ -33,6 +33,7 @@ struct Preset {
     horizon: usize,
     schedule: Schedule,
     gnn_warmup: usize,
+    node_loss: f64,
 }
 
 fn preset(name: args::Preset) -> Preset {
@@ -48,6 +49,7 @@ fn preset(name: args::Preset) -> Preset {
             horizon: 1,
             schedule: Schedule::Cosine,
             gnn_warmup: 0,
+            node_loss: 0.0,
         },
         // Two cores: a narrower network (the rollout step then fits the 5 ms budget). Both
         // train one step at a time: whole-grip unrolls (`--horizon 8`) cost eight times as
@@ -66,6 +68,7 @@ fn preset(name: args::Preset) -> Preset {
             horizon: 1,
             schedule: Schedule::Cosine,
             gnn_warmup: 100,
+            node_loss: 0.0,
         },
     }
 }
@@ -130,6 +133,7 @@ pub fn train(args: TrainDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()
                 batch: args.batch.unwrap_or(1),
                 dcd_alpha: dcd.alpha,
                 dcd_lambda: dcd.lambda,
+                node_loss: args.node_loss.unwrap_or(p.node_loss),
                 // A simulated dataset has the particles to follow the material by.
                 targets: if ds.frame_dir(train_eps[0], 0).join(PARTICLES).is_file() {
                     Targets::Material
@@ -178,7 +182,7 @@ pub fn train(args: TrainDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()
         )?);
     }
     eprintln!(
-        "train dynamics: {variant} on {} ({} training episodes, {} held out; {} grips), {} states, {} targets, width {}, {} epochs ({} of GNN warm-up), α {:.0} λ {}",
+        "train dynamics: {variant} on {} ({} training episodes, {} held out; {} grips), {} states, {} targets, width {}, {} epochs ({} of GNN warm-up), horizon {}, α {:.0} λ {}, correspondence weight {}",
         uses.iter()
             .map(|u| u.dataset.as_str())
             .collect::<Vec<_>>()
@@ -191,8 +195,10 @@ pub fn train(args: TrainDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()
         model.config.width,
         epochs,
         record.model.gnn_warmup.min(epochs),
+        record.model.horizon,
         record.model.dcd_alpha,
-        record.model.dcd_lambda
+        record.model.dcd_lambda,
+        record.model.node_loss
     );
     let png = loss_png_path(&args.out);
     fit(
