@@ -542,7 +542,9 @@ pub struct EvalRankingArgs {
     /// Seed of the states' and candidates' draws (the benchmark's goals use 0–3).
     #[arg(long, default_value_t = 1000)]
     pub seed: u64,
-    /// Output directory: DIR/goals/ (the suite's reachable goals), DIR/ranking.json.
+    /// Output directory: DIR/goals/ (the suite's reachable goals), DIR/ranking.json, and
+    /// DIR/cases.json (the draws and the simulator's result of every candidate, which a later
+    /// run with the same suite scene, seed and counts reuses instead of simulating again).
     #[arg(long, default_value = "runs/ranking")]
     pub out: PathBuf,
     /// One JSON line instead of the Markdown table.

@@ -80,6 +80,45 @@ fn ranking_correlations_match_the_losses_it_wrote() {
         file["variants"]["ours"]["cases"][0]["truth"],
         file["variants"]["robocraft"]["cases"][0]["truth"]
     );
+    assert_eq!(j["cases_reused"], false);
+
+    // Again, one model: the candidates' results come from cases.json, the states are re-made
+    // by their grips, and every figure is the first run's.
+    let again = ok(&run(&[
+        "eval",
+        "ranking",
+        "--suite",
+        s(&suite),
+        "--states",
+        "2",
+        "--grips",
+        "3",
+        "--variants",
+        "no-cnn",
+        "--out",
+        s(&out),
+        "--json",
+    ]));
+    assert_eq!(again["cases_reused"], true);
+    assert_eq!(again["candidates"], file["candidates"]);
+    assert_eq!(again["variants"]["no-cnn"], j["variants"]["no-cnn"]);
+    // Other draws are simulated afresh.
+    let other = ok(&run(&[
+        "eval",
+        "ranking",
+        "--suite",
+        s(&suite),
+        "--states",
+        "1",
+        "--grips",
+        "2",
+        "--variants",
+        "no-cnn",
+        "--out",
+        s(&out),
+        "--json",
+    ]));
+    assert_eq!(other["cases_reused"], false);
 }
 
 #[test]

@@ -5,12 +5,13 @@ use std::time::Instant;
 
 use anyhow::Context;
 use burn::module::Module;
+use clayform_data::manifest::sha256_hex;
 use clayform_data::{DatasetSpec, GenerateConfig};
 use clayform_dynamics::{Variant, file};
 use clayform_geom::metrics::LossWeights;
 use clayform_loop::bench::Suite;
 use clayform_loop::observe::observer;
-use clayform_loop::ranking::{draw_cases, spearman, true_rank_of_predicted_best};
+use clayform_loop::ranking::{Draws, draw_cases, spearman, true_rank_of_predicted_best};
 use clayform_loop::{K, LoopConfig, LoopGoal, Planner, ShapeLoop};
 use clayform_occgt::OccGtConfig;
 use clayform_plan::mpc::goal_loss;
@@ -62,18 +63,49 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         anyhow::bail!("{}: no reachable goal to rank toward", args.suite.display());
     }
     let t0 = Instant::now();
-    let total = args.states * (args.grips + 1);
-    let pb = progress::bar(total as u64, "simulate");
-    let cases = draw_cases(
-        &scene,
-        &generate,
-        args.states,
-        args.grips,
+    // The candidates' results are kept beside the report: ranking other models on the same
+    // draws re-makes only the states.
+    let cache = args.out.join("cases.json");
+    let key = format!(
+        "scene sha256 {}, seed {}, {} states, {} candidates, {K} points",
+        sha256_hex(text.as_bytes()),
         args.seed,
-        K,
-        &mut |done, _| pb.set_position(done as u64),
-    )?;
-    pb.finish_and_clear();
+        args.states,
+        args.grips
+    );
+    let kept = std::fs::read_to_string(&cache)
+        .ok()
+        .and_then(|t| serde_json::from_str::<Draws>(&t).ok())
+        .filter(|d| d.key == key);
+    let reused = kept.is_some();
+    let cases = match kept {
+        Some(draws) => {
+            let total = draws.made_by.iter().map(Vec::len).sum::<usize>();
+            let pb = progress::bar(total as u64, "re-make the states");
+            let cases = draws.cases(&scene, &mut |done, _| pb.set_position(done as u64))?;
+            pb.finish_and_clear();
+            cases
+        }
+        None => {
+            let total = args.states * (args.grips + 1);
+            let pb = progress::bar(total as u64, "simulate");
+            let cases = draw_cases(
+                &scene,
+                &generate,
+                args.states,
+                args.grips,
+                args.seed,
+                K,
+                &mut |done, _| pb.set_position(done as u64),
+            )?;
+            pb.finish_and_clear();
+            let tmp = cache.with_extension("partial");
+            std::fs::write(&tmp, serde_json::to_string(&Draws::of(key, &cases))?)
+                .with_context(|| tmp.display().to_string())?;
+            std::fs::rename(&tmp, &cache).with_context(|| cache.display().to_string())?;
+            cases
+        }
+    };
     let simulated = t0.elapsed().as_secs_f64();
     let plan_dcd = ShapeLoop::planning_dcd(&scene);
     let loss = |pts: &[clayform_geom::Point], goal: &LoopGoal| {
@@ -160,6 +192,7 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         "candidates": cases.iter().map(|c| c.grips.iter().map(|g| g.to_array()).collect::<Vec<_>>()).collect::<Vec<_>>(),
         "variants": variants,
         "simulate_seconds": simulated,
+        "cases_reused": reused,
         "seconds": t0.elapsed().as_secs_f64(),
     });
     let tmp = json_path.with_extension("partial");
@@ -186,9 +219,14 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         }
     }
     eprintln!(
-        "eval ranking: {} states × {} candidate grips (simulated in {simulated:.0} s) toward {} reachable goals, {} models, {:.0} s; wrote {}",
+        "eval ranking: {} states × {} candidate grips ({} in {simulated:.0} s) toward {} reachable goals, {} models, {:.0} s; wrote {}",
         args.states,
         args.grips,
+        if reused {
+            format!("states re-made from {}", cache.display())
+        } else {
+            "simulated".to_string()
+        },
         goals.len(),
         models.len(),
         t0.elapsed().as_secs_f64(),

@@ -11,6 +11,7 @@ use clayform_data::sample::sample_grip;
 use clayform_geom::{Point, farthest_points};
 use clayform_sim::{Grip, Scene, Simulator};
 use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
 
 /// Draws tried for a grip that touches the object with both fingers (the datasets' number).
 const TRIES: usize = 500;
@@ -82,6 +83,85 @@ pub fn draw_cases(
         });
     }
     Ok(cases)
+}
+
+/// The simulated part of a set of [`Case`]s: the grips drawn and the simulator's result of
+/// every candidate. `eval ranking` keeps it beside its report (`cases.json`), so that ranking
+/// other models on the same draws simulates only the grips that made each state (none to two
+/// of them), not the candidates (the simulator is deterministic: the same grips give the
+/// same states).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Draws {
+    /// What the cases were drawn from (the caller's: scene, seed, counts); a file with
+    /// another key is not reused.
+    pub key: String,
+    /// Per state, the grips that made it from the slab.
+    pub made_by: Vec<Vec<Grip>>,
+    /// Per state, the candidate grips.
+    pub grips: Vec<Vec<Grip>>,
+    /// Per state and candidate, FPS of the simulator's particles after it (x, y, z in m).
+    pub after: Vec<Vec<Vec<[f64; 3]>>>,
+}
+
+impl Draws {
+    /// The draws of `cases`, under `key`.
+    pub fn of(key: String, cases: &[Case]) -> Draws {
+        Draws {
+            key,
+            made_by: cases.iter().map(|c| c.made_by.clone()).collect(),
+            grips: cases.iter().map(|c| c.grips.clone()).collect(),
+            after: cases
+                .iter()
+                .map(|c| {
+                    c.after
+                        .iter()
+                        .map(|a| a.iter().map(|p| [p.x, p.y, p.z]).collect())
+                        .collect()
+                })
+                .collect(),
+        }
+    }
+
+    /// The cases again on `scene`: each state re-made from the slab by its grips.
+    /// `progress(done, total)` hears each simulated grip.
+    pub fn cases(
+        &self,
+        scene: &Scene,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> anyhow::Result<Vec<Case>> {
+        let states = self.made_by.len();
+        if self.grips.len() != states
+            || self.after.len() != states
+            || self
+                .grips
+                .iter()
+                .zip(&self.after)
+                .any(|(g, a)| g.len() != a.len())
+        {
+            anyhow::bail!("the draws' states, candidates and results do not agree in number");
+        }
+        let total = self.made_by.iter().map(Vec::len).sum();
+        let mut done = 0;
+        let mut cases = Vec::with_capacity(states);
+        for ((made_by, grips), after) in self.made_by.iter().zip(&self.grips).zip(&self.after) {
+            let mut before = Simulator::new(scene.clone());
+            for (i, g) in made_by.iter().enumerate() {
+                let _ = before.execute_grip(g, i, &mut |_| std::ops::ControlFlow::Continue(()))?;
+                done += 1;
+                progress(done, total);
+            }
+            cases.push(Case {
+                before,
+                made_by: made_by.clone(),
+                grips: grips.clone(),
+                after: after
+                    .iter()
+                    .map(|a| a.iter().map(|&[x, y, z]| Point::new(x, y, z)).collect())
+                    .collect(),
+            });
+        }
+        Ok(cases)
+    }
 }
 
 /// Ranks of `v` from 1, ties sharing their mean rank.
