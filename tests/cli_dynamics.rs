@@ -41,9 +41,39 @@ fn train_resume_and_eval() {
         err.contains("occ_gt.npy") && err.contains("clayform occgt"),
         "{err}"
     );
+    // Unrolling the whole grip, `ours` reads the occupancy before the grip alone (frame 0;
+    // `--every 40` also makes frame 40's), and the correspondence term is recorded.
+    let first = ok(&run(&["occgt", s(&d), "--every", "40"]));
+    assert_eq!(first["frames"], 3 * 2);
+    let whole = tmp("whole").join("dyn-ours.mpk");
+    let trained = ok(&train(
+        &d,
+        "ours",
+        &whole,
+        &[
+            "--epochs",
+            "1",
+            "--holdout",
+            "0.3",
+            "--horizon",
+            "8",
+            "--node-loss",
+            "1",
+        ],
+    ));
+    assert_eq!(trained["loss"].as_array().unwrap().len(), 1);
+    let record = String::from_utf8_lossy(&std::fs::read(&whole).unwrap()).into_owned();
+    assert!(
+        record.contains(r#""horizon":8"#) && record.contains(r#""node_loss":1.0"#),
+        "no horizon 8 and correspondence weight 1 in the model's record"
+    );
+    let err = one_line_error(&train(&d, "ours", &whole, &["--node-loss=-1"]));
+    assert!(err.contains("'-1' is not a number ≥ 0"), "{err}");
+
     let occ = ok(&run(&["occgt", s(&d), "--every", "5"]));
-    // One grip of 40 frames: frames 0, 5, …, 40 of each episode.
-    assert_eq!(occ["frames"], 3 * 9);
+    // One grip of 40 frames: frames 0, 5, …, 40 of each episode, those of `--every 40` done.
+    assert_eq!(occ["frames"], 3 * 7);
+    assert_eq!(occ["skipped"], 3 * 2);
 
     let trained = ok(&train(
         &d,

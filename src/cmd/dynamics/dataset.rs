@@ -125,13 +125,16 @@ impl Targets {
 }
 
 /// The step sequences of every grip of `episodes`, with `method`'s states (after the first,
-/// as `targets` says), the CNN's voxels if `voxels`, and the truth if `truth`.
+/// as `targets` says), the truth if `truth`, and with `voxels: Some(h)` the CNN's input at
+/// every step a window of `h` steps can start from: at the first step only where `h` covers
+/// every grip (whole-grip training reads `occ_gt.npy` at the states before the grips alone),
+/// else at every step.
 pub(super) fn sequences(
     ds: &Dataset,
     episodes: &[usize],
     method: StateMethod,
     targets: Targets,
-    voxels: bool,
+    voxels: Option<usize>,
     truth: bool,
     config: &DynamicsConfig,
 ) -> anyhow::Result<Vec<GripSequence>> {
@@ -144,6 +147,19 @@ pub(super) fn sequences(
         }
     }
     let material = targets == Targets::Material;
+    let first_voxels = voxels.is_some_and(|h| plan.iter().all(|(_, _, fs)| fs.len() - 1 <= h));
+    // Which frames the CNN reads.
+    let voxelled: BTreeSet<(usize, usize)> = plan
+        .iter()
+        .flat_map(|(e, _, fs)| {
+            let n = match voxels {
+                None => 0,
+                Some(_) if first_voxels => 1,
+                Some(_) => fs.len(),
+            };
+            fs[..n].iter().map(move |&f| (*e, f))
+        })
+        .collect();
     // Which frames need a state of their own: with material targets, only a grip's first.
     let observed: BTreeSet<(usize, usize)> = plan
         .iter()
@@ -168,14 +184,15 @@ pub(super) fn sequences(
         .par_iter()
         .map(|&(e, f)| -> anyhow::Result<_> {
             let own = observed.contains(&(e, f));
+            let cnn = voxelled.contains(&(e, f));
             // One read of occ_gt.npy serves both the state and the CNN's input.
-            let classes = ((own && method == StateMethod::OccGt) || voxels)
+            let classes = ((own && method == StateMethod::OccGt) || cnn)
                 .then(|| ds.grid(e, f, OCC_GT))
                 .transpose()?;
             let state = own
                 .then(|| ds.state(e, f, method, config.points, classes.as_deref()))
                 .transpose()?;
-            let v = match (&classes, voxels) {
+            let v = match (&classes, cnn) {
                 (Some(c), true) => Some(ds.voxels(e, f, c)?),
                 _ => None,
             };
@@ -238,7 +255,8 @@ pub(super) fn sequences(
                 grip: g,
                 states,
                 fingers,
-                voxels: frames
+                // A grip's first frame is the previous grip's last: take only this grip's own.
+                voxels: frames[..if first_voxels { 1 } else { frames.len() }]
                     .iter()
                     .filter_map(|&f| get(f).voxels.clone())
                     .collect(),

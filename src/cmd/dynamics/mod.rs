@@ -176,7 +176,7 @@ pub fn train(args: TrainDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()
             &set.train,
             variant.state_method(),
             targets,
-            variant.uses_cnn(),
+            variant.uses_cnn().then_some(record.model.horizon),
             false,
             &model.config,
         )?);
@@ -286,7 +286,8 @@ pub fn eval(args: EvalDynamicsArgs, device: DeviceChoice) -> anyhow::Result<()> 
             &held,
             v.state_method(),
             Targets::Observed,
-            v.uses_cnn(),
+            // One step from every step: the CNN at every step.
+            v.uses_cnn().then_some(1),
             true,
             &m.config,
         )?;
