@@ -4,6 +4,8 @@
 
 mod common;
 use common::{ok, run, s, tmp};
+use std::path::Path;
+use std::process::Output;
 
 /// Spearman's ρ of three or more distinct values, by the textbook formula
 /// 1 − 6·Σd² / (n(n² − 1)).
@@ -19,6 +21,25 @@ fn spearman_by_hand(a: &[f64], b: &[f64]) -> f64 {
     1.0 - 6.0 * d2 / (n * (n * n - 1.0))
 }
 
+/// `clayform eval ranking --suite SUITE --states N --grips M [--variants V] --out OUT --json`.
+fn rank(suite: &Path, states: &str, grips: &str, variants: Option<&str>, out: &Path) -> Output {
+    let mut args = vec![
+        "eval",
+        "ranking",
+        "--suite",
+        s(suite),
+        "--states",
+        states,
+        "--grips",
+        grips,
+    ];
+    if let Some(v) = variants {
+        args.extend(["--variants", v]);
+    }
+    args.extend(["--out", s(out), "--json"]);
+    run(&args)
+}
+
 #[test]
 fn ranking_correlations_match_the_losses_it_wrote() {
     let dir = tmp("cli-ranking", "r");
@@ -31,19 +52,7 @@ fn ranking_correlations_match_the_losses_it_wrote() {
     )
     .unwrap();
     let out = dir.join("out");
-    let j = ok(&run(&[
-        "eval",
-        "ranking",
-        "--suite",
-        s(&suite),
-        "--states",
-        "2",
-        "--grips",
-        "3",
-        "--out",
-        s(&out),
-        "--json",
-    ]));
+    let j = ok(&rank(&suite, "2", "3", None, &out));
     // Only the reachable goal is ranked toward.
     assert_eq!(j["goals"], serde_json::json!(["one"]));
     let file: serde_json::Value =
@@ -84,40 +93,12 @@ fn ranking_correlations_match_the_losses_it_wrote() {
 
     // Again, one model: the candidates' results come from cases.json, the states are re-made
     // by their grips, and every figure is the first run's.
-    let again = ok(&run(&[
-        "eval",
-        "ranking",
-        "--suite",
-        s(&suite),
-        "--states",
-        "2",
-        "--grips",
-        "3",
-        "--variants",
-        "no-cnn",
-        "--out",
-        s(&out),
-        "--json",
-    ]));
+    let again = ok(&rank(&suite, "2", "3", Some("no-cnn"), &out));
     assert_eq!(again["cases_reused"], true);
     assert_eq!(again["candidates"], file["candidates"]);
     assert_eq!(again["variants"]["no-cnn"], j["variants"]["no-cnn"]);
     // Other draws are simulated afresh.
-    let other = ok(&run(&[
-        "eval",
-        "ranking",
-        "--suite",
-        s(&suite),
-        "--states",
-        "1",
-        "--grips",
-        "2",
-        "--variants",
-        "no-cnn",
-        "--out",
-        s(&out),
-        "--json",
-    ]));
+    let other = ok(&rank(&suite, "1", "2", Some("no-cnn"), &out));
     assert_eq!(other["cases_reused"], false);
 }
 
