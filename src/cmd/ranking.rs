@@ -99,10 +99,10 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
                 &mut |done, _| pb.set_position(done as u64),
             )?;
             pb.finish_and_clear();
-            let tmp = cache.with_extension("partial");
-            std::fs::write(&tmp, serde_json::to_string(&Draws::of(key, &cases))?)
-                .with_context(|| tmp.display().to_string())?;
-            std::fs::rename(&tmp, &cache).with_context(|| cache.display().to_string())?;
+            let draws = Draws::of(key, &cases);
+            clayform_geom::io::write_atomically(&cache, |w| {
+                serde_json::to_writer(w, &draws).map_err(std::io::Error::other)
+            })?;
             cases
         }
     };

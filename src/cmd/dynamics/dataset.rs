@@ -148,17 +148,15 @@ pub(super) fn sequences(
     }
     let material = targets == Targets::Material;
     let first_voxels = voxels.is_some_and(|h| plan.iter().all(|(_, _, fs)| fs.len() - 1 <= h));
-    // Which frames the CNN reads.
+    // How many of a grip's steps, from its first, the CNN reads.
+    let voxel_steps = |fs: &[usize]| match voxels {
+        None => 0,
+        Some(_) if first_voxels => 1,
+        Some(_) => fs.len(),
+    };
     let voxelled: BTreeSet<(usize, usize)> = plan
         .iter()
-        .flat_map(|(e, _, fs)| {
-            let n = match voxels {
-                None => 0,
-                Some(_) if first_voxels => 1,
-                Some(_) => fs.len(),
-            };
-            fs[..n].iter().map(move |&f| (*e, f))
-        })
+        .flat_map(|(e, _, fs)| fs[..voxel_steps(fs)].iter().map(move |&f| (*e, f)))
         .collect();
     // Which frames need a state of their own: with material targets, only a grip's first.
     let observed: BTreeSet<(usize, usize)> = plan
@@ -256,7 +254,7 @@ pub(super) fn sequences(
                 states,
                 fingers,
                 // A grip's first frame is the previous grip's last: take only this grip's own.
-                voxels: frames[..if first_voxels { 1 } else { frames.len() }]
+                voxels: frames[..voxel_steps(&frames)]
                     .iter()
                     .filter_map(|&f| get(f).voxels.clone())
                     .collect(),
