@@ -60,8 +60,15 @@ fn ranking_correlations_match_the_losses_it_wrote() {
     // State 0 is the slab, state 1 the slab after one random grip.
     assert_eq!(file["states_made_by"][0].as_array().unwrap().len(), 0);
     assert_eq!(file["states_made_by"][1].as_array().unwrap().len(), 1);
-    for v in ["ours", "no-cnn", "robocraft"] {
-        let cases = file["variants"][v]["cases"].as_array().unwrap();
+    // The models and the ceiling: the occ-gt observation moved as the particles moved.
+    let rows = [
+        ("variants", "ours"),
+        ("variants", "no-cnn"),
+        ("variants", "robocraft"),
+        ("reference", "material-occ-gt"),
+    ];
+    for (kind, v) in rows {
+        let cases = file[kind][v]["cases"].as_array().unwrap();
         assert_eq!(cases.len(), 2, "{v}");
         let mut rhos = Vec::new();
         for c in cases {
@@ -79,10 +86,10 @@ fn ranking_correlations_match_the_losses_it_wrote() {
             assert!((got - want).abs() < 1e-12, "{v}: {got} vs {want}");
             rhos.push(got);
         }
-        let mean = j["variants"][v]["spearman"]["mean"].as_f64().unwrap();
+        let mean = j[kind][v]["spearman"]["mean"].as_f64().unwrap();
         assert!((mean - (rhos[0] + rhos[1]) / 2.0).abs() < 1e-12);
         // The one line leaves the per-case losses to the file.
-        assert!(j["variants"][v].get("cases").is_none());
+        assert!(j[kind][v].get("cases").is_none());
     }
     // The truth is the simulator's, the same for every model.
     assert_eq!(
@@ -97,6 +104,7 @@ fn ranking_correlations_match_the_losses_it_wrote() {
     assert_eq!(again["cases_reused"], true);
     assert_eq!(again["candidates"], file["candidates"]);
     assert_eq!(again["variants"]["no-cnn"], j["variants"]["no-cnn"]);
+    assert_eq!(again["reference"], j["reference"]);
     // Other draws are simulated afresh.
     let other = ok(&rank(&suite, "1", "2", Some("no-cnn"), &out));
     assert_eq!(other["cases_reused"], false);

@@ -9,13 +9,16 @@ use clayform_data::manifest::sha256_hex;
 use clayform_data::{DatasetSpec, GenerateConfig};
 use clayform_dynamics::{Variant, file};
 use clayform_geom::metrics::LossWeights;
+use clayform_geom::{Point, StateMethod};
 use clayform_loop::bench::Suite;
 use clayform_loop::observe::observer;
 use clayform_loop::ranking::{Draws, draw_cases, spearman, true_rank_of_predicted_best};
 use clayform_loop::{K, LoopConfig, LoopGoal, Planner, ShapeLoop};
 use clayform_occgt::OccGtConfig;
 use clayform_plan::mpc::goal_loss;
+use clayform_robot::Cameras;
 use clayform_robot::sim::SimWorld;
+use clayform_sim::Simulator;
 use serde_json::json;
 
 use crate::args::{DeviceChoice, EvalRankingArgs};
@@ -66,8 +69,10 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
     // The candidates' results are kept beside the report: ranking other models on the same
     // draws re-makes only the states.
     let cache = args.out.join("cases.json");
+    // The key names what the file holds: an older file without the ceiling's points is not
+    // reused.
     let key = format!(
-        "scene sha256 {}, seed {}, {} states, {} candidates, {K} points",
+        "scene sha256 {}, seed {}, {} states, {} candidates, {K} points, material from occ-gt",
         sha256_hex(text.as_bytes()),
         args.seed,
         args.states,
@@ -89,6 +94,14 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         None => {
             let total = args.states * (args.grips + 1);
             let pb = progress::bar(total as u64, "simulate");
+            // The occ-gt observation every occ-gt model gets (the same render seed), carried
+            // along by the particles for the ceiling.
+            let occ = observer(StateMethod::OccGt, &occgt, None)?;
+            let mut observe = |i: usize, sim: &Simulator| -> anyhow::Result<Vec<Point>> {
+                let mut world = SimWorld::new(sim.clone(), spec.renderer()?, args.seed + i as u64);
+                let capture = world.capture().context("observing the state")?;
+                Ok(occ.observe(&capture, Some(&world), false)?.state)
+            };
             let cases = draw_cases(
                 &scene,
                 &generate,
@@ -96,6 +109,7 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
                 args.grips,
                 args.seed,
                 K,
+                Some(&mut observe),
                 &mut |done, _| pb.set_position(done as u64),
             )?;
             pb.finish_and_clear();
@@ -108,7 +122,7 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
     };
     let simulated = t0.elapsed().as_secs_f64();
     let plan_dcd = ShapeLoop::planning_dcd(&scene);
-    let loss = |pts: &[clayform_geom::Point], goal: &LoopGoal| {
+    let loss = |pts: &[Point], goal: &LoopGoal| {
         goal_loss(pts, &goal.points, plan_dcd, LossWeights::PAPER, &device)
     };
     // The simulator's loss of every candidate to every goal: the truth, the same for all.
@@ -136,54 +150,27 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         let shape = ShapeLoop::new(config, &scene, &goals[0].1, model, &device, &occgt);
         let obs_method = observer(v.state_method(), &occgt, None)?;
         let pb = progress::bar(cases.len() as u64, &format!("rank {v}"));
-        let (mut rhos, mut best, mut pairs) = (Vec::new(), Vec::new(), Vec::new());
-        // The goals' pairs of one state share its candidates: the standard error is over the
-        // states' means.
-        let mut state_means = Vec::new();
+        let mut predicted = Vec::with_capacity(cases.len());
         for (i, c) in cases.iter().enumerate() {
-            let before = rhos.len();
             let mut world = SimWorld::new(c.before.clone(), spec.renderer()?, args.seed + i as u64);
             let obs = shape.observation(&mut world, obs_method.as_ref())?;
-            let preds = shape.predict_grips(&obs, &c.grips)?;
-            for (j, (name, g)) in goals.iter().enumerate() {
-                let predicted: Vec<f64> =
-                    preds.iter().map(|p| loss(p, g)).collect::<Result<_, _>>()?;
-                let rho = spearman(&predicted, &truth[i][j]);
-                let rank = true_rank_of_predicted_best(&predicted, &truth[i][j]);
-                if let Some(r) = rho {
-                    rhos.push(r);
-                }
-                if let Some(r) = rank {
-                    best.push(r as f64);
-                }
-                pairs.push(json!({"state": i, "goal": name, "spearman": rho,
-                    "predicted": predicted, "truth": truth[i][j], "best_true_rank": rank}));
-            }
-            if rhos.len() > before {
-                let here = &rhos[before..];
-                state_means.push(here.iter().sum::<f64>() / here.len() as f64);
-            }
+            predicted.push(shape.predict_grips(&obs, &c.grips)?);
             pb.inc(1);
         }
         pb.finish_and_clear();
-        let (mean, std) = clayform_geom::math::mean_std(&rhos);
-        let (_, state_std) = clayform_geom::math::mean_std(&state_means);
-        let n = state_means.len().max(2) as f64;
-        // The sample standard deviation of the states' means, over √n.
-        let sem = state_std * (n / (n - 1.0)).sqrt() / n.sqrt();
-        let best_mean = best.iter().sum::<f64>() / best.len().max(1) as f64;
-        let at_least = rhos.iter().filter(|&&r| r >= 0.8).count() as f64 / rhos.len().max(1) as f64;
+        let (row, report) = agreement(&predicted, &truth, &goals, &loss)?;
+        table.push(format!("| {v} | {} | {row} |", v.state_method().name()));
+        variants.insert(v.name().to_string(), report);
+    }
+    // The ceiling: a perfect model's predictions from the occ-gt observation.
+    let moved: Option<Vec<Vec<Vec<Point>>>> = cases.iter().map(|c| c.moved.clone()).collect();
+    let mut reference = serde_json::Map::new();
+    if let Some(moved) = &moved {
+        let (row, report) = agreement(moved, &truth, &goals, &loss)?;
         table.push(format!(
-            "| {v} | {} | {mean:.3} ± {sem:.3} | {std:.3} | {:.0} % | {best_mean:.1} of {} |",
-            v.state_method().name(),
-            at_least * 100.0,
-            args.grips
+            "| material (the particles' own motion: the ceiling) | occ-gt | {row} |"
         ));
-        variants.insert(
-            v.name().to_string(),
-            json!({"spearman": {"mean": mean, "std": std, "sem": sem}, "pairs": rhos.len(),
-                "share_at_least_0_8": at_least, "best_true_rank": best_mean, "cases": pairs}),
-        );
+        reference.insert("material-occ-gt".to_string(), report);
     }
     let summary = json!({
         "suite": args.suite, "states": args.states, "grips": args.grips, "seed": args.seed,
@@ -191,6 +178,7 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         "states_made_by": cases.iter().map(|c| c.made_by.iter().map(|g| g.to_array()).collect::<Vec<_>>()).collect::<Vec<_>>(),
         "candidates": cases.iter().map(|c| c.grips.iter().map(|g| g.to_array()).collect::<Vec<_>>()).collect::<Vec<_>>(),
         "variants": variants,
+        "reference": reference,
         "simulate_seconds": simulated,
         "cases_reused": reused,
         "seconds": t0.elapsed().as_secs_f64(),
@@ -201,12 +189,14 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
     std::fs::rename(&tmp, &json_path).with_context(|| json_path.display().to_string())?;
     if args.json {
         let mut line = summary.clone();
-        for v in line["variants"]
-            .as_object_mut()
-            .into_iter()
-            .flat_map(|m| m.values_mut())
-        {
-            v.as_object_mut().map(|o| o.remove("cases"));
+        for k in ["variants", "reference"] {
+            for v in line[k]
+                .as_object_mut()
+                .into_iter()
+                .flat_map(|m| m.values_mut())
+            {
+                v.as_object_mut().map(|o| o.remove("cases"));
+            }
         }
         println!("{}", serde_json::to_string(&line)?);
     } else {
@@ -233,4 +223,54 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         json_path.display()
     );
     Ok(())
+}
+
+/// How `predicted` (per state and candidate, the object after the grip) ranks the candidates
+/// toward each goal against the simulator's `truth` (per state, goal and candidate, the loss):
+/// the table row's cells after the state method, and the report.
+fn agreement(
+    predicted: &[Vec<Vec<Point>>],
+    truth: &[Vec<Vec<f64>>],
+    goals: &[(String, LoopGoal)],
+    loss: &dyn Fn(&[Point], &LoopGoal) -> Result<f64, clayform_plan::PlanError>,
+) -> anyhow::Result<(String, serde_json::Value)> {
+    let (mut rhos, mut best, mut pairs) = (Vec::new(), Vec::new(), Vec::new());
+    // The goals' pairs of one state share its candidates: the standard error is over the
+    // states' means.
+    let mut state_means = Vec::new();
+    for (i, preds) in predicted.iter().enumerate() {
+        let before = rhos.len();
+        for (j, (name, g)) in goals.iter().enumerate() {
+            let predicted: Vec<f64> = preds.iter().map(|p| loss(p, g)).collect::<Result<_, _>>()?;
+            let rho = spearman(&predicted, &truth[i][j]);
+            let rank = true_rank_of_predicted_best(&predicted, &truth[i][j]);
+            if let Some(r) = rho {
+                rhos.push(r);
+            }
+            if let Some(r) = rank {
+                best.push(r as f64);
+            }
+            pairs.push(json!({"state": i, "goal": name, "spearman": rho,
+                "predicted": predicted, "truth": truth[i][j], "best_true_rank": rank}));
+        }
+        if rhos.len() > before {
+            let here = &rhos[before..];
+            state_means.push(here.iter().sum::<f64>() / here.len() as f64);
+        }
+    }
+    let (mean, std) = clayform_geom::math::mean_std(&rhos);
+    let (_, state_std) = clayform_geom::math::mean_std(&state_means);
+    let n = state_means.len().max(2) as f64;
+    // The sample standard deviation of the states' means, over √n.
+    let sem = state_std * (n / (n - 1.0)).sqrt() / n.sqrt();
+    let best_mean = best.iter().sum::<f64>() / best.len().max(1) as f64;
+    let at_least = rhos.iter().filter(|&&r| r >= 0.8).count() as f64 / rhos.len().max(1) as f64;
+    let candidates = predicted.first().map_or(0, Vec::len);
+    let row = format!(
+        "{mean:.3} ± {sem:.3} | {std:.3} | {:.0} % | {best_mean:.1} of {candidates}",
+        at_least * 100.0
+    );
+    let report = json!({"spearman": {"mean": mean, "std": std, "sem": sem}, "pairs": rhos.len(),
+        "share_at_least_0_8": at_least, "best_true_rank": best_mean, "cases": pairs});
+    Ok((row, report))
 }

@@ -3,11 +3,13 @@
 //! drawn as the datasets draw them (the same draws for every model), the simulator's result of
 //! each grip is the truth; a model ranks the grips by the planner's loss of its predicted state
 //! to a goal, the simulator by the loss of its result, and the two rankings are compared by
-//! Spearman's rank correlation.
+//! Spearman's rank correlation. The ceiling that sampling sets is the ranking of a perfect
+//! model: the observed state's points moved exactly as the simulator's particles moved.
 
 use anyhow::Context;
 use clayform_data::GenerateConfig;
 use clayform_data::sample::sample_grip;
+use clayform_dynamics::states::{ADVECT_NEIGHBOURS, advect};
 use clayform_geom::{Point, farthest_points};
 use clayform_sim::{Grip, Scene, Simulator};
 use rand::SeedableRng;
@@ -27,11 +29,21 @@ pub struct Case {
     pub grips: Vec<Grip>,
     /// FPS of the simulator's particles after each candidate grip (k points).
     pub after: Vec<Vec<Point>>,
+    /// Where [`draw_cases`] was given the state's observed points: those points moved as the
+    /// particles moved over each candidate grip (`states::advect`), a perfect model's
+    /// prediction from that observation.
+    pub moved: Option<Vec<Vec<Point>>>,
 }
+
+/// The observed points of state `i` (the simulator at rest there), for a perfect model to
+/// carry along: see [`Case::moved`].
+pub type Observe<'a> = &'a mut dyn FnMut(usize, &Simulator) -> anyhow::Result<Vec<Point>>;
 
 /// `states` cases of `grips` candidates each on `scene`'s object, drawn from `generate` (the
 /// dataset's grip distribution) with `seed`; state `i` is the slab after `i mod 3` random
-/// grips. `progress(done, total)` hears each simulated grip.
+/// grips. With `observe`, each case keeps a perfect model's predictions from the observed
+/// points ([`Case::moved`]). `progress(done, total)` hears each simulated grip.
+#[allow(clippy::too_many_arguments)]
 pub fn draw_cases(
     scene: &Scene,
     generate: &GenerateConfig,
@@ -39,6 +51,7 @@ pub fn draw_cases(
     grips: usize,
     seed: u64,
     k: usize,
+    mut observe: Option<Observe<'_>>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> anyhow::Result<Vec<Case>> {
     let total = states * (grips + 1);
@@ -62,15 +75,25 @@ pub fn draw_cases(
         }
         done += 1;
         progress(done, total);
+        let observed = match observe.as_mut() {
+            Some(f) => Some(f(s, &before)?),
+            None => None,
+        };
+        let particles = before.particles();
         let mut candidates = Vec::with_capacity(grips);
         let mut after = Vec::with_capacity(grips);
+        let mut moved = Vec::with_capacity(grips);
         for _ in 0..grips {
             let g = draw(&mut rng, &before, &format!("state {} candidate", s + 1))?;
             let mut sim = before.clone();
             let _ = sim.execute_grip(&g, made_by.len(), &mut |_| {
                 std::ops::ControlFlow::Continue(())
             })?;
-            after.push(farthest_points(&sim.particles(), k)?);
+            let later = sim.particles();
+            after.push(farthest_points(&later, k)?);
+            if let Some(points) = &observed {
+                moved.extend(advect(points, &particles, &[&later], ADVECT_NEIGHBOURS)?);
+            }
             candidates.push(g);
             done += 1;
             progress(done, total);
@@ -80,6 +103,7 @@ pub fn draw_cases(
             made_by,
             grips: candidates,
             after,
+            moved: observed.map(|_| moved),
         });
     }
     Ok(cases)
@@ -101,6 +125,23 @@ pub struct Draws {
     pub grips: Vec<Vec<Grip>>,
     /// Per state and candidate, FPS of the simulator's particles after it (x, y, z in m).
     pub after: Vec<Vec<Vec<[f64; 3]>>>,
+    /// Per state and candidate, [`Case::moved`] where the cases have it.
+    #[serde(default)]
+    pub moved: Option<Vec<Vec<Vec<[f64; 3]>>>>,
+}
+
+/// Points as plain triples, for JSON.
+fn triples(sets: &[Vec<Point>]) -> Vec<Vec<[f64; 3]>> {
+    sets.iter()
+        .map(|a| a.iter().map(|p| [p.x, p.y, p.z]).collect())
+        .collect()
+}
+
+/// Triples as points again.
+fn points(sets: &[Vec<[f64; 3]>]) -> Vec<Vec<Point>> {
+    sets.iter()
+        .map(|a| a.iter().map(|&[x, y, z]| Point::new(x, y, z)).collect())
+        .collect()
 }
 
 impl Draws {
@@ -110,14 +151,10 @@ impl Draws {
             key,
             made_by: cases.iter().map(|c| c.made_by.clone()).collect(),
             grips: cases.iter().map(|c| c.grips.clone()).collect(),
-            after: cases
+            after: cases.iter().map(|c| triples(&c.after)).collect(),
+            moved: cases
                 .iter()
-                .map(|c| {
-                    c.after
-                        .iter()
-                        .map(|a| a.iter().map(|p| [p.x, p.y, p.z]).collect())
-                        .collect()
-                })
+                .map(|c| c.moved.as_deref().map(triples))
                 .collect(),
         }
     }
@@ -137,13 +174,22 @@ impl Draws {
                 .iter()
                 .zip(&self.after)
                 .any(|(g, a)| g.len() != a.len())
+            || self.moved.as_ref().is_some_and(|m| {
+                m.len() != states || m.iter().zip(&self.grips).any(|(m, g)| m.len() != g.len())
+            })
         {
             anyhow::bail!("the draws' states, candidates and results do not agree in number");
         }
         let total = self.made_by.iter().map(Vec::len).sum();
         let mut done = 0;
         let mut cases = Vec::with_capacity(states);
-        for ((made_by, grips), after) in self.made_by.iter().zip(&self.grips).zip(&self.after) {
+        for (s, ((made_by, grips), after)) in self
+            .made_by
+            .iter()
+            .zip(&self.grips)
+            .zip(&self.after)
+            .enumerate()
+        {
             let mut before = Simulator::new(scene.clone());
             for (i, g) in made_by.iter().enumerate() {
                 let _ = before.execute_grip(g, i, &mut |_| std::ops::ControlFlow::Continue(()))?;
@@ -154,10 +200,8 @@ impl Draws {
                 before,
                 made_by: made_by.clone(),
                 grips: grips.clone(),
-                after: after
-                    .iter()
-                    .map(|a| a.iter().map(|&[x, y, z]| Point::new(x, y, z)).collect())
-                    .collect(),
+                after: points(after),
+                moved: self.moved.as_ref().map(|m| points(&m[s])),
             });
         }
         Ok(cases)
