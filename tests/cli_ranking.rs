@@ -85,6 +85,25 @@ fn ranking_correlations_match_the_losses_it_wrote() {
             let got = c["spearman"].as_f64().unwrap();
             assert!((got - want).abs() < 1e-12, "{v}: {got} vs {want}");
             rhos.push(got);
+            // The occ-gt models are also ranked against the perfect model of their
+            // observation (the ceiling's predictions); the others have none.
+            // One goal: the ceiling has a case per state.
+            let state = c["state"].as_u64().unwrap() as usize;
+            let perfect: Vec<f64> =
+                file["reference"]["material-occ-gt"]["cases"][state]["predicted"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect();
+            match v {
+                "ours" | "no-cnn" => {
+                    let want = spearman_by_hand(&p, &perfect);
+                    let got = c["spearman_vs_perfect"].as_f64().unwrap();
+                    assert!((got - want).abs() < 1e-12, "{v}: {got} vs {want}");
+                }
+                _ => assert!(c["spearman_vs_perfect"].is_null(), "{v}"),
+            }
         }
         let mean = j[kind][v]["spearman"]["mean"].as_f64().unwrap();
         assert!((mean - (rhos[0] + rhos[1]) / 2.0).abs() < 1e-12);

@@ -126,15 +126,14 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         goal_loss(pts, &goal.points, plan_dcd, LossWeights::PAPER, &device)
     };
     // The simulator's loss of every candidate to every goal: the truth, the same for all.
-    let truth: Vec<Vec<Vec<f64>>> = cases
-        .iter()
-        .map(|c| {
-            goals
-                .iter()
-                .map(|(_, g)| c.after.iter().map(|a| loss(a, g)).collect())
-                .collect::<Result<Vec<Vec<f64>>, _>>()
-        })
-        .collect::<Result<_, _>>()?;
+    let after: Vec<Vec<Vec<Point>>> = cases.iter().map(|c| c.after.clone()).collect();
+    let truth = losses(&after, &goals, &loss)?;
+    // The ceiling: a perfect model's predictions from the occ-gt observation.
+    let moved: Option<Vec<Vec<Vec<Point>>>> = cases.iter().map(|c| c.moved.clone()).collect();
+    let perfect = moved
+        .as_deref()
+        .map(|m| losses(m, &goals, &loss))
+        .transpose()?;
     let mut variants = serde_json::Map::new();
     let mut table = Vec::new();
     for (v, model) in &models {
@@ -158,15 +157,17 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
             pb.inc(1);
         }
         pb.finish_and_clear();
-        let (row, report) = agreement(&predicted, &truth, &goals, &loss)?;
+        // A perfect model of the same observation is what a model of occ-gt states can know.
+        let same = (v.state_method() == StateMethod::OccGt)
+            .then_some(perfect.as_deref())
+            .flatten();
+        let (row, report) = agreement(&losses(&predicted, &goals, &loss)?, &truth, same, &goals);
         table.push(format!("| {v} | {} | {row} |", v.state_method().name()));
         variants.insert(v.name().to_string(), report);
     }
-    // The ceiling: a perfect model's predictions from the occ-gt observation.
-    let moved: Option<Vec<Vec<Vec<Point>>>> = cases.iter().map(|c| c.moved.clone()).collect();
     let mut reference = serde_json::Map::new();
-    if let Some(moved) = &moved {
-        let (row, report) = agreement(moved, &truth, &goals, &loss)?;
+    if let Some(perfect) = &perfect {
+        let (row, report) = agreement(perfect, &truth, None, &goals);
         table.push(format!(
             "| material (the particles' own motion: the ceiling) | occ-gt | {row} |"
         ));
@@ -201,9 +202,9 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string(&line)?);
     } else {
         println!(
-            "| variant | states | Spearman ρ, mean ± s.e. (over states) | std (over pairs) | pairs with ρ ≥ 0.8 | true rank of its best grip |"
+            "| variant | states | Spearman ρ, mean ± s.e. (over states) | std (over pairs) | pairs with ρ ≥ 0.8 | true rank of its best grip | ρ against a perfect model's ranking |"
         );
-        println!("|---|---|---|---|---|---|");
+        println!("|---|---|---|---|---|---|---|");
         for row in &table {
             println!("{row}");
         }
@@ -225,52 +226,87 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// How `predicted` (per state and candidate, the object after the grip) ranks the candidates
-/// toward each goal against the simulator's `truth` (per state, goal and candidate, the loss):
-/// the table row's cells after the state method, and the report.
-fn agreement(
+/// The planner's loss of every predicted set (per state and candidate) toward every goal: per
+/// state, goal and candidate.
+fn losses(
     predicted: &[Vec<Vec<Point>>],
-    truth: &[Vec<Vec<f64>>],
     goals: &[(String, LoopGoal)],
     loss: &dyn Fn(&[Point], &LoopGoal) -> Result<f64, clayform_plan::PlanError>,
-) -> anyhow::Result<(String, serde_json::Value)> {
-    let (mut rhos, mut best, mut pairs) = (Vec::new(), Vec::new(), Vec::new());
-    // The goals' pairs of one state share its candidates: the standard error is over the
-    // states' means.
-    let mut state_means = Vec::new();
-    for (i, preds) in predicted.iter().enumerate() {
-        let before = rhos.len();
-        for (j, (name, g)) in goals.iter().enumerate() {
-            let predicted: Vec<f64> = preds.iter().map(|p| loss(p, g)).collect::<Result<_, _>>()?;
-            let rho = spearman(&predicted, &truth[i][j]);
-            let rank = true_rank_of_predicted_best(&predicted, &truth[i][j]);
-            if let Some(r) = rho {
-                rhos.push(r);
-            }
-            if let Some(r) = rank {
-                best.push(r as f64);
-            }
-            pairs.push(json!({"state": i, "goal": name, "spearman": rho,
-                "predicted": predicted, "truth": truth[i][j], "best_true_rank": rank}));
-        }
-        if rhos.len() > before {
-            let here = &rhos[before..];
-            state_means.push(here.iter().sum::<f64>() / here.len() as f64);
-        }
-    }
-    let (mean, std) = clayform_geom::math::mean_std(&rhos);
+) -> anyhow::Result<Vec<Vec<Vec<f64>>>> {
+    Ok(predicted
+        .iter()
+        .map(|preds| {
+            goals
+                .iter()
+                .map(|(_, g)| preds.iter().map(|p| loss(p, g)).collect())
+                .collect::<Result<Vec<Vec<f64>>, _>>()
+        })
+        .collect::<Result<_, _>>()?)
+}
+
+/// The mean of `values` and its standard error over the states (the goals' pairs of one state
+/// share its candidates): `values` per state, one per pair.
+fn mean_sem(values: &[Vec<f64>]) -> (f64, f64, f64) {
+    let all: Vec<f64> = values.iter().flatten().copied().collect();
+    let state_means: Vec<f64> = values
+        .iter()
+        .filter(|v| !v.is_empty())
+        .map(|v| v.iter().sum::<f64>() / v.len() as f64)
+        .collect();
+    let (mean, std) = clayform_geom::math::mean_std(&all);
     let (_, state_std) = clayform_geom::math::mean_std(&state_means);
     let n = state_means.len().max(2) as f64;
     // The sample standard deviation of the states' means, over √n.
-    let sem = state_std * (n / (n - 1.0)).sqrt() / n.sqrt();
+    (mean, std, state_std * (n / (n - 1.0)).sqrt() / n.sqrt())
+}
+
+/// How `predicted` (the losses per state, goal and candidate) ranks the candidates against
+/// the simulator's `truth`, and against a `perfect` model's where given: the table row's
+/// cells after the state method, and the report.
+fn agreement(
+    predicted: &[Vec<Vec<f64>>],
+    truth: &[Vec<Vec<f64>>],
+    perfect: Option<&[Vec<Vec<f64>>]>,
+    goals: &[(String, LoopGoal)],
+) -> (String, serde_json::Value) {
+    let (mut rhos, mut vs_perfect, mut best, mut pairs) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (i, per_goal) in predicted.iter().enumerate() {
+        let (mut here, mut here_perfect) = (Vec::new(), Vec::new());
+        for (j, ((name, _), predicted)) in goals.iter().zip(per_goal).enumerate() {
+            let rho = spearman(predicted, &truth[i][j]);
+            let rank = true_rank_of_predicted_best(predicted, &truth[i][j]);
+            let to_perfect = perfect.and_then(|p| spearman(predicted, &p[i][j]));
+            here.extend(rho);
+            here_perfect.extend(to_perfect);
+            best.extend(rank.map(|r| r as f64));
+            pairs.push(json!({"state": i, "goal": name, "spearman": rho,
+                "spearman_vs_perfect": to_perfect,
+                "predicted": predicted, "truth": truth[i][j], "best_true_rank": rank}));
+        }
+        rhos.push(here);
+        vs_perfect.push(here_perfect);
+    }
+    let (mean, std, sem) = mean_sem(&rhos);
+    let flat: Vec<f64> = rhos.iter().flatten().copied().collect();
     let best_mean = best.iter().sum::<f64>() / best.len().max(1) as f64;
-    let at_least = rhos.iter().filter(|&&r| r >= 0.8).count() as f64 / rhos.len().max(1) as f64;
-    let candidates = predicted.first().map_or(0, Vec::len);
+    let at_least = flat.iter().filter(|&&r| r >= 0.8).count() as f64 / flat.len().max(1) as f64;
+    let candidates = predicted
+        .first()
+        .and_then(|g| g.first())
+        .map_or(0, Vec::len);
+    let (to_perfect, perfect_json) = if perfect.is_some() {
+        let (m, _, s) = mean_sem(&vs_perfect);
+        (format!("{m:.3} ± {s:.3}"), json!({"mean": m, "sem": s}))
+    } else {
+        ("—".to_string(), serde_json::Value::Null)
+    };
     let row = format!(
-        "{mean:.3} ± {sem:.3} | {std:.3} | {:.0} % | {best_mean:.1} of {candidates}",
+        "{mean:.3} ± {sem:.3} | {std:.3} | {:.0} % | {best_mean:.1} of {candidates} | {to_perfect}",
         at_least * 100.0
     );
-    let report = json!({"spearman": {"mean": mean, "std": std, "sem": sem}, "pairs": rhos.len(),
+    let report = json!({"spearman": {"mean": mean, "std": std, "sem": sem}, "pairs": flat.len(),
+        "spearman_vs_perfect": perfect_json,
         "share_at_least_0_8": at_least, "best_true_rank": best_mean, "cases": pairs});
-    Ok((row, report))
+    (row, report)
 }
