@@ -226,12 +226,15 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The planner's loss of a set toward a goal.
+type PlanLoss<'a> = &'a dyn Fn(&[Point], &LoopGoal) -> Result<f64, clayform_plan::PlanError>;
+
 /// The planner's loss of every predicted set (per state and candidate) toward every goal: per
 /// state, goal and candidate.
 fn losses(
     predicted: &[Vec<Vec<Point>>],
     goals: &[(String, LoopGoal)],
-    loss: &dyn Fn(&[Point], &LoopGoal) -> Result<f64, clayform_plan::PlanError>,
+    loss: PlanLoss<'_>,
 ) -> anyhow::Result<Vec<Vec<Vec<f64>>>> {
     Ok(predicted
         .iter()
