@@ -101,15 +101,17 @@ fn a_stamp_goal_measures_its_layers() {
     // The grip's record measures the layers after it: after the only grip, the final ones.
     let per = &j["per_grip"][0];
     assert_eq!(per["stamp"], st["final"], "{j}");
-    // The material to move lies on top of the goal: the grip pinches across the centre
-    // (its start does; 1 s of L-BFGS moves it by millimetres).
+    // The material to move lies on top of the goal: the grip stays over the upper layer's
+    // square (a quarter of the 70 mm slab's side either way of the centre), where its start
+    // pinches across the centre; 1 s of L-BFGS through the whole-grip model moves it up to
+    // ≈ 15 mm within that square.
     let g: Vec<f64> = per["grip"]
         .as_array()
         .unwrap()
         .iter()
         .map(|v| v.as_f64().unwrap())
         .collect();
-    assert!(g[0].hypot(g[1]) < 0.006, "{j}");
+    assert!(g[0].abs().max(g[1].abs()) < 0.0175, "{j}");
     // The particles have no observation noise.
     assert_eq!(j["observation_noise"], 0.0);
 }
