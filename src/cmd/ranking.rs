@@ -247,8 +247,8 @@ fn losses(
         .collect::<Result<_, _>>()?)
 }
 
-/// The mean of `values` and its standard error over the states (the goals' pairs of one state
-/// share its candidates): `values` per state, one per pair.
+/// The mean of `values` (per state, one per pair), their standard deviation, and the mean's
+/// standard error over the states (the goals' pairs of one state share its candidates).
 fn mean_sem(values: &[Vec<f64>]) -> (f64, f64, f64) {
     let all: Vec<f64> = values.iter().flatten().copied().collect();
     let state_means: Vec<f64> = values
