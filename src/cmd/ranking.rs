@@ -126,14 +126,10 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         goal_loss(pts, &goal.points, plan_dcd, LossWeights::PAPER, &device)
     };
     // The simulator's loss of every candidate to every goal: the truth, the same for all.
-    let after: Vec<Vec<Vec<Point>>> = cases.iter().map(|c| c.after.clone()).collect();
-    let truth = losses(&after, &goals, &loss)?;
+    let truth = losses(cases.iter().map(|c| c.after.as_slice()), &goals, &loss)?;
     // The ceiling: a perfect model's predictions from the occ-gt observation.
-    let moved: Option<Vec<Vec<Vec<Point>>>> = cases.iter().map(|c| c.moved.clone()).collect();
-    let perfect = moved
-        .as_deref()
-        .map(|m| losses(m, &goals, &loss))
-        .transpose()?;
+    let moved: Option<Vec<&[Vec<Point>]>> = cases.iter().map(|c| c.moved.as_deref()).collect();
+    let perfect = moved.map(|m| losses(m, &goals, &loss)).transpose()?;
     let mut variants = serde_json::Map::new();
     let mut table = Vec::new();
     for (v, model) in &models {
@@ -161,7 +157,8 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         let same = (v.state_method() == StateMethod::OccGt)
             .then_some(perfect.as_deref())
             .flatten();
-        let (row, report) = agreement(&losses(&predicted, &goals, &loss)?, &truth, same, &goals);
+        let predicted = losses(predicted.iter().map(Vec::as_slice), &goals, &loss)?;
+        let (row, report) = agreement(&predicted, &truth, same, &goals);
         table.push(format!("| {v} | {} | {row} |", v.state_method().name()));
         variants.insert(v.name().to_string(), report);
     }
@@ -229,15 +226,15 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
 /// The planner's loss of a set toward a goal.
 type PlanLoss<'a> = &'a dyn Fn(&[Point], &LoopGoal) -> Result<f64, clayform_plan::PlanError>;
 
-/// The planner's loss of every predicted set (per state and candidate) toward every goal: per
-/// state, goal and candidate.
-fn losses(
-    predicted: &[Vec<Vec<Point>>],
+/// The planner's loss of every predicted set (per state, the candidates' sets) toward every
+/// goal: per state, goal and candidate.
+fn losses<'p>(
+    predicted: impl IntoIterator<Item = &'p [Vec<Point>]>,
     goals: &[(String, LoopGoal)],
     loss: PlanLoss<'_>,
 ) -> anyhow::Result<Vec<Vec<Vec<f64>>>> {
     Ok(predicted
-        .iter()
+        .into_iter()
         .map(|preds| {
             goals
                 .iter()

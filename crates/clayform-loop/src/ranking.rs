@@ -79,10 +79,10 @@ pub fn draw_cases(
             Some(f) => Some(f(s, &before)?),
             None => None,
         };
-        let particles = before.particles();
         let mut candidates = Vec::with_capacity(grips);
         let mut after = Vec::with_capacity(grips);
-        let mut moved = Vec::with_capacity(grips);
+        // Every candidate's particles, where a perfect model is to carry the observation.
+        let mut laters = Vec::new();
         for _ in 0..grips {
             let g = draw(&mut rng, &before, &format!("state {} candidate", s + 1))?;
             let mut sim = before.clone();
@@ -91,19 +91,33 @@ pub fn draw_cases(
             })?;
             let later = sim.particles();
             after.push(farthest_points(&later, k)?);
-            if let Some(points) = &observed {
-                moved.extend(advect(points, &particles, &[&later], ADVECT_NEIGHBOURS)?);
+            if observed.is_some() {
+                laters.push(later);
             }
             candidates.push(g);
             done += 1;
             progress(done, total);
         }
+        // One advection for all candidates: the observed points' neighbours among the
+        // particles before are the same for each.
+        let moved = match &observed {
+            Some(points) => {
+                let laters: Vec<&[Point]> = laters.iter().map(Vec::as_slice).collect();
+                Some(advect(
+                    points,
+                    &before.particles(),
+                    &laters,
+                    ADVECT_NEIGHBOURS,
+                )?)
+            }
+            None => None,
+        };
         cases.push(Case {
             before,
             made_by,
             grips: candidates,
             after,
-            moved: observed.map(|_| moved),
+            moved,
         });
     }
     Ok(cases)
