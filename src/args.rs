@@ -6,7 +6,7 @@ use clap::{Parser, Subcommand};
 use clayform_dynamics::Variant;
 use clayform_geom::StateMethod;
 use clayform_loop::goal::parse_ratio;
-use clayform_loop::{Init, Planner};
+use clayform_loop::{Init, PlanLoss, Planner};
 
 /// Shape elasto-plastic objects with a two-finger gripper: 3D occupancy, learned dynamics, MPC.
 #[derive(Debug, Parser)]
@@ -142,6 +142,15 @@ pub struct BenchShapeArgs {
     /// Seconds of planning per grip (default: shape's).
     #[arg(long)]
     pub plan_budget: Option<f64>,
+    /// `ours`' horizon in grips (default: shape's).
+    #[arg(long)]
+    pub horizon: Option<usize>,
+    /// `ours`' loss (default: shape's).
+    #[arg(long, value_enum)]
+    pub loss: Option<PlanLoss>,
+    /// Starts of the L-BFGS (default: shape's).
+    #[arg(long)]
+    pub starts: Option<usize>,
     /// What the planner sees (default: the planner's own).
     #[arg(long, value_enum)]
     pub state: Option<StateMethod>,
@@ -718,6 +727,15 @@ pub struct ShapeArgs {
     /// L-BFGS iterations per start.
     #[arg(long, default_value_t = 15)]
     pub iterations: u64,
+    /// Grips `ours` plans ahead, receding (plan them through the chained rollouts, make the
+    /// first, observe, plan again); fewer where fewer grips are left.
+    #[arg(long, default_value_t = 1)]
+    pub horizon: usize,
+    /// The loss `ours` plans by: paper (the 300-point 0.5·EMD + 0.4·DCD + 0.1·CD) or occupancy
+    /// (every observed voxel carried by the predicted nodes against the goal's occupancy; the
+    /// paper's where the goal's occupancy is unknown).
+    #[arg(long, value_enum, default_value_t = PlanLoss::Paper)]
+    pub loss: PlanLoss,
     /// The world: sim (the simulator and its rendered cameras) or ros (a real robot and
     /// cameras over ROS 1, docs/ROS.md).
     #[arg(long, value_enum, default_value_t = RobotKind::Sim)]

@@ -150,6 +150,15 @@ pub fn shape(args: BenchShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
                 if let Some(b) = args.plan_budget {
                     cli.extend(["--plan-budget".into(), b.to_string()]);
                 }
+                if let Some(h) = args.horizon {
+                    cli.extend(["--horizon".into(), h.to_string()]);
+                }
+                if let Some(l) = args.loss {
+                    cli.extend(["--loss".into(), l.name().into()]);
+                }
+                if let Some(n) = args.starts {
+                    cli.extend(["--starts".into(), n.to_string()]);
+                }
                 if let Some(s) = args.state {
                     cli.extend(["--state".into(), s.name().into()]);
                 }

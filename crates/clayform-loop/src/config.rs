@@ -59,6 +59,28 @@ impl Init {
     }
 }
 
+/// What the `ours` planner's loss compares with the goal.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum PlanLoss {
+    /// The paper's: 0.5·EMD + 0.4·DCD + 0.1·CD of the 300 predicted points to 300 of the goal.
+    Paper,
+    /// Every observed plasticine voxel carried by the predicted nodes, against every voxel of
+    /// the goal's occupancy (`clayform_plan::occupancy`); the paper's where the goal's
+    /// occupancy or the observation's voxels are unknown.
+    Occupancy,
+}
+
+impl PlanLoss {
+    /// Its command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlanLoss::Paper => "paper",
+            PlanLoss::Occupancy => "occupancy",
+        }
+    }
+}
+
 /// How a run of [`ShapeLoop`](crate::ShapeLoop) plans and when it stops.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LoopConfig {
@@ -79,6 +101,11 @@ pub struct LoopConfig {
     pub starts: usize,
     /// L-BFGS iterations per start.
     pub iterations: u64,
+    /// Grips the `ours` planner plans ahead (receding: plan them, make the first, observe,
+    /// plan again); fewer where fewer grips are left.
+    pub horizon: usize,
+    /// The `ours` planner's loss.
+    pub loss: PlanLoss,
     /// The narrowest gap the fingers close to (m): the scene's `[generate] min_gap`, the range
     /// the model was trained on.
     pub min_gap: f64,
@@ -96,6 +123,8 @@ impl LoopConfig {
             plan_budget: 1.0,
             starts: 3,
             iterations: 15,
+            horizon: 1,
+            loss: PlanLoss::Paper,
             min_gap,
         }
     }
@@ -104,6 +133,9 @@ impl LoopConfig {
     pub fn check(&self) -> anyhow::Result<()> {
         if self.plan_budget.is_nan() || self.plan_budget <= 0.0 {
             anyhow::bail!("--plan-budget {}: must be > 0 seconds", self.plan_budget);
+        }
+        if self.horizon == 0 {
+            anyhow::bail!("--horizon 0: plan at least one grip ahead");
         }
         if !(self.min_gap.is_finite() && self.min_gap >= 0.0) {
             anyhow::bail!("min_gap {}: must be ≥ 0 m", self.min_gap);

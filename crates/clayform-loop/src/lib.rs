@@ -31,7 +31,7 @@ pub mod scores;
 pub mod search;
 pub mod sim_plan;
 
-pub use config::{Init, LoopConfig, Planner};
+pub use config::{Init, LoopConfig, PlanLoss, Planner};
 pub use goal::{LoopGoal, StampLayout};
 pub use observe::{Observation, Observer, World};
 pub use run::{GripRecord, LoopResult, Phase, ShapeLoop, Snapshot};

@@ -9,8 +9,10 @@ use clayform_geom::metrics::{DcdParams, LossWeights, SetDistances, distances};
 use clayform_geom::{GridSpec, Point, StateMethod, farthest_points};
 use clayform_occgt::OccGtConfig;
 use clayform_plan::mpc::{
-    Bounds, Cem, GripParams, Plan, PlanOptions, Problem, Timing, cem, goal_loss, plan, refine,
+    Bounds, Cem, GripParams, OccupancyTerm, Plan, PlanOptions, Problem, Timing, cem, goal_loss,
+    occupancy_loss, plan, refine,
 };
+use clayform_plan::occupancy::{Carried, GoalVoxels};
 use clayform_plan::trajectory::FingerModel;
 use clayform_robot::{Capture, Executed};
 use clayform_sim::{Grip, Scene};
@@ -21,7 +23,7 @@ use crate::observe::{Observation, Observer, World, top_camera};
 use crate::rules;
 use crate::scores::{ShapeScores, occupancy, shape_scores};
 use crate::search::{bounds, executable, starts};
-use crate::{Init, K, LoopConfig, LoopGoal, Planner};
+use crate::{Init, K, LoopConfig, LoopGoal, PlanLoss, Planner};
 
 /// One grip of a run, as `metrics.json` lists it.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -42,8 +44,11 @@ pub struct GripRecord {
     pub plan_seconds: f64,
     /// Seconds the robot (or simulator) took to execute it.
     pub robot_seconds: f64,
-    /// The planner's loss of its plan.
+    /// The planner's loss of its plan (after every grip of it).
     pub predicted_loss: f64,
+    /// The grips the plan had after this one (a horizon over one grip).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub planned_after: Vec<GripParams>,
     /// The planner's loss of not gripping.
     pub rest_loss: f64,
     /// Where the planning time went.
@@ -231,7 +236,8 @@ impl<'a> ShapeLoop<'a> {
         obs: &Observation,
         grips: &[Grip],
     ) -> anyhow::Result<Vec<Vec<Point>>> {
-        let start_width = |p: &GripParams| Grip::from_array(*p).start_width(self.scene, &obs.state);
+        let start_width =
+            |p: &GripParams, s: &[Point]| Grip::from_array(*p).start_width(self.scene, s);
         let problem = Problem {
             model: self.model,
             state: &obs.state,
@@ -243,11 +249,52 @@ impl<'a> ShapeLoop<'a> {
             dcd: self.plan_dcd,
             weights: LossWeights::PAPER,
             device: self.device,
+            occupancy: None,
         };
         grips
             .iter()
             .map(|g| Ok(problem.predict(&g.to_array())?))
             .collect()
+    }
+
+    /// The goal's voxels for the occupancy term, where the planner uses it and the goal's
+    /// occupancy is known.
+    pub fn goal_voxels(&self) -> anyhow::Result<Option<GoalVoxels>> {
+        if self.config.loss != PlanLoss::Occupancy || self.config.planner != Planner::Ours {
+            return Ok(None);
+        }
+        match &self.goal.occupancy {
+            Some(occ) => Ok(Some(GoalVoxels::new(GridSpec::occupancy(), occ)?)),
+            None => Ok(None),
+        }
+    }
+
+    /// The observed voxels of `obs` carried by its nodes, where the occupancy term applies
+    /// (`goal`, from [`ShapeLoop::goal_voxels`]).
+    pub fn carried(
+        &self,
+        obs: &Observation,
+        goal: Option<&GoalVoxels>,
+    ) -> anyhow::Result<Option<Carried>> {
+        match (goal, &obs.occupancy) {
+            (Some(_), Some(occ)) => Ok(Some(Carried::new(voxel_centres(occ), &obs.state)?)),
+            _ => Ok(None),
+        }
+    }
+
+    /// The planner's loss of an observation as it is: the occupancy term's where it applies
+    /// (`goal`), else the paper's.
+    fn observed_loss(&self, obs: &Observation, goal: Option<&GoalVoxels>) -> anyhow::Result<f64> {
+        Ok(match (goal, &obs.occupancy) {
+            (Some(g), Some(occ)) => occupancy_loss(&voxel_centres(occ), g),
+            _ => goal_loss(
+                &obs.state,
+                &self.goal.points,
+                self.plan_dcd,
+                LossWeights::PAPER,
+                self.device,
+            )?,
+        })
     }
 
     /// A stamp goal's layers on the simulator's particles now (null for another goal: the
@@ -351,6 +398,7 @@ impl<'a> ShapeLoop<'a> {
         observer: &dyn Observer,
         capture: &Capture,
         seen: &mut Option<Observation>,
+        goal_voxels: Option<&GoalVoxels>,
     ) -> anyhow::Result<f64> {
         // Replay and the sim planner see the truth, whatever the observations say.
         if !observer.noisy() || matches!(self.config.planner, Planner::Replay | Planner::Sim) {
@@ -360,15 +408,7 @@ impl<'a> ShapeLoop<'a> {
             Some(o) => o,
             None => self.observe(world, observer, capture)?,
         };
-        let loss = |o: &Observation| {
-            goal_loss(
-                &o.state,
-                &self.goal.points,
-                self.plan_dcd,
-                LossWeights::PAPER,
-                self.device,
-            )
-        };
+        let loss = |o: &Observation| self.observed_loss(o, goal_voxels);
         let mut losses = vec![loss(&first)?];
         for _ in 1..rules::NOISE_VIEWS {
             let again = world
@@ -430,7 +470,9 @@ impl<'a> ShapeLoop<'a> {
             occupancy: mut scored_occupancy,
         } = self.scored(world, observer, &capture)?;
         let mut last_scores = initial_scores;
-        let noise = self.observation_noise(world, observer, &capture, &mut seen)?;
+        let goal_voxels = self.goal_voxels()?;
+        let noise =
+            self.observation_noise(world, observer, &capture, &mut seen, goal_voxels.as_ref())?;
         let tolerance = rules::tolerance(noise);
         let initial = distances(&state, goal, self.eval_dcd)?;
         let mut last = initial;
@@ -451,6 +493,7 @@ impl<'a> ShapeLoop<'a> {
                 scored_occupancy.clone(),
                 obs.occupancy.clone(),
             )?);
+            let mut planned_after = Vec::new();
             // Replay and the simulator planner choose the grip without the model.
             let direct = match (&replay, cfg.planner) {
                 (Some(g), _) => Some((g[k], None, f64::NAN, f64::NAN, 0.0, Timing::default())),
@@ -504,7 +547,8 @@ impl<'a> ShapeLoop<'a> {
                     let features = self.features(&obs)?;
                     let b = bounds(scene, &obs.state, cfg.min_gap);
                     let start_width =
-                        |p: &GripParams| Grip::from_array(*p).start_width(scene, &obs.state);
+                        |p: &GripParams, s: &[Point]| Grip::from_array(*p).start_width(scene, s);
+                    let carried = self.carried(&obs, goal_voxels.as_ref())?;
                     let problem = Problem {
                         model,
                         state: &obs.state,
@@ -516,6 +560,10 @@ impl<'a> ShapeLoop<'a> {
                         dcd: self.plan_dcd,
                         weights: LossWeights::PAPER,
                         device,
+                        occupancy: carried
+                            .as_ref()
+                            .zip(goal_voxels.as_ref())
+                            .map(|(carried, goal)| OccupancyTerm { carried, goal }),
                     };
                     // The planners reuse the loss (their objective's scale and what a grip must beat).
                     let observed = problem.rest_loss()?;
@@ -539,6 +587,15 @@ impl<'a> ShapeLoop<'a> {
                                 goal,
                                 &b,
                                 cfg.starts,
+                                cfg.init == Init::Random,
+                                &mut rng,
+                            )?;
+                            let horizon = cfg.horizon.min(grips - k).max(1);
+                            let s = sequences(
+                                &problem,
+                                s,
+                                horizon,
+                                &scene.fingers,
                                 cfg.init == Init::Random,
                                 &mut rng,
                             )?;
@@ -570,6 +627,7 @@ impl<'a> ShapeLoop<'a> {
                     let width_points = world.particles().unwrap_or_else(|| obs.state.clone());
                     let grip =
                         executable(scene, &width_points, &obs.state, b.clamp(planned.grip), k)?;
+                    planned_after = planned.sequence[1..].to_vec();
                     (
                         grip,
                         Some(planned.grip),
@@ -602,6 +660,7 @@ impl<'a> ShapeLoop<'a> {
                 plan_seconds,
                 robot_seconds: done.seconds,
                 predicted_loss,
+                planned_after,
                 rest_loss,
                 timing,
                 stamp: self.stamp_layers(world),
@@ -666,14 +725,59 @@ fn robocraft_plan(
         rounds: 2,
     };
     let (best, _) = cem(problem, search, end, rng, &mut timing)?;
-    let r = refine(problem, &best, rest_loss, cfg.iterations, end)?;
+    let r = refine(problem, &[best], rest_loss, cfg.iterations, end)?;
     timing.add(&r.timing);
     timing.close(t0);
     Ok(Plan {
-        grip: r.grip,
+        grip: r.sequence[0],
+        sequence: r.sequence,
         loss: r.loss,
         rest_loss,
         starts: 1,
         timing,
     })
+}
+
+/// Each of `starts` as the first grip of a sequence of `horizon`: every later grip the
+/// shape-based initialization's first start from the model's state after the grips before it
+/// (a random grip with `random`).
+fn sequences(
+    problem: &Problem<'_>,
+    starts: Vec<GripParams>,
+    horizon: usize,
+    fingers: &clayform_sim::scene::Fingers,
+    random: bool,
+    rng: &mut impl Rng,
+) -> anyhow::Result<Vec<Vec<GripParams>>> {
+    starts
+        .into_iter()
+        .map(|first| {
+            let mut seq = vec![first];
+            while seq.len() < horizon {
+                let predicted = problem.predict_sequence(&seq)?;
+                let next = crate::search::starts(
+                    fingers,
+                    &predicted,
+                    problem.goal,
+                    &problem.bounds,
+                    1,
+                    random,
+                    rng,
+                )?;
+                seq.push(next[0]);
+            }
+            Ok(seq)
+        })
+        .collect()
+}
+
+/// The centres of the occupied voxels of a plasticine occupancy on the occupancy grid.
+pub fn voxel_centres(occupancy: &[u8]) -> Vec<Point> {
+    let spec = GridSpec::occupancy();
+    occupancy
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| **v != 0)
+        .map(|(i, _)| spec.centre(spec.unlinear(i)))
+        .collect()
 }

@@ -72,7 +72,7 @@ fn bench(c: &mut Criterion) {
         .unwrap()
         .map(|f| f.detach());
     let fm = FingerModel::new(0.0075, 0.15, 30, 10, &model.config);
-    let start_width = |_: &[f64; 5]| 0.13;
+    let start_width = |_: &[f64; 5], _: &[Point]| 0.13;
     let dcd = DcdParams {
         alpha: 255.0,
         lambda: 0.1,
@@ -91,17 +91,23 @@ fn bench(c: &mut Criterion) {
         dcd,
         weights: LossWeights::PAPER,
         device: &device,
+        occupancy: None,
     };
     let grip = [0.004, -0.002, 0.08, 0.6, 0.03];
     g.bench_function("evaluation: loss + gradient (what L-BFGS calls)", |b| {
-        b.iter(|| problem.loss(&grip, true, &mut Timing::default()).unwrap().0)
+        b.iter(|| {
+            problem
+                .loss(&[grip], true, &mut Timing::default())
+                .unwrap()
+                .0
+        })
     });
     g.bench_function(
         "evaluation: loss only (CEM samples, line-search probes)",
         |b| {
             b.iter(|| {
                 problem
-                    .loss(&grip, false, &mut Timing::default())
+                    .loss(&[grip], false, &mut Timing::default())
                     .unwrap()
                     .0
             })

@@ -5,13 +5,16 @@
 //!   extruded to the height that gives the object's volume, sampled to k points.
 //! - [`init`]: the shape-based action initialization of Fig. 6.
 //! - [`trajectory`]: a grip's finger nodes at the model's steps, differentiable in the grip.
-//! - [`mpc`]: the goal loss of a grip through the model's rollout, L-BFGS over the grip from
-//!   several starts, and RoboCraft's cross-entropy sampling for the baseline planner.
+//! - [`mpc`]: the goal loss of a sequence of grips through the model's chained rollouts,
+//!   L-BFGS over all of them from several starts, and RoboCraft's cross-entropy sampling for
+//!   the baseline planner.
+//! - [`occupancy`]: the planner's occupancy term, every observed voxel carried by the nodes.
 #![warn(missing_docs)]
 
 pub mod goal;
 pub mod init;
 pub mod mpc;
+pub mod occupancy;
 pub mod trajectory;
 
 /// What can go wrong.

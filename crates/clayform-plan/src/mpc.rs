@@ -1,11 +1,15 @@
-//! Model predictive control over one grip (paper Sec. III-D): the learned dynamics rolled out
-//! through the whole grip, the loss to the goal at its end, and L-BFGS over the grip's
-//! parameters `[x, y, z, rz, l]` with gradients from burn's autodiff.
+//! Model predictive control (paper Sec. III-D): the learned dynamics rolled out through a
+//! sequence of grips (the state at the end of one is where the next begins), the loss to the
+//! goal at the end of the last, and L-BFGS over every grip's parameters `[x, y, z, rz, l]`
+//! with gradients from burn's autodiff through the chained rollouts.
 //!
 //! Bounds are kept by a smooth change of variables: a bounded parameter is
 //! `lo + (hi − lo)·σ(u)` of an unbounded `u` that L-BFGS moves freely (rz is periodic and stays
-//! unbounded). The loss is divided by the goal loss of the state before the grip, so that the
-//! line search starts at a sensible scale whatever the goal.
+//! unbounded). The loss is divided by the goal loss of the state before the grips, so that
+//! the line search starts at a sensible scale whatever the goal.
+//!
+//! The loss is the paper's 300-point EMD/DCD/CD, or, where the observation's voxels and the
+//! goal's occupancy are known, the occupancy term of [`crate::occupancy`].
 
 use std::cell::RefCell;
 use std::time::{Duration, Instant};
@@ -20,6 +24,7 @@ use clayform_geom::Point;
 use clayform_geom::metrics::{DcdParams, LossWeights};
 use clayform_nn::losses::{point_losses, to_points};
 
+use crate::occupancy::{Carried, GoalVoxels, soft_iou_loss, surrogate};
 use crate::trajectory::{FingerModel, finger_steps};
 use crate::{PlanError, Result};
 
@@ -76,7 +81,16 @@ impl Bounds {
     }
 }
 
-/// What one grip's plan is scored by: the model, the state before the grip, the goal.
+/// The occupancy term of a plan: the observed voxels carried by the nodes, and the goal's.
+#[derive(Clone, Copy)]
+pub struct OccupancyTerm<'a> {
+    /// The observed plasticine voxels and the nodes each follows.
+    pub carried: &'a Carried,
+    /// The goal's occupied voxels.
+    pub goal: &'a GoalVoxels,
+}
+
+/// What a plan is scored by: the model, the state before the grips, the goal.
 pub struct Problem<'a> {
     /// The learned dynamics (its parameters frozen: only the grip is optimised).
     pub model: &'a Dynamics,
@@ -88,9 +102,9 @@ pub struct Problem<'a> {
     pub goal: &'a [Point],
     /// The gripper and the model's steps.
     pub fingers: FingerModel,
-    /// The distance the fingers start apart for a grip (the simulator opens wider where the
-    /// object reaches past the open width).
-    pub start_width: &'a dyn Fn(&GripParams) -> f64,
+    /// The distance the fingers start apart for a grip on a state (the simulator opens wider
+    /// where the object reaches past the open width).
+    pub start_width: &'a dyn Fn(&GripParams, &[Point]) -> f64,
     /// Parameter bounds.
     pub bounds: Bounds,
     /// DCD parameters of the loss.
@@ -99,6 +113,8 @@ pub struct Problem<'a> {
     pub weights: LossWeights,
     /// The autodiff device the model lives on.
     pub device: &'a Device,
+    /// The occupancy term, which replaces the 300-point loss where given.
+    pub occupancy: Option<OccupancyTerm<'a>>,
 }
 
 /// Where a plan's time went (s), summed over its loss evaluations.
@@ -158,65 +174,133 @@ pub fn goal_loss(
 impl Problem<'_> {
     /// The goal loss of the state as it is (no grip): what a grip has to improve on.
     pub fn rest_loss(&self) -> Result<f64> {
-        goal_loss(self.state, self.goal, self.dcd, self.weights, self.device)
+        match self.occupancy {
+            Some(o) => Ok(o.carried.loss(self.state, self.state, o.goal)?.0),
+            None => goal_loss(self.state, self.goal, self.dcd, self.weights, self.device),
+        }
     }
 
-    fn rollout_end(&self, grip: &Tensor<1>, host: &GripParams) -> Result<Tensor<2>> {
-        let sw = (self.start_width)(host);
-        let steps = finger_steps(grip, sw, &self.fingers, self.device)?;
-        let now = points_tensor(self.state, self.device);
-        let preds = self
-            .model
-            .rollout(self.model.at_rest(&now), &steps, self.features.as_ref())
-            .map_err(|e| PlanError::Input(e.to_string()))?;
-        Ok(preds.into_iter().last().expect("a grip has steps"))
+    /// The nodes at the end of the grips `grips` (host copies `hosts`), each grip starting
+    /// from the end of the one before, at rest.
+    fn rollout_end(&self, grips: &[Tensor<1>], hosts: &[GripParams]) -> Result<Tensor<2>> {
+        let mut now = points_tensor(self.state, self.device);
+        let mut now_host = self.state.to_vec();
+        for (i, (grip, host)) in grips.iter().zip(hosts).enumerate() {
+            let sw = (self.start_width)(host, &now_host);
+            let steps = finger_steps(grip, sw, &self.fingers, self.device)?;
+            let preds = self
+                .model
+                .rollout(self.model.at_rest(&now), &steps, self.features.as_ref())
+                .map_err(|e| PlanError::Input(e.to_string()))?;
+            now = preds.into_iter().last().expect("a grip has steps");
+            if i + 1 < grips.len() {
+                now_host = to_points(&now).map_err(|e| PlanError::Input(e.to_string()))?;
+            }
+        }
+        Ok(now)
     }
 
     /// The model's state at the end of grip `p`.
     pub fn predict(&self, p: &GripParams) -> Result<Vec<Point>> {
-        let grip = grip_tensor(p, self.device);
-        to_points(&self.rollout_end(&grip, p)?).map_err(|e| PlanError::Input(e.to_string()))
+        self.predict_sequence(std::slice::from_ref(p))
     }
 
-    /// The goal loss after grip `p`, with its gradient in `p` if `gradient`.
+    /// The model's state at the end of the grips `seq`, one after another.
+    pub fn predict_sequence(&self, seq: &[GripParams]) -> Result<Vec<Point>> {
+        let grips: Vec<Tensor<1>> = seq.iter().map(|p| grip_tensor(p, self.device)).collect();
+        to_points(&self.rollout_end(&grips, seq)?).map_err(|e| PlanError::Input(e.to_string()))
+    }
+
+    /// The goal loss of a state the model predicts (its nodes' positions).
+    pub fn loss_of(&self, predicted: &[Point]) -> Result<f64> {
+        match self.occupancy {
+            Some(o) => Ok(o.carried.loss(self.state, predicted, o.goal)?.0),
+            None => goal_loss(predicted, self.goal, self.dcd, self.weights, self.device),
+        }
+    }
+
+    /// What a plan of the grips `seq` is judged by against not gripping ([`Problem::rest_loss`])
+    /// and against other plans: the loss itself, or with the occupancy term the carried voxels
+    /// put back on the grid ([`Carried::score`]), which a smooth moved surface does not bias.
+    pub fn score(&self, seq: &[GripParams], timing: &mut Timing) -> Result<f64> {
+        match self.occupancy {
+            Some(o) => {
+                let t = Instant::now();
+                let end = self.predict_sequence(seq)?;
+                timing.forward += t.elapsed().as_secs_f64();
+                timing.evaluations += 1;
+                o.carried.score(self.state, &end, o.goal)
+            }
+            None => Ok(self.loss(seq, false, timing)?.0),
+        }
+    }
+
+    /// The goal loss after the grips `seq`, with its gradient in every grip's parameters
+    /// (five a grip, in order) if `gradient`.
     pub fn loss(
         &self,
-        p: &GripParams,
+        seq: &[GripParams],
         gradient: bool,
         timing: &mut Timing,
-    ) -> Result<(f64, Option<GripParams>)> {
+    ) -> Result<(f64, Option<Vec<f64>>)> {
+        if seq.is_empty() {
+            return Err(PlanError::Input("no grip to score".into()));
+        }
         let t = Instant::now();
-        let grip = grip_tensor(p, self.device);
-        let grip = if gradient { grip.require_grad() } else { grip };
-        let end = self.rollout_end(&grip, p)?;
-        let goal = points_tensor(self.goal, self.device);
-        let loss = point_losses(&end, &goal, self.dcd)
-            .map_err(|e| PlanError::Input(e.to_string()))?
-            .total(self.weights);
-        let value = scalar(&loss)?;
+        let grips: Vec<Tensor<1>> = seq
+            .iter()
+            .map(|p| {
+                let g = grip_tensor(p, self.device);
+                if gradient { g.require_grad() } else { g }
+            })
+            .collect();
+        let end = self.rollout_end(&grips, seq)?;
+        let (value, loss) = match self.occupancy {
+            Some(o) => {
+                let host = to_points(&end).map_err(|e| PlanError::Input(e.to_string()))?;
+                let (value, d_end) = o.carried.loss(self.state, &host, o.goal)?;
+                (
+                    value,
+                    gradient.then(|| surrogate(&end, &d_end, self.device)),
+                )
+            }
+            None => {
+                let goal = points_tensor(self.goal, self.device);
+                let loss = point_losses(&end, &goal, self.dcd)
+                    .map_err(|e| PlanError::Input(e.to_string()))?
+                    .total(self.weights);
+                (scalar(&loss)?, Some(loss))
+            }
+        };
         timing.forward += t.elapsed().as_secs_f64();
         timing.evaluations += 1;
-        if !gradient {
+        let Some(loss) = loss.filter(|_| gradient) else {
             return Ok((value, None));
-        }
+        };
         let t = Instant::now();
         let grads = loss.backward();
-        let g: Vec<f32> = grip
-            .grad(&grads)
-            .map(|g| {
-                g.into_data()
-                    .convert::<f32>()
-                    .try_to_vec::<f32>()
-                    .unwrap_or_default()
-            })
-            .unwrap_or_default();
-        timing.backward += t.elapsed().as_secs_f64();
-        let mut out = [0.0; 5];
-        for (o, v) in out.iter_mut().zip(&g) {
-            *o = *v as f64;
+        let mut out = Vec::with_capacity(5 * seq.len());
+        for grip in &grips {
+            let g: Vec<f32> = grip
+                .grad(&grads)
+                .map(|g| {
+                    g.into_data()
+                        .convert::<f32>()
+                        .try_to_vec::<f32>()
+                        .unwrap_or_default()
+                })
+                .unwrap_or_default();
+            out.extend((0..5).map(|i| g.get(i).map_or(0.0, |&v| v as f64)));
         }
+        timing.backward += t.elapsed().as_secs_f64();
         Ok((value, Some(out)))
     }
+}
+
+/// The occupancy term's value of voxel centres `voxels` as they are (a state's observed
+/// occupancy), toward `goal`: what [`Problem::rest_loss`] is with the term.
+pub fn occupancy_loss(voxels: &[Point], goal: &GoalVoxels) -> f64 {
+    soft_iou_loss(voxels, goal).0
 }
 
 fn grip_tensor(p: &GripParams, device: &Device) -> Tensor<1> {
@@ -231,15 +315,19 @@ fn scalar(t: &Tensor<1>) -> Result<f64> {
 /// Free variables, their normalised loss and its gradient.
 type Evaluated = (Vec<f64>, f64, Vec<f64>);
 
-/// The objective argmin sees: the normalised loss of the free variables. Cost and gradient
-/// come from one forward and backward pass, cached for the line search's paired calls.
+/// The best sequence seen and its loss.
+type Best = Option<(f64, Vec<GripParams>)>;
+
+/// The objective argmin sees: the normalised loss of the free variables (five a grip). Cost
+/// and gradient come from one forward and backward pass, cached for the line search's paired
+/// calls.
 struct Objective<'p, 'a> {
     problem: &'p Problem<'a>,
     scale: f64,
     cache: RefCell<Option<Evaluated>>,
     // Outside the objective, which the executor owns and does not return from a failed run.
     timing: &'p RefCell<Timing>,
-    best: &'p RefCell<Option<(f64, GripParams)>>,
+    best: &'p RefCell<Best>,
     /// No evaluation starts that would end after this, by the mean of this run's evaluations
     /// so far: a line search may need many, and argmin's own timeout is checked only between
     /// iterations.
@@ -260,17 +348,22 @@ impl Objective<'_, '_> {
         if self.best.borrow().is_some() && Instant::now() + timing.mean() >= self.deadline {
             return Err(argmin::core::Error::msg(BUDGET_SPENT));
         }
-        let (p, dp) = self.problem.bounds.params_of(u);
+        let (seq, dp): (Vec<GripParams>, Vec<GripParams>) = u
+            .chunks(5)
+            .map(|c| self.problem.bounds.params_of(c))
+            .unzip();
         let (value, grad) = self
             .problem
-            .loss(&p, true, &mut timing)
+            .loss(&seq, true, &mut timing)
             .map_err(|e| argmin::core::Error::msg(e.to_string()))?;
         let grad = grad.expect("asked for");
         let c = value / self.scale;
-        let g: Vec<f64> = (0..5).map(|i| grad[i] * dp[i] / self.scale).collect();
+        let g: Vec<f64> = (0..u.len())
+            .map(|i| grad[i] * dp[i / 5][i % 5] / self.scale)
+            .collect();
         let mut best = self.best.borrow_mut();
-        if c.is_finite() && best.is_none_or(|(b, _)| value < b) {
-            *best = Some((value, p));
+        if c.is_finite() && best.as_ref().is_none_or(|(b, _)| value < *b) {
+            *best = Some((value, seq));
         }
         *self.cache.borrow_mut() = Some((u.to_vec(), c, g.clone()));
         Ok((c, g))
@@ -293,11 +386,11 @@ impl Gradient for Objective<'_, '_> {
     }
 }
 
-/// A refined grip.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// A refined sequence of grips.
+#[derive(Clone, Debug, PartialEq)]
 pub struct Refined {
-    /// The best parameters seen.
-    pub grip: GripParams,
+    /// The best parameters seen, a grip each.
+    pub sequence: Vec<GripParams>,
     /// Their goal loss.
     pub loss: f64,
     /// L-BFGS iterations run.
@@ -306,19 +399,21 @@ pub struct Refined {
     pub timing: Timing,
 }
 
-/// L-BFGS from `start` for at most `iterations` iterations or until `deadline`, through the
-/// rollout of `problem`; the best parameters any evaluation saw (the line search may end on a
-/// worse one). `rest_loss` is `problem`'s [`Problem::rest_loss`], which scales the objective:
-/// the caller computes it once for all its starts (and its stop rule).
+/// L-BFGS from the grips `start` for at most `iterations` iterations or until `deadline`,
+/// through the chained rollouts of `problem`; the best parameters any evaluation saw (the line
+/// search may end on a worse one). `rest_loss` is `problem`'s [`Problem::rest_loss`], which
+/// scales the objective: the caller computes it once for all its starts (and its stop rule).
 pub fn refine(
     problem: &Problem<'_>,
-    start: &GripParams,
+    start: &[GripParams],
     rest_loss: f64,
     iterations: u64,
     deadline: Instant,
 ) -> Result<Refined> {
+    if start.is_empty() {
+        return Err(PlanError::Input("a start of no grips".into()));
+    }
     let t0 = Instant::now();
-    let start = problem.bounds.clamp(*start);
     let scale = rest_loss.max(1e-9);
     let timing = RefCell::new(Timing::default());
     let best = RefCell::new(None);
@@ -330,9 +425,12 @@ pub fn refine(
         best: &best,
         deadline,
     };
-    let init = problem.bounds.free_of(&start);
+    let init: Vec<f64> = start
+        .iter()
+        .flat_map(|p| problem.bounds.free_of(&problem.bounds.clamp(*p)))
+        .collect();
     let left = deadline.saturating_duration_since(Instant::now());
-    // The start's own loss first: a deadline that leaves no time still returns a grip.
+    // The start's own loss first: a deadline that leaves no time still returns a plan.
     objective
         .eval(&init)
         .map_err(|e| PlanError::Input(e.to_string()))?;
@@ -351,18 +449,18 @@ pub fn refine(
             Err(e) => return Err(PlanError::Input(format!("L-BFGS: {e}"))),
         }
     }
-    let (loss, grip) = best.borrow().expect("the start was evaluated");
-    let mut timing = *timing.borrow();
+    let (loss, sequence) = best.into_inner().expect("the start was evaluated");
+    let mut timing = timing.into_inner();
     timing.close(t0);
     Ok(Refined {
-        grip,
+        sequence,
         loss,
         iterations: iters,
         timing,
     })
 }
 
-/// How to plan one grip.
+/// How to plan.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlanOptions {
     /// L-BFGS iterations per start.
@@ -371,12 +469,14 @@ pub struct PlanOptions {
     pub budget: f64,
 }
 
-/// The plan of one grip.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// A plan: the grips to make, of which the loop executes the first.
+#[derive(Clone, Debug, PartialEq)]
 pub struct Plan {
-    /// The grip.
+    /// The first grip.
     pub grip: GripParams,
-    /// Its predicted goal loss.
+    /// Every grip of the plan, the first first.
+    pub sequence: Vec<GripParams>,
+    /// Its predicted goal loss after the whole sequence ([`Problem::score`]).
     pub loss: f64,
     /// The goal loss of not gripping.
     pub rest_loss: f64,
@@ -386,15 +486,16 @@ pub struct Plan {
     pub timing: Timing,
 }
 
-/// Refines each of `starts` in turn (each gets an equal share of what is left of the budget)
-/// and keeps the best. `rest_loss`: `problem`'s [`Problem::rest_loss`], as for [`refine`].
+/// Refines each of `starts` (sequences of grips, all of one length) in turn, each with an
+/// equal share of what is left of the budget, and keeps the best by [`Problem::score`] (the
+/// plan's `loss`). `rest_loss`: `problem`'s [`Problem::rest_loss`], as for [`refine`].
 pub fn plan(
     problem: &Problem<'_>,
     rest_loss: f64,
-    starts: &[GripParams],
+    starts: &[Vec<GripParams>],
     opts: PlanOptions,
 ) -> Result<Plan> {
-    if starts.is_empty() {
+    if starts.is_empty() || starts.iter().any(Vec::is_empty) {
         return Err(PlanError::Input("no start to plan from".into()));
     }
     let t0 = Instant::now();
@@ -404,16 +505,20 @@ pub fn plan(
     for (i, s) in starts.iter().enumerate() {
         let now = Instant::now();
         let share = end.saturating_duration_since(now) / (starts.len() - i) as u32;
-        let r = refine(problem, s, rest_loss, opts.iterations, now + share)?;
+        let mut r = refine(problem, s, rest_loss, opts.iterations, now + share)?;
         timing.add(&r.timing);
-        if best.is_none_or(|b| r.loss < b.loss) {
+        if problem.occupancy.is_some() {
+            r.loss = problem.score(&r.sequence, &mut timing)?;
+        }
+        if best.as_ref().is_none_or(|b| r.loss < b.loss) {
             best = Some(r);
         }
     }
     let best = best.expect("at least one start");
     timing.close(t0);
     Ok(Plan {
-        grip: best.grip,
+        grip: best.sequence[0],
+        sequence: best.sequence,
         loss: best.loss,
         rest_loss,
         starts: starts.len(),
@@ -464,7 +569,7 @@ pub fn cem(
                 p[i] = mean[i] + spread[i] * gaussian(rng);
             }
             let p = problem.bounds.clamp(p);
-            let (l, _) = problem.loss(&p, false, timing)?;
+            let (l, _) = problem.loss(&[p], false, timing)?;
             if l.is_finite() {
                 scored.push((p, l));
             }

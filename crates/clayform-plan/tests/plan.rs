@@ -247,7 +247,7 @@ fn mpc_recovers_a_grip_from_its_own_prediction() {
     let model = Dynamics::new(DynamicsConfig::new(Variant::NoCnn, 16), &device);
     let state = block(0.05, 0.03, [0.0, 0.0]);
     let fm = FingerModel::new(0.0075, 0.15, 30, 10, &model.config);
-    let start_width = |_: &[f64; 5]| 0.13;
+    let start_width = |_: &[f64; 5], _: &[Point]| 0.13;
     let bounds = Bounds {
         lo: [-0.03, -0.02, 0.078, 0.0, 0.017],
         hi: [0.03, 0.02, 0.09, 0.0, 0.08],
@@ -268,13 +268,14 @@ fn mpc_recovers_a_grip_from_its_own_prediction() {
         },
         weights: LossWeights::PAPER,
         device: &device,
+        occupancy: None,
     };
     let goal = problem.predict(&target).unwrap();
     problem.goal = &goal;
     let mut t = Timing::default();
-    let (at_target, _) = problem.loss(&target, false, &mut t).unwrap();
+    let (at_target, _) = problem.loss(&[target], false, &mut t).unwrap();
     let start = [0.004, 0.0, 0.08, std::f64::consts::FRAC_PI_2, 0.02];
-    let (l0, g) = problem.loss(&start, true, &mut t).unwrap();
+    let (l0, g) = problem.loss(&[start], true, &mut t).unwrap();
     assert!(at_target < 0.05 * l0, "{at_target} vs {l0}");
     // d loss / dx against central differences.
     let h = 2e-4;
@@ -282,8 +283,8 @@ fn mpc_recovers_a_grip_from_its_own_prediction() {
         let (mut a, mut b) = (start, start);
         a[i] += h;
         b[i] -= h;
-        let (la, _) = problem.loss(&a, false, &mut Timing::default()).unwrap();
-        let (lb, _) = problem.loss(&b, false, &mut Timing::default()).unwrap();
+        let (la, _) = problem.loss(&[a], false, &mut Timing::default()).unwrap();
+        let (lb, _) = problem.loss(&[b], false, &mut Timing::default()).unwrap();
         (la - lb) / (2.0 * h)
     };
     let (gx, fx) = (g.unwrap()[0], fd(0));
@@ -298,7 +299,7 @@ fn mpc_recovers_a_grip_from_its_own_prediction() {
     let rest = problem.rest_loss().unwrap();
     let r = refine(
         &problem,
-        &start,
+        &[start],
         rest,
         20,
         std::time::Instant::now() + std::time::Duration::from_secs(30),
@@ -306,21 +307,21 @@ fn mpc_recovers_a_grip_from_its_own_prediction() {
     .unwrap();
     assert!(r.loss < 0.5 * l0, "{} → {}", l0, r.loss);
     assert!(
-        (r.grip[0] - target[0]).abs() < 0.5 * (start[0] - target[0]).abs(),
+        (r.sequence[0][0] - target[0]).abs() < 0.5 * (start[0] - target[0]).abs(),
         "{:?}",
-        r.grip
+        r.sequence
     );
     assert!(r.timing.evaluations > 1 && r.timing.backward > 0.0);
     // A deadline already passed still scores the start, and stops there.
-    let r0 = refine(&problem, &start, rest, 20, std::time::Instant::now()).unwrap();
+    let r0 = refine(&problem, &[start], rest, 20, std::time::Instant::now()).unwrap();
     assert_eq!(r0.timing.evaluations, 1);
     assert!(
-        r0.grip
+        r0.sequence[0]
             .iter()
             .zip(&start)
             .all(|(a, b)| (a - b).abs() < 1e-9),
         "{:?}",
-        r0.grip
+        r0.sequence
     );
     assert!((r0.loss - l0).abs() <= 1e-6 * l0, "{} vs {l0}", r0.loss);
 
@@ -338,12 +339,87 @@ fn mpc_recovers_a_grip_from_its_own_prediction() {
     let mut t = Timing::default();
     let (p, l) = clayform_plan::mpc::cem(&problem, c, later, &mut rng, &mut t).unwrap();
     assert_eq!(t.evaluations, 8);
-    let (lp, _) = problem.loss(&p, false, &mut Timing::default()).unwrap();
+    let (lp, _) = problem.loss(&[p], false, &mut Timing::default()).unwrap();
     assert!((lp - l).abs() <= 1e-6 * l, "{lp} vs {l}");
     let mut t = Timing::default();
     let now = std::time::Instant::now();
     clayform_plan::mpc::cem(&problem, c, now, &mut rng, &mut t).unwrap();
     assert_eq!(t.evaluations, 1);
+}
+
+/// A two-grip plan on a problem whose best sequence is known: the goal is a fresh model's own
+/// prediction after two grips across the block near either end (its network predicts no
+/// motion, so each grip is the solid fingers' dent). No single grip makes both dents; planned
+/// two grips ahead through the chained rollouts, from starts a few millimetres off each, the
+/// plan's loss falls below the best single grip's, and the rollout of its sequence is what the
+/// plan reports.
+#[test]
+fn a_two_grip_plan_beats_the_best_single_grip() {
+    let _serial = AUTODIFF.lock().unwrap_or_else(|p| p.into_inner());
+    use burn::tensor::Device;
+    use clayform_dynamics::{Dynamics, DynamicsConfig, Variant};
+    use clayform_geom::metrics::{DcdParams, LossWeights};
+    use clayform_plan::mpc::{Bounds, PlanOptions, Problem, Timing, plan};
+    use clayform_plan::trajectory::FingerModel;
+    use std::f64::consts::FRAC_PI_2;
+
+    let device = Device::flex().autodiff();
+    let model = Dynamics::new(DynamicsConfig::new(Variant::NoCnn, 16), &device);
+    let state = block(0.05, 0.03, [0.0, 0.0]);
+    let fm = FingerModel::new(0.0075, 0.15, 30, 10, &model.config);
+    let start_width = |_: &[f64; 5], _: &[Point]| 0.13;
+    let mut problem = Problem {
+        model: &model,
+        state: &state,
+        features: None,
+        goal: &state,
+        fingers: fm,
+        start_width: &start_width,
+        bounds: Bounds {
+            lo: [-0.03, -0.02, 0.078, 0.0, 0.017],
+            hi: [0.03, 0.02, 0.09, 0.0, 0.08],
+        },
+        dcd: DcdParams {
+            alpha: 255.0,
+            lambda: 0.1,
+        },
+        weights: LossWeights::PAPER,
+        device: &device,
+        occupancy: None,
+    };
+    let (g1, g2) = (
+        [-0.013, 0.0, 0.08, FRAC_PI_2, 0.02],
+        [0.013, 0.0, 0.08, FRAC_PI_2, 0.02],
+    );
+    let goal = problem.predict_sequence(&[g1, g2]).unwrap();
+    problem.goal = &goal;
+    let rest = problem.rest_loss().unwrap();
+    let mut t = Timing::default();
+    let (exact, _) = problem.loss(&[g1, g2], false, &mut t).unwrap();
+    assert!(exact < 0.05 * rest, "{exact} vs {rest}");
+    let off = |g: [f64; 5]| [g[0] + 0.0015, g[1], g[2], g[3], g[4] + 0.002];
+    let opts = PlanOptions {
+        iterations: 20,
+        budget: 120.0,
+    };
+    let single = plan(
+        &problem,
+        rest,
+        &[vec![g1], vec![g2], vec![off(g1)], vec![off(g2)]],
+        opts,
+    )
+    .unwrap();
+    let double = plan(&problem, rest, &[vec![off(g1), off(g2)]], opts).unwrap();
+    assert_eq!(double.sequence.len(), 2);
+    assert_eq!(double.grip, double.sequence[0]);
+    assert!(
+        double.loss < 0.5 * single.loss && single.loss < rest,
+        "two grips {} vs the best single {} (rest {rest})",
+        double.loss,
+        single.loss
+    );
+    let (again, _) = problem.loss(&double.sequence, false, &mut t).unwrap();
+    assert!((again - double.loss).abs() <= 1e-6 * double.loss.max(1e-9));
 }
 
 #[test]

@@ -79,6 +79,8 @@ pub fn execute(
         plan_budget: args.plan_budget,
         starts: args.starts,
         iterations: args.iterations,
+        horizon: args.horizon,
+        loss: args.loss,
         min_gap: spec.generate.min_gap,
     };
     config.check()?;
@@ -205,6 +207,8 @@ fn drive<W: World>(
         "scored_on": scored_on,
         "seed": config.seed,
         "plan_budget": config.plan_budget,
+        "horizon": config.horizon,
+        "loss": config.loss.name(),
         "dcd_alpha": shape.eval_dcd.alpha,
         "dcd_lambda": shape.eval_dcd.lambda,
         "stopped": run.stop_reason,
