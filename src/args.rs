@@ -556,6 +556,12 @@ pub struct EvalRankingArgs {
     /// run with the same suite scene, seed and counts reuses instead of simulating again).
     #[arg(long, default_value = "runs/ranking")]
     pub out: PathBuf,
+    /// The loss the grips are ranked by: occupancy (the truth the benchmark's sampling-free
+    /// IoU of the simulator's result, the occ-gt models by the planner's occupancy term; the
+    /// crop model by the paper's loss, as its planner plans) or paper (the 300-point
+    /// 0.5·EMD + 0.4·DCD + 0.1·CD for the truth and every model).
+    #[arg(long, value_enum, default_value_t = PlanLoss::Occupancy)]
+    pub loss: PlanLoss,
     /// One JSON line instead of the Markdown table.
     #[arg(long)]
     pub json: bool,
@@ -678,7 +684,7 @@ pub struct ShapeArgs {
     #[arg(long, default_value = "tabletop")]
     pub scene: String,
     /// Most grips.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 16)]
     pub grips: usize,
     /// Grips made even where the model expects them not to help (the paper's initialization
     /// ablation scores the first grip: `--grips 1 --min-grips 1`); past them a grip is made
@@ -716,7 +722,7 @@ pub struct ShapeArgs {
     pub record: Option<PathBuf>,
     /// Seconds of planning per grip, all of it (the voxel features, every start); no model
     /// evaluation starts that would end past it, by the mean of those before.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 4.0)]
     pub plan_budget: f64,
     /// Starts of the L-BFGS: the shape-based initialization's lines (the costliest two slabs,
     /// then those along x and along y) and variations of the first; where the material to
@@ -734,7 +740,7 @@ pub struct ShapeArgs {
     /// The loss `ours` plans by: paper (the 300-point 0.5·EMD + 0.4·DCD + 0.1·CD) or occupancy
     /// (every observed voxel carried by the predicted nodes against the goal's occupancy; the
     /// paper's where the goal's occupancy is unknown).
-    #[arg(long, value_enum, default_value_t = PlanLoss::Paper)]
+    #[arg(long, value_enum, default_value_t = PlanLoss::Occupancy)]
     pub loss: PlanLoss,
     /// The world: sim (the simulator and its rendered cameras) or ros (a real robot and
     /// cameras over ROS 1, docs/ROS.md).

@@ -1,4 +1,4 @@
-//! `clayform eval ranking` as a user runs it (issue #31): on a suite of one reachable goal,
+//! `clayform eval ranking` as a user runs it (issues #31, #32): on a suite of one reachable goal,
 //! two states and three candidate grips, every model's rank correlation is the one worked out
 //! by hand from the losses it wrote; bad input is refused in one line.
 
@@ -23,6 +23,18 @@ fn spearman_by_hand(a: &[f64], b: &[f64]) -> f64 {
 
 /// `clayform eval ranking --suite SUITE --states N --grips M [--variants V] --out OUT --json`.
 fn rank(suite: &Path, states: &str, grips: &str, variants: Option<&str>, out: &Path) -> Output {
+    rank_with(suite, states, grips, variants, out, &[])
+}
+
+/// [`rank`] with further arguments.
+fn rank_with(
+    suite: &Path,
+    states: &str,
+    grips: &str,
+    variants: Option<&str>,
+    out: &Path,
+    extra: &[&str],
+) -> Output {
     let mut args = vec![
         "eval",
         "ranking",
@@ -37,6 +49,7 @@ fn rank(suite: &Path, states: &str, grips: &str, variants: Option<&str>, out: &P
         args.extend(["--variants", v]);
     }
     args.extend(["--out", s(out), "--json"]);
+    args.extend_from_slice(extra);
     run(&args)
 }
 
@@ -116,6 +129,57 @@ fn ranking_correlations_match_the_losses_it_wrote() {
         file["variants"]["robocraft"]["cases"][0]["truth"]
     );
     assert_eq!(j["cases_reused"], false);
+    // By default the truth is the benchmark's sampling-free score of the simulator's result:
+    // 1 − the occupancy IoU that `goal --from-grips` and `metrics` give for the same grip on
+    // the slab (state 0).
+    assert_eq!(j["loss"], "occupancy");
+    let grip: Vec<String> = file["candidates"][0][0]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap().to_string())
+        .collect();
+    let made = dir.join("candidate.npy");
+    ok(&run(&[
+        "goal",
+        "--from-grips",
+        &grip.join(","),
+        "--out",
+        s(&made),
+    ]));
+    let m = ok(&run(&[
+        "metrics",
+        s(&made.with_extension("occ.npy")),
+        s(&out.join("goals/one.occ.npy")),
+    ]));
+    let truth = file["variants"]["ours"]["cases"][0]["truth"][0]
+        .as_f64()
+        .unwrap();
+    assert!(
+        (1.0 - m["iou_2mm"].as_f64().unwrap() - truth).abs() < 1e-9,
+        "{m} vs {truth}"
+    );
+
+    // The paper's 300-point loss on the same draws: the cases are reused, and the truth is
+    // another one.
+    let paper = ok(&rank_with(
+        &suite,
+        "2",
+        "3",
+        Some("no-cnn"),
+        &out,
+        &["--loss", "paper"],
+    ));
+    assert_eq!(
+        (paper["loss"].as_str(), paper["cases_reused"].as_bool()),
+        (Some("paper"), Some(true))
+    );
+    let paper_file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("ranking.json")).unwrap()).unwrap();
+    assert_ne!(
+        paper_file["variants"]["no-cnn"]["cases"][0]["truth"],
+        file["variants"]["no-cnn"]["cases"][0]["truth"]
+    );
 
     // Again, one model: the candidates' results come from cases.json, the states are re-made
     // by their grips, and every figure is the first run's.

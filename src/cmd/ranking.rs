@@ -8,14 +8,18 @@ use burn::module::Module;
 use clayform_data::manifest::sha256_hex;
 use clayform_data::{DatasetSpec, GenerateConfig};
 use clayform_dynamics::{Variant, file};
+use clayform_geom::GridSpec;
 use clayform_geom::metrics::LossWeights;
 use clayform_geom::{Point, StateMethod};
 use clayform_loop::bench::Suite;
 use clayform_loop::observe::observer;
-use clayform_loop::ranking::{Draws, draw_cases, spearman, true_rank_of_predicted_best};
-use clayform_loop::{K, LoopConfig, LoopGoal, Planner, ShapeLoop};
+use clayform_loop::ranking::{
+    Case, Draws, Observed, draw_cases, spearman, true_rank_of_predicted_best,
+};
+use clayform_loop::{K, LoopConfig, LoopGoal, PlanLoss, Planner, ShapeLoop, voxel_centres};
 use clayform_occgt::OccGtConfig;
 use clayform_plan::mpc::goal_loss;
+use clayform_plan::occupancy::{Carried, GoalVoxels, cells_loss};
 use clayform_robot::Cameras;
 use clayform_robot::sim::SimWorld;
 use clayform_sim::Simulator;
@@ -72,7 +76,7 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
     // The key names what the file holds: an older file without the ceiling's points is not
     // reused.
     let key = format!(
-        "scene sha256 {}, seed {}, {} states, {} candidates, {K} points, material from occ-gt",
+        "scene sha256 {}, seed {}, {} states, {} candidates, {K} points, material from occ-gt, occupancy",
         sha256_hex(text.as_bytes()),
         args.seed,
         args.states,
@@ -97,10 +101,11 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
             // The occ-gt observation every occ-gt model gets (the same render seed), carried
             // along by the particles for the ceiling.
             let occ = observer(StateMethod::OccGt, &occgt, None)?;
-            let mut observe = |i: usize, sim: &Simulator| -> anyhow::Result<Vec<Point>> {
+            let mut observe = |i: usize, sim: &Simulator| -> anyhow::Result<Observed> {
                 let mut world = SimWorld::new(sim.clone(), spec.renderer()?, args.seed + i as u64);
                 let capture = world.capture().context("observing the state")?;
-                Ok(occ.observe(&capture, Some(&world), false)?.state)
+                let o = occ.observe(&capture, Some(&world), false)?;
+                Ok((o.state, o.occupancy))
             };
             let cases = draw_cases(
                 &scene,
@@ -110,6 +115,7 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
                 args.seed,
                 K,
                 Some(&mut observe),
+                Some(cell),
                 &mut |done, _| pb.set_position(done as u64),
             )?;
             pb.finish_and_clear();
@@ -125,11 +131,53 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
     let loss = |pts: &[Point], goal: &LoopGoal| {
         goal_loss(pts, &goal.points, plan_dcd, LossWeights::PAPER, &device)
     };
-    // The simulator's loss of every candidate to every goal: the truth, the same for all.
-    let truth = losses(cases.iter().map(|c| c.after.as_slice()), &goals, &loss)?;
-    // The ceiling: a perfect model's predictions from the occ-gt observation.
-    let moved: Option<Vec<&[Vec<Point>]>> = cases.iter().map(|c| c.moved.as_deref()).collect();
-    let perfect = moved.map(|m| losses(m, &goals, &loss)).transpose()?;
+    let occupancy = args.loss == PlanLoss::Occupancy;
+    // The goals' occupancies, for the occupancy term and the sampling-free truth.
+    let goal_voxels = if occupancy {
+        goals
+            .iter()
+            .map(|(name, g)| {
+                let occ = g.occupancy.as_deref().with_context(|| {
+                    format!("goal `{name}`: no occupancy to rank by (--loss paper needs none)")
+                })?;
+                Ok(GoalVoxels::new(GridSpec::occupancy(), occ)?)
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?
+    } else {
+        Vec::new()
+    };
+    let cell_losses = |sets: &[Vec<u32>]| -> Vec<Vec<f64>> {
+        goal_voxels
+            .iter()
+            .map(|g| {
+                sets.iter()
+                    .map(|c| {
+                        let cells: Vec<usize> = c.iter().map(|&i| i as usize).collect();
+                        cells_loss(&cells, g)
+                    })
+                    .collect()
+            })
+            .collect()
+    };
+    let (truth, perfect) = if occupancy {
+        // The benchmark's truth: 1 − the occupancy IoU of the simulator's result.
+        let after: Option<Vec<&[Vec<u32>]>> =
+            cases.iter().map(|c| c.after_occupancy.as_deref()).collect();
+        let after = after.context("the cases hold no occupancy of the candidates' results")?;
+        let truth: Vec<_> = after.into_iter().map(cell_losses).collect();
+        let moved: Option<Vec<&[Vec<u32>]>> =
+            cases.iter().map(|c| c.moved_occupancy.as_deref()).collect();
+        (
+            truth,
+            moved.map(|m| m.into_iter().map(cell_losses).collect()),
+        )
+    } else {
+        // The simulator's loss of every candidate to every goal: the truth, the same for all.
+        let truth = losses(cases.iter().map(|c| c.after.as_slice()), &goals, &loss)?;
+        // The ceiling: a perfect model's predictions from the occ-gt observation.
+        let moved: Option<Vec<&[Vec<Point>]>> = cases.iter().map(|c| c.moved.as_deref()).collect();
+        (truth, moved.map(|m| losses(m, &goals, &loss)).transpose()?)
+    };
     let mut variants = serde_json::Map::new();
     let mut table = Vec::new();
     for (v, model) in &models {
@@ -149,7 +197,16 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         for (i, c) in cases.iter().enumerate() {
             let mut world = SimWorld::new(c.before.clone(), spec.renderer()?, args.seed + i as u64);
             let obs = shape.observation(&mut world, obs_method.as_ref())?;
-            predicted.push(shape.predict_grips(&obs, &c.grips)?);
+            let ends = shape.predict_grips(&obs, &c.grips)?;
+            predicted.push(predicted_losses(
+                c,
+                &obs.state,
+                obs.occupancy.as_deref().filter(|_| occupancy),
+                &ends,
+                &goals,
+                &goal_voxels,
+                &loss,
+            )?);
             pb.inc(1);
         }
         pb.finish_and_clear();
@@ -157,7 +214,6 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         let same = (v.state_method() == StateMethod::OccGt)
             .then_some(perfect.as_deref())
             .flatten();
-        let predicted = losses(predicted.iter().map(Vec::as_slice), &goals, &loss)?;
         let (row, report) = agreement(&predicted, &truth, same, &goals);
         table.push(format!("| {v} | {} | {row} |", v.state_method().name()));
         variants.insert(v.name().to_string(), report);
@@ -172,6 +228,7 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
     }
     let summary = json!({
         "suite": args.suite, "states": args.states, "grips": args.grips, "seed": args.seed,
+        "loss": args.loss.name(),
         "goals": goals.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
         "states_made_by": cases.iter().map(|c| c.made_by.iter().map(|g| g.to_array()).collect::<Vec<_>>()).collect::<Vec<_>>(),
         "candidates": cases.iter().map(|c| c.grips.iter().map(|g| g.to_array()).collect::<Vec<_>>()).collect::<Vec<_>>(),
@@ -223,15 +280,45 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A model's losses of one case's candidates toward every goal (per goal, per candidate),
+/// from its predicted node positions `ends`: with the observed occupancy `observed` and the
+/// goals' voxels, the occupancy term's score of the observed voxels carried by the nodes (what
+/// the planner compares plans by); else the planner's paper loss of the nodes.
+fn predicted_losses(
+    case: &Case,
+    state: &[Point],
+    observed: Option<&[u8]>,
+    ends: &[Vec<Point>],
+    goals: &[(String, LoopGoal)],
+    goal_voxels: &[GoalVoxels],
+    loss: SetLoss<'_>,
+) -> anyhow::Result<Vec<Vec<f64>>> {
+    debug_assert_eq!(case.grips.len(), ends.len());
+    match observed {
+        Some(occ) if !goal_voxels.is_empty() => {
+            let carried = Carried::new(voxel_centres(occ), state)?;
+            goal_voxels
+                .iter()
+                .map(|g| {
+                    ends.iter()
+                        .map(|e| Ok(carried.score(state, e, g)?))
+                        .collect()
+                })
+                .collect()
+        }
+        _ => Ok(losses(std::iter::once(ends), goals, loss)?.remove(0)),
+    }
+}
+
 /// The planner's loss of a set toward a goal.
-type PlanLoss<'a> = &'a dyn Fn(&[Point], &LoopGoal) -> Result<f64, clayform_plan::PlanError>;
+type SetLoss<'a> = &'a dyn Fn(&[Point], &LoopGoal) -> Result<f64, clayform_plan::PlanError>;
 
 /// The planner's loss of every predicted set (per state, the candidates' sets) toward every
 /// goal: per state, goal and candidate.
 fn losses<'p>(
     predicted: impl IntoIterator<Item = &'p [Vec<Point>]>,
     goals: &[(String, LoopGoal)],
-    loss: PlanLoss<'_>,
+    loss: SetLoss<'_>,
 ) -> anyhow::Result<Vec<Vec<Vec<f64>>>> {
     Ok(predicted
         .into_iter()

@@ -115,16 +115,16 @@ impl LoopConfig {
     /// `clayform shape`'s defaults for a scene whose grips close to `min_gap`.
     pub fn new(min_gap: f64) -> LoopConfig {
         LoopConfig {
-            grips: 8,
+            grips: 16,
             min_grips: 0,
             planner: Planner::Ours,
             init: Init::Shape,
             seed: 0,
-            plan_budget: 1.0,
+            plan_budget: 4.0,
             starts: 3,
             iterations: 15,
             horizon: 1,
-            loss: PlanLoss::Paper,
+            loss: PlanLoss::Occupancy,
             min_gap,
         }
     }

@@ -5,15 +5,23 @@
 //! to a goal, the simulator by the loss of its result, and the two rankings are compared by
 //! Spearman's rank correlation. The ceiling that sampling sets is the ranking of a perfect
 //! model: the observed state's points moved exactly as the simulator's particles moved.
+//!
+//! Where asked, each candidate also keeps the plasticine occupancy of the simulator's result
+//! (the truth of the sampling-free scores the benchmark uses) and the perfect model's carried
+//! occupancy: the observed voxels moved as the particles moved, put back on the grid.
 
 use anyhow::Context;
 use clayform_data::GenerateConfig;
 use clayform_data::sample::sample_grip;
 use clayform_dynamics::states::{ADVECT_NEIGHBOURS, advect};
-use clayform_geom::{Point, farthest_points};
+use clayform_geom::{GridSpec, Point, farthest_points};
+use clayform_plan::occupancy::occupied_cells;
 use clayform_sim::{Grip, Scene, Simulator};
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
+
+use crate::goal::particle_volume;
+use crate::scores::occupancy;
 
 /// Draws tried for a grip that touches the object with both fingers (the datasets' number).
 const TRIES: usize = 500;
@@ -33,16 +41,28 @@ pub struct Case {
     /// particles moved over each candidate grip (`states::advect`), a perfect model's
     /// prediction from that observation.
     pub moved: Option<Vec<Vec<Point>>>,
+    /// Where [`draw_cases`] was given a cell size: the occupied cells (linear indices on
+    /// `GridSpec::occupancy()`) of the simulator's particles after each candidate.
+    pub after_occupancy: Option<Vec<Vec<u32>>>,
+    /// With the cell size and an observed occupancy: the observed voxels moved as the particles
+    /// moved over each candidate, put back on the grid (`occupancy::occupied_cells`).
+    pub moved_occupancy: Option<Vec<Vec<u32>>>,
 }
 
-/// The observed points of state `i` (the simulator at rest there), for a perfect model to
+/// What a perfect model carries along from state `i`: its observed points, and its observed
+/// plasticine occupancy where the method has one.
+pub type Observed = (Vec<Point>, Option<Vec<u8>>);
+
+/// The observation of state `i` (the simulator at rest there), for a perfect model to
 /// carry along: see [`Case::moved`].
-pub type Observe<'a> = &'a mut dyn FnMut(usize, &Simulator) -> anyhow::Result<Vec<Point>>;
+pub type Observe<'a> = &'a mut dyn FnMut(usize, &Simulator) -> anyhow::Result<Observed>;
 
 /// `states` cases of `grips` candidates each on `scene`'s object, drawn from `generate` (the
 /// dataset's grip distribution) with `seed`; state `i` is the slab after `i mod 3` random
 /// grips. With `observe`, each case keeps a perfect model's predictions from the observed
-/// points ([`Case::moved`]). `progress(done, total)` hears each simulated grip.
+/// points ([`Case::moved`]); with `cell` (the renderer's surface cell), the occupancies of the
+/// sampling-free truth ([`Case::after_occupancy`], [`Case::moved_occupancy`]).
+/// `progress(done, total)` hears each simulated grip.
 #[allow(clippy::too_many_arguments)]
 pub fn draw_cases(
     scene: &Scene,
@@ -52,6 +72,7 @@ pub fn draw_cases(
     seed: u64,
     k: usize,
     mut observe: Option<Observe<'_>>,
+    cell: Option<f64>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> anyhow::Result<Vec<Case>> {
     let total = states * (grips + 1);
@@ -81,6 +102,7 @@ pub fn draw_cases(
         };
         let mut candidates = Vec::with_capacity(grips);
         let mut after = Vec::with_capacity(grips);
+        let mut after_occupancy = cell.map(|_| Vec::with_capacity(grips));
         // Every candidate's particles, where a perfect model is to carry the observation.
         let mut laters = Vec::new();
         for _ in 0..grips {
@@ -91,6 +113,9 @@ pub fn draw_cases(
             })?;
             let later = sim.particles();
             after.push(farthest_points(&later, k)?);
+            if let (Some(c), Some(occ)) = (cell, after_occupancy.as_mut()) {
+                occ.push(cells_of(&occupancy(&later, particle_volume(scene), c)));
+            }
             if observed.is_some() {
                 laters.push(later);
             }
@@ -100,17 +125,29 @@ pub fn draw_cases(
         }
         // One advection for all candidates: the observed points' neighbours among the
         // particles before are the same for each.
+        let laters: Vec<&[Point]> = laters.iter().map(Vec::as_slice).collect();
+        let particles = before.particles();
         let moved = match &observed {
-            Some(points) => {
-                let laters: Vec<&[Point]> = laters.iter().map(Vec::as_slice).collect();
-                Some(advect(
-                    points,
-                    &before.particles(),
-                    &laters,
-                    ADVECT_NEIGHBOURS,
-                )?)
-            }
+            Some((points, _)) => Some(advect(points, &particles, &laters, ADVECT_NEIGHBOURS)?),
             None => None,
+        };
+        let moved_occupancy = match (&observed, cell) {
+            (Some((_, Some(occ))), Some(_)) => {
+                let spec = GridSpec::occupancy();
+                let voxels = crate::run::voxel_centres(occ);
+                Some(
+                    advect(&voxels, &particles, &laters, ADVECT_NEIGHBOURS)?
+                        .iter()
+                        .map(|m| {
+                            occupied_cells(m, &spec)
+                                .into_iter()
+                                .map(|c| c as u32)
+                                .collect()
+                        })
+                        .collect(),
+                )
+            }
+            _ => None,
         };
         cases.push(Case {
             before,
@@ -118,9 +155,21 @@ pub fn draw_cases(
             grips: candidates,
             after,
             moved,
+            after_occupancy,
+            moved_occupancy,
         });
     }
     Ok(cases)
+}
+
+/// The occupied cells of an occupancy (linear indices, ascending).
+fn cells_of(occupancy: &[u8]) -> Vec<u32> {
+    occupancy
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| **v != 0)
+        .map(|(i, _)| i as u32)
+        .collect()
 }
 
 /// The simulated part of a set of [`Case`]s: the grips drawn and the simulator's result of
@@ -142,6 +191,12 @@ pub struct Draws {
     /// Per state and candidate, [`Case::moved`] where the cases have it.
     #[serde(default)]
     pub moved: Option<Vec<Vec<Vec<[f64; 3]>>>>,
+    /// Per state, [`Case::after_occupancy`] where the cases have it.
+    #[serde(default)]
+    pub after_occupancy: Option<Vec<Vec<Vec<u32>>>>,
+    /// Per state, [`Case::moved_occupancy`] where the cases have it.
+    #[serde(default)]
+    pub moved_occupancy: Option<Vec<Vec<Vec<u32>>>>,
 }
 
 /// Points as plain triples, for JSON.
@@ -170,6 +225,8 @@ impl Draws {
                 .iter()
                 .map(|c| c.moved.as_deref().map(triples))
                 .collect(),
+            after_occupancy: cases.iter().map(|c| c.after_occupancy.clone()).collect(),
+            moved_occupancy: cases.iter().map(|c| c.moved_occupancy.clone()).collect(),
         }
     }
 
@@ -191,6 +248,14 @@ impl Draws {
             || self.moved.as_ref().is_some_and(|m| {
                 m.len() != states || m.iter().zip(&self.grips).any(|(m, g)| m.len() != g.len())
             })
+            || [&self.after_occupancy, &self.moved_occupancy]
+                .iter()
+                .any(|o| {
+                    o.as_ref().is_some_and(|m| {
+                        m.len() != states
+                            || m.iter().zip(&self.grips).any(|(m, g)| m.len() != g.len())
+                    })
+                })
         {
             anyhow::bail!("the draws' states, candidates and results do not agree in number");
         }
@@ -216,6 +281,8 @@ impl Draws {
                 grips: grips.clone(),
                 after: points(after),
                 moved: self.moved.as_ref().map(|m| points(&m[s])),
+                after_occupancy: self.after_occupancy.as_ref().map(|m| m[s].clone()),
+                moved_occupancy: self.moved_occupancy.as_ref().map(|m| m[s].clone()),
             });
         }
         Ok(cases)

@@ -578,7 +578,8 @@ impl<'a> ShapeLoop<'a> {
                     }
                     let planned = match cfg.planner {
                         Planner::Robocraft => {
-                            robocraft_plan(&problem, observed, &b, cfg, t0, &mut rng)?
+                            let horizon = ROBOCRAFT_HORIZON.min(grips - k);
+                            robocraft_plan(&problem, observed, &b, cfg, horizon, t0, &mut rng)?
                         }
                         Planner::Ours | Planner::Replay | Planner::Sim => {
                             let s = starts(
@@ -691,13 +692,18 @@ impl<'a> ShapeLoop<'a> {
     }
 }
 
-/// RoboCraft's planner: sampling and CEM over the whole box, then a gradient refinement of the
-/// best sample, in the same budget.
+/// Grips RoboCraft's planner plans ahead (its paper: two of the five of a task).
+pub const ROBOCRAFT_HORIZON: usize = 2;
+
+/// RoboCraft's planner: sampling and CEM over the whole box, `horizon` grips a sample, then a
+/// gradient refinement of the best sample, in the same budget.
+#[allow(clippy::too_many_arguments)]
 fn robocraft_plan(
     problem: &Problem<'_>,
     rest_loss: f64,
     b: &Bounds,
     cfg: &LoopConfig,
+    horizon: usize,
     t0: Instant,
     rng: &mut impl Rng,
 ) -> anyhow::Result<Plan> {
@@ -720,12 +726,13 @@ fn robocraft_plan(
     let search = Cem {
         mean,
         spread,
+        grips: horizon,
         samples: 16,
         elite: 4,
         rounds: 2,
     };
     let (best, _) = cem(problem, search, end, rng, &mut timing)?;
-    let r = refine(problem, &[best], rest_loss, cfg.iterations, end)?;
+    let r = refine(problem, &best, rest_loss, cfg.iterations, end)?;
     timing.add(&r.timing);
     timing.close(t0);
     Ok(Plan {

@@ -1,7 +1,8 @@
 //! Where a planning evaluation's time goes (issue #8: graph build, rollout, backward, line
 //! search): one loss evaluation of a grip as `clayform shape` makes it — the finger trajectory,
 //! the eight-step rollout of the `cpu` preset's `ours` model with frozen weights, the
-//! 0.5·EMD + 0.4·DCD + 0.1·CD loss to a goal — with and without its gradient, and its parts.
+//! 0.5·EMD + 0.4·DCD + 0.1·CD loss to a goal — with and without its gradient, and its parts,
+//! the occupancy term's among them.
 //!
 //! `cargo bench --profile release -p clayform-plan`
 
@@ -12,6 +13,7 @@ use clayform_geom::metrics::{DcdParams, LossWeights};
 use clayform_geom::{GridSpec, Point};
 use clayform_nn::losses::point_losses;
 use clayform_plan::mpc::{Bounds, Problem, Timing};
+use clayform_plan::occupancy::{Carried, GoalVoxels};
 use clayform_plan::trajectory::{FingerModel, finger_steps};
 use criterion::{Criterion, criterion_group, criterion_main};
 
@@ -164,6 +166,38 @@ fn bench(c: &mut Criterion) {
                 p.grad(&l.backward()).map(|g| g.into_data())
             })
         },
+    );
+    // The occupancy term on the slab's 34 × 34 × 12 voxels (13 872, about as many as the
+    // tabletop slab's observation has) against a goal narrower along y, the nodes moved 1 mm.
+    let spec_occ = GridSpec::occupancy();
+    let observed: Vec<Point> = (0..spec_occ.len())
+        .map(|i| spec_occ.unlinear(i))
+        .filter(|&[x, y, z]| (33..67).contains(&x) && (33..67).contains(&y) && (5..17).contains(&z))
+        .map(|c| spec_occ.centre(c))
+        .collect();
+    let goal_occ: Vec<u8> = (0..spec_occ.len())
+        .map(|i| {
+            let [x, y, z] = spec_occ.unlinear(i);
+            u8::from((33..67).contains(&x) && (38..62).contains(&y) && (5..22).contains(&z))
+        })
+        .collect();
+    let goal_voxels = GoalVoxels::new(spec_occ, &goal_occ).unwrap();
+    let carried = Carried::new(observed.clone(), &state).unwrap();
+    let moved: Vec<Point> = state
+        .iter()
+        .map(|p| p + nalgebra::Vector3::new(0.0, -0.001 * p.y.signum(), 0.001))
+        .collect();
+    g.bench_function(
+        "part: occupancy term, 13 872 carried voxels, value + gradient in the nodes",
+        |b| b.iter(|| carried.loss(&state, &moved, &goal_voxels).unwrap().0),
+    );
+    g.bench_function(
+        "part: occupancy term, the voxels put back on the grid (a plan's score)",
+        |b| b.iter(|| carried.score(&state, &moved, &goal_voxels).unwrap()),
+    );
+    g.bench_function(
+        "part: occupancy term, carrying the voxels (the nodes' weights, once a plan)",
+        |b| b.iter(|| Carried::new(observed.clone(), &state).unwrap()),
     );
     g.finish();
 }

@@ -526,15 +526,18 @@ pub fn plan(
     })
 }
 
-/// RoboCraft's cross-entropy search: `samples` grips a round from a Gaussian (clamped to the
-/// bounds), the best `elite` refit it, `rounds` times; forward passes only.
+/// RoboCraft's cross-entropy search: `samples` sequences of `grips` grips a round from a
+/// Gaussian (clamped to the bounds), the best `elite` refit it, `rounds` times; forward passes
+/// only.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Cem {
-    /// The first round's mean.
+    /// The first round's mean, the same for every grip of a sequence.
     pub mean: GripParams,
     /// The first round's standard deviation per parameter.
     pub spread: GripParams,
-    /// Grips sampled a round.
+    /// Grips a sequence (RoboCraft plans two ahead).
+    pub grips: usize,
+    /// Sequences sampled a round.
     pub samples: usize,
     /// The best kept to refit.
     pub elite: usize,
@@ -542,7 +545,7 @@ pub struct Cem {
     pub rounds: usize,
 }
 
-/// Runs the search of `c` on `problem`; the best grip seen and its loss. No sample starts
+/// Runs the search of `c` on `problem`; the best sequence seen and its loss. No sample starts
 /// that would end after `deadline` (by the mean of the samples so far), but the first is
 /// always scored; the round it cuts short is refitted from what it scored.
 pub fn cem(
@@ -551,10 +554,11 @@ pub fn cem(
     deadline: Instant,
     rng: &mut impl rand::Rng,
     timing: &mut Timing,
-) -> Result<(GripParams, f64)> {
-    let mut mean = problem.bounds.clamp(c.mean);
-    let mut spread = c.spread;
-    let mut best: Option<(GripParams, f64)> = None;
+) -> Result<(Vec<GripParams>, f64)> {
+    let n = c.grips.max(1);
+    let mut mean = vec![problem.bounds.clamp(c.mean); n];
+    let mut spread = vec![c.spread; n];
+    let mut best: Option<(Vec<GripParams>, f64)> = None;
     let first = timing.evaluations;
     let mut spent = false;
     for _ in 0..c.rounds.max(1) {
@@ -564,31 +568,34 @@ pub fn cem(
                 spent = true;
                 break;
             }
-            let mut p = [0.0; 5];
-            for i in 0..5 {
-                p[i] = mean[i] + spread[i] * gaussian(rng);
-            }
-            let p = problem.bounds.clamp(p);
-            let (l, _) = problem.loss(&[p], false, timing)?;
+            let seq: Vec<GripParams> = (0..n)
+                .map(|g| {
+                    let p = std::array::from_fn(|i| mean[g][i] + spread[g][i] * gaussian(rng));
+                    problem.bounds.clamp(p)
+                })
+                .collect();
+            let (l, _) = problem.loss(&seq, false, timing)?;
             if l.is_finite() {
-                scored.push((p, l));
+                scored.push((seq, l));
             }
         }
         scored.sort_by(|a, b| a.1.total_cmp(&b.1));
-        if let Some(&(p, l)) = scored.first()
-            && best.is_none_or(|(_, b)| l < b)
+        if let Some((p, l)) = scored.first()
+            && best.as_ref().is_none_or(|(_, b)| l < b)
         {
-            best = Some((p, l));
+            best = Some((p.clone(), *l));
         }
         let top = &scored[..c.elite.clamp(1, scored.len().max(1)).min(scored.len())];
         if top.is_empty() {
             break;
         }
-        for i in 0..5 {
-            let column: Vec<f64> = top.iter().map(|(p, _)| p[i]).collect();
-            let (m, s) = clayform_geom::math::mean_std(&column);
-            mean[i] = m;
-            spread[i] = s.max(1e-4);
+        for g in 0..n {
+            for i in 0..5 {
+                let column: Vec<f64> = top.iter().map(|(p, _)| p[g][i]).collect();
+                let (m, s) = clayform_geom::math::mean_std(&column);
+                mean[g][i] = m;
+                spread[g][i] = s.max(1e-4);
+            }
         }
         if spent {
             break;

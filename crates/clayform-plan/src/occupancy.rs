@@ -198,14 +198,28 @@ fn material(moved: &[Point], spec: &GridSpec) -> std::collections::HashMap<usize
 /// the shape meets the goal; rounding to occupied or empty, as the voxels were observed, does
 /// not (a rigid shift of under half a cell leaves them as they were).
 pub fn threshold_iou_loss(moved: &[Point], goal: &GoalVoxels) -> f64 {
-    let (mut inter, mut total) = (0usize, 0usize);
-    for (c, d) in material(moved, &goal.spec) {
-        if d >= 0.5 {
-            total += 1;
-            inter += usize::from(goal.occupied[c]);
-        }
-    }
-    1.0 - inter as f64 / (total + goal.count - inter) as f64
+    cells_loss(&occupied_cells(moved, &goal.spec), goal)
+}
+
+/// The cells of `spec` (linear indices, ascending) that hold at least half a voxel of the
+/// points `moved` splatted trilinearly: carried voxels put back on the grid.
+pub fn occupied_cells(moved: &[Point], spec: &GridSpec) -> Vec<usize> {
+    let mut cells: Vec<usize> = material(moved, spec)
+        .into_iter()
+        .filter(|&(_, d)| d >= 0.5)
+        .map(|(c, _)| c)
+        .collect();
+    cells.sort_unstable();
+    cells
+}
+
+/// One minus the IoU of the occupied `cells` (linear indices, no repeats) with the goal's.
+pub fn cells_loss(cells: &[usize], goal: &GoalVoxels) -> f64 {
+    let inter = cells
+        .iter()
+        .filter(|&&c| goal.occupied.get(c).copied().unwrap_or(false))
+        .count();
+    1.0 - inter as f64 / (cells.len() + goal.count - inter) as f64
 }
 
 /// Material at which a cell counts as full.

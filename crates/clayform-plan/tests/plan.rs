@@ -330,6 +330,7 @@ fn mpc_recovers_a_grip_from_its_own_prediction() {
     let c = clayform_plan::mpc::Cem {
         mean: start,
         spread: [0.004, 0.004, 0.002, 0.2, 0.004],
+        grips: 1,
         samples: 4,
         elite: 2,
         rounds: 2,
@@ -339,7 +340,7 @@ fn mpc_recovers_a_grip_from_its_own_prediction() {
     let mut t = Timing::default();
     let (p, l) = clayform_plan::mpc::cem(&problem, c, later, &mut rng, &mut t).unwrap();
     assert_eq!(t.evaluations, 8);
-    let (lp, _) = problem.loss(&[p], false, &mut Timing::default()).unwrap();
+    let (lp, _) = problem.loss(&p, false, &mut Timing::default()).unwrap();
     assert!((lp - l).abs() <= 1e-6 * l, "{lp} vs {l}");
     let mut t = Timing::default();
     let now = std::time::Instant::now();
