@@ -13,9 +13,12 @@ pub fn observation_noise(losses: &[f64]) -> f64 {
     if losses.len() < 2 {
         return 0.0;
     }
+    // Deviations from the first loss (the shifted-data form): equal losses give exactly zero,
+    // where the mean's rounding would leave a noise of 1e-17 for a noiseless observer.
     let n = losses.len() as f64;
-    let (_, population) = clayform_geom::math::mean_std(losses);
-    population * (n / (n - 1.0)).sqrt()
+    let d: Vec<f64> = losses.iter().map(|l| l - losses[0]).collect();
+    let (sum, squares) = (d.iter().sum::<f64>(), d.iter().map(|x| x * x).sum::<f64>());
+    ((squares - sum * sum / n).max(0.0) / (n - 1.0)).sqrt()
 }
 
 /// How far the observed loss must rise before a rise is the grip's and not the noise's: twice
@@ -49,6 +52,8 @@ mod tests {
         // 1, 2, 3, 4, 5: mean 3, squared deviations sum to 10, 10 / 4 = 2.5.
         let s = observation_noise(&[1.0, 2.0, 3.0, 4.0, 5.0]);
         assert!((s - 2.5f64.sqrt()).abs() < 1e-12, "{s}");
+        // Five equal losses whose mean rounds: no noise at all.
+        assert_eq!(observation_noise(&[0.49448948876049914; 5]), 0.0);
         assert_eq!(observation_noise(&[0.7; 5]), 0.0);
         assert_eq!(observation_noise(&[0.7]), 0.0);
         assert_eq!(observation_noise(&[]), 0.0);

@@ -231,8 +231,12 @@ pub fn soft_iou_loss(moved: &[Point], goal: &GoalVoxels) -> (f64, Vec<Vector3<f6
     let spec = &goal.spec;
     let splats: Vec<_> = moved.par_iter().map(|p| splat(spec, p)).collect();
     let material = material(moved, spec);
+    // Summed in the cells' order: the map's own order changes from run to run, and the same
+    // points must give the same loss to the bit (the loop's noise estimate compares them).
+    let mut cells: Vec<(usize, f64)> = material.iter().map(|(&c, &d)| (c, d)).collect();
+    cells.sort_unstable_by_key(|&(c, _)| c);
     let (mut inter, mut total) = (0.0, 0.0);
-    for (&c, &d) in &material {
+    for &(c, d) in &cells {
         let m = if d >= FULL { 1.0 } else { d };
         total += m;
         if goal.occupied[c] {
@@ -324,6 +328,10 @@ mod tests {
             .collect();
         let (v, g) = soft_iou_loss(&moved, &goal);
         assert!((v - (1.0 - 56.0 / 72.0)).abs() < 1e-9, "{v}");
+        // The same points give the same loss to the bit, whatever the cells' hashing.
+        for _ in 0..4 {
+            assert_eq!(soft_iou_loss(&moved, &goal).0.to_bits(), v.to_bits());
+        }
         // Moving on along +x only loses more: every point's x gradient is ≥ 0.
         assert!(g.iter().all(|d| d.x >= -1e-15), "{g:?}");
         // Put back on the grid the half-filled layers tie at 0.5 and both count: 80 cells,
