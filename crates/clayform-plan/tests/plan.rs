@@ -230,6 +230,36 @@ fn finger_steps_follow_the_simulator_and_differentiate() {
     assert!((g[4] as f64 - 11.0 * grip[3].cos()).abs() < 1e-4, "{g:?}");
 }
 
+/// The MPC tests' problem: `model` on `state` toward `state` itself (each test sets its goal),
+/// the tabletop fingers, fingers opening 130 mm, a box around a 50 × 30 mm block.
+fn block_problem<'a>(
+    model: &'a clayform_dynamics::Dynamics,
+    state: &'a [Point],
+    start_width: &'a dyn Fn(&[f64; 5], &[Point]) -> f64,
+    device: &'a burn::tensor::Device,
+) -> clayform_plan::mpc::Problem<'a> {
+    use clayform_geom::metrics::{DcdParams, LossWeights};
+    clayform_plan::mpc::Problem {
+        model,
+        state,
+        features: None,
+        goal: state,
+        fingers: clayform_plan::trajectory::FingerModel::new(0.0075, 0.15, 30, 10, &model.config),
+        start_width,
+        bounds: clayform_plan::mpc::Bounds {
+            lo: [-0.03, -0.02, 0.078, 0.0, 0.017],
+            hi: [0.03, 0.02, 0.09, 0.0, 0.08],
+        },
+        dcd: DcdParams {
+            alpha: 255.0,
+            lambda: 0.1,
+        },
+        weights: LossWeights::PAPER,
+        device,
+        occupancy: None,
+    }
+}
+
 /// The MPC on a problem with a known answer: a fresh model (its network predicts no motion, so
 /// the rollout is the solid fingers' push alone) and, as the goal, that model's own prediction
 /// for a grip g*. From a start 6 mm off along the grip line, the gradient agrees with finite
@@ -239,37 +269,15 @@ fn mpc_recovers_a_grip_from_its_own_prediction() {
     let _serial = AUTODIFF.lock().unwrap_or_else(|p| p.into_inner());
     use burn::tensor::Device;
     use clayform_dynamics::{Dynamics, DynamicsConfig, Variant};
-    use clayform_geom::metrics::{DcdParams, LossWeights};
-    use clayform_plan::mpc::{Bounds, Problem, Timing, refine};
-    use clayform_plan::trajectory::FingerModel;
+    use clayform_plan::mpc::{Timing, refine};
 
     let device = Device::flex().autodiff();
     let model = Dynamics::new(DynamicsConfig::new(Variant::NoCnn, 16), &device);
     let state = block(0.05, 0.03, [0.0, 0.0]);
-    let fm = FingerModel::new(0.0075, 0.15, 30, 10, &model.config);
     let start_width = |_: &[f64; 5], _: &[Point]| 0.13;
-    let bounds = Bounds {
-        lo: [-0.03, -0.02, 0.078, 0.0, 0.017],
-        hi: [0.03, 0.02, 0.09, 0.0, 0.08],
-    };
     // g*: across the block's short side (y), 10 mm off centre in x, closing to 20 mm.
     let target = [0.01, 0.0, 0.08, std::f64::consts::FRAC_PI_2, 0.02];
-    let mut problem = Problem {
-        model: &model,
-        state: &state,
-        features: None,
-        goal: &state,
-        fingers: fm,
-        start_width: &start_width,
-        bounds,
-        dcd: DcdParams {
-            alpha: 255.0,
-            lambda: 0.1,
-        },
-        weights: LossWeights::PAPER,
-        device: &device,
-        occupancy: None,
-    };
+    let mut problem = block_problem(&model, &state, &start_width, &device);
     let goal = problem.predict(&target).unwrap();
     problem.goal = &goal;
     let mut t = Timing::default();
@@ -359,35 +367,14 @@ fn a_two_grip_plan_beats_the_best_single_grip() {
     let _serial = AUTODIFF.lock().unwrap_or_else(|p| p.into_inner());
     use burn::tensor::Device;
     use clayform_dynamics::{Dynamics, DynamicsConfig, Variant};
-    use clayform_geom::metrics::{DcdParams, LossWeights};
-    use clayform_plan::mpc::{Bounds, PlanOptions, Problem, Timing, plan};
-    use clayform_plan::trajectory::FingerModel;
+    use clayform_plan::mpc::{PlanOptions, Timing, plan};
     use std::f64::consts::FRAC_PI_2;
 
     let device = Device::flex().autodiff();
     let model = Dynamics::new(DynamicsConfig::new(Variant::NoCnn, 16), &device);
     let state = block(0.05, 0.03, [0.0, 0.0]);
-    let fm = FingerModel::new(0.0075, 0.15, 30, 10, &model.config);
     let start_width = |_: &[f64; 5], _: &[Point]| 0.13;
-    let mut problem = Problem {
-        model: &model,
-        state: &state,
-        features: None,
-        goal: &state,
-        fingers: fm,
-        start_width: &start_width,
-        bounds: Bounds {
-            lo: [-0.03, -0.02, 0.078, 0.0, 0.017],
-            hi: [0.03, 0.02, 0.09, 0.0, 0.08],
-        },
-        dcd: DcdParams {
-            alpha: 255.0,
-            lambda: 0.1,
-        },
-        weights: LossWeights::PAPER,
-        device: &device,
-        occupancy: None,
-    };
+    let mut problem = block_problem(&model, &state, &start_width, &device);
     let (g1, g2) = (
         [-0.013, 0.0, 0.08, FRAC_PI_2, 0.02],
         [0.013, 0.0, 0.08, FRAC_PI_2, 0.02],
