@@ -13,9 +13,7 @@ use clayform_geom::metrics::LossWeights;
 use clayform_geom::{Point, StateMethod};
 use clayform_loop::bench::Suite;
 use clayform_loop::observe::observer;
-use clayform_loop::ranking::{
-    Case, Draws, Observed, draw_cases, spearman, true_rank_of_predicted_best,
-};
+use clayform_loop::ranking::{Draws, Observed, draw_cases, spearman, true_rank_of_predicted_best};
 use clayform_loop::{K, LoopConfig, LoopGoal, PlanLoss, Planner, ShapeLoop, voxel_centres};
 use clayform_occgt::OccGtConfig;
 use clayform_plan::mpc::goal_loss;
@@ -147,16 +145,13 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         Vec::new()
     };
     let cell_losses = |sets: &[Vec<u32>]| -> Vec<Vec<f64>> {
+        let sets: Vec<Vec<usize>> = sets
+            .iter()
+            .map(|c| c.iter().map(|&i| i as usize).collect())
+            .collect();
         goal_voxels
             .iter()
-            .map(|g| {
-                sets.iter()
-                    .map(|c| {
-                        let cells: Vec<usize> = c.iter().map(|&i| i as usize).collect();
-                        cells_loss(&cells, g)
-                    })
-                    .collect()
-            })
+            .map(|g| sets.iter().map(|c| cells_loss(c, g)).collect())
             .collect()
     };
     let (truth, perfect) = if occupancy {
@@ -199,7 +194,6 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
             let obs = shape.observation(&mut world, obs_method.as_ref())?;
             let ends = shape.predict_grips(&obs, &c.grips)?;
             predicted.push(predicted_losses(
-                c,
                 &obs.state,
                 obs.occupancy.as_deref().filter(|_| occupancy),
                 &ends,
@@ -280,12 +274,11 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A model's losses of one case's candidates toward every goal (per goal, per candidate),
+/// A model's losses of one state's candidates toward every goal (per goal, per candidate),
 /// from its predicted node positions `ends`: with the observed occupancy `observed` and the
 /// goals' voxels, the occupancy term's score of the observed voxels carried by the nodes (what
 /// the planner compares plans by); else the planner's paper loss of the nodes.
 fn predicted_losses(
-    case: &Case,
     state: &[Point],
     observed: Option<&[u8]>,
     ends: &[Vec<Point>],
@@ -293,7 +286,6 @@ fn predicted_losses(
     goal_voxels: &[GoalVoxels],
     loss: SetLoss<'_>,
 ) -> anyhow::Result<Vec<Vec<f64>>> {
-    debug_assert_eq!(case.grips.len(), ends.len());
     match observed {
         Some(occ) if !goal_voxels.is_empty() => {
             let carried = Carried::new(voxel_centres(occ), state)?;

@@ -67,34 +67,55 @@ pub fn advect(
             before.len()
         )));
     }
-    let index = PointIndex::new(before);
     // Half a particle spacing keeps a point sitting on a particle from taking its motion alone.
-    const SOFTEN: f64 = 5e-4;
-    let weights: Vec<Vec<(usize, f64)>> = points
-        .iter()
-        .map(|p| {
-            let n = index.k_nearest(p, neighbours);
-            let total: f64 = n.iter().map(|x| 1.0 / (x.distance + SOFTEN)).sum();
-            n.iter()
-                .map(|x| (x.index, 1.0 / (x.distance + SOFTEN) / total))
-                .collect()
-        })
-        .collect();
+    let weights = carry_weights(points, before, neighbours, 5e-4);
     Ok(after
         .iter()
-        .map(|a| {
-            points
-                .iter()
-                .zip(&weights)
-                .map(|(p, w)| {
-                    p + w
-                        .iter()
-                        .map(|&(i, wi)| (a[i] - before[i]) * wi)
-                        .sum::<nalgebra::Vector3<f64>>()
-                })
+        .map(|a| carry(points, &weights, before, a))
+        .collect())
+}
+
+/// Each of `points`' `neighbours` nearest of `by` (index into `by`) and its inverse-distance
+/// weight `1 / (d + soften)`, normalised to sum to one: how [`carry`] moves the point with
+/// them. `soften` (m) keeps a point sitting on one of them from taking its motion alone.
+pub fn carry_weights(
+    points: &[Point],
+    by: &[Point],
+    neighbours: usize,
+    soften: f64,
+) -> Vec<Vec<(usize, f64)>> {
+    use rayon::prelude::*;
+    let index = PointIndex::new(by);
+    points
+        .par_iter()
+        .map(|p| {
+            let n = index.k_nearest(p, neighbours);
+            let total: f64 = n.iter().map(|x| 1.0 / (x.distance + soften)).sum();
+            n.iter()
+                .map(|x| (x.index, 1.0 / (x.distance + soften) / total))
                 .collect()
         })
-        .collect())
+        .collect()
+}
+
+/// `points` moved by the weighted mean displacement of their neighbours from `before` to
+/// `after` (the same points, the same order), with the weights of [`carry_weights`].
+pub fn carry(
+    points: &[Point],
+    weights: &[Vec<(usize, f64)>],
+    before: &[Point],
+    after: &[Point],
+) -> Vec<Point> {
+    points
+        .iter()
+        .zip(weights)
+        .map(|(p, w)| {
+            p + w
+                .iter()
+                .map(|&(i, wi)| (after[i] - before[i]) * wi)
+                .sum::<nalgebra::Vector3<f64>>()
+        })
+        .collect()
 }
 
 /// `per_finger` nodes evenly along the lowest `reach` metres of each finger's axis segment

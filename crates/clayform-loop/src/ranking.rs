@@ -21,7 +21,7 @@ use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
 use crate::goal::particle_volume;
-use crate::scores::occupancy;
+use crate::scores::{occupancy, occupied};
 
 /// Draws tried for a grip that touches the object with both fingers (the datasets' number).
 const TRIES: usize = 500;
@@ -114,7 +114,11 @@ pub fn draw_cases(
             let later = sim.particles();
             after.push(farthest_points(&later, k)?);
             if let (Some(c), Some(occ)) = (cell, after_occupancy.as_mut()) {
-                occ.push(cells_of(&occupancy(&later, particle_volume(scene), c)));
+                occ.push(
+                    occupied(&occupancy(&later, particle_volume(scene), c))
+                        .map(|i| i as u32)
+                        .collect(),
+                );
             }
             if observed.is_some() {
                 laters.push(later);
@@ -160,16 +164,6 @@ pub fn draw_cases(
         });
     }
     Ok(cases)
-}
-
-/// The occupied cells of an occupancy (linear indices, ascending).
-fn cells_of(occupancy: &[u8]) -> Vec<u32> {
-    occupancy
-        .iter()
-        .enumerate()
-        .filter(|(_, v)| **v != 0)
-        .map(|(i, _)| i as u32)
-        .collect()
 }
 
 /// The simulated part of a set of [`Case`]s: the grips drawn and the simulator's result of

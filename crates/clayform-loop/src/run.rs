@@ -781,10 +781,7 @@ fn sequences(
 /// The centres of the occupied voxels of a plasticine occupancy on the occupancy grid.
 pub fn voxel_centres(occupancy: &[u8]) -> Vec<Point> {
     let spec = GridSpec::occupancy();
-    occupancy
-        .iter()
-        .enumerate()
-        .filter(|(_, v)| **v != 0)
-        .map(|(i, _)| spec.centre(spec.unlinear(i)))
+    crate::scores::occupied(occupancy)
+        .map(|i| spec.centre(spec.unlinear(i)))
         .collect()
 }

@@ -34,6 +34,15 @@ pub fn occupancy(points: &[Point], point_volume: f64, cell: f64) -> Vec<u8> {
     out
 }
 
+/// The linear indices of an occupancy's occupied (non-zero) voxels, ascending.
+pub fn occupied(occupancy: &[u8]) -> impl Iterator<Item = usize> + '_ {
+    occupancy
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| **v != 0)
+        .map(|(i, _)| i)
+}
+
 /// The plasticine of a class grid (`occ_gt.npy`, `occ_oracle.npy`, the network's prediction).
 pub fn plasticine(classes: &[u8]) -> Vec<u8> {
     classes

@@ -19,7 +19,8 @@
 //! gradient into a tensor whose backward pass carries it through the rollout to the grips.
 
 use burn::tensor::{Device, Tensor, TensorData};
-use clayform_geom::{GridSpec, Point, PointIndex};
+use clayform_dynamics::states::{carry, carry_weights};
+use clayform_geom::{GridSpec, Point};
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
@@ -59,17 +60,12 @@ impl GoalVoxels {
             count,
         })
     }
-
-    /// The grid it is on.
-    pub fn spec(&self) -> &GridSpec {
-        &self.spec
-    }
 }
 
 /// The state side: the observed voxel centres and the nodes each follows.
 pub struct Carried {
     voxels: Vec<Point>,
-    weights: Vec<[(u32, f64); NEIGHBOURS]>,
+    weights: Vec<Vec<(usize, f64)>>,
     nodes: usize,
 }
 
@@ -83,15 +79,7 @@ impl Carried {
                 nodes.len()
             )));
         }
-        let index = PointIndex::new(nodes);
-        let weights = voxels
-            .par_iter()
-            .map(|v| {
-                let n = index.k_nearest(v, NEIGHBOURS);
-                let total: f64 = n.iter().map(|x| 1.0 / (x.distance + SOFTEN)).sum();
-                std::array::from_fn(|i| (n[i].index as u32, 1.0 / (n[i].distance + SOFTEN) / total))
-            })
-            .collect();
+        let weights = carry_weights(&voxels, nodes, NEIGHBOURS, SOFTEN);
         Ok(Carried {
             voxels,
             weights,
@@ -109,17 +97,7 @@ impl Carried {
                 self.nodes
             )));
         }
-        Ok(self
-            .voxels
-            .iter()
-            .zip(&self.weights)
-            .map(|(v, w)| {
-                v + w
-                    .iter()
-                    .map(|&(i, wi)| (after[i as usize] - before[i as usize]) * wi)
-                    .sum::<Vector3<f64>>()
-            })
-            .collect())
+        Ok(carry(&self.voxels, &self.weights, before, after))
     }
 
     /// The term's value with the nodes moved from `before` to `after`, and its gradient in
@@ -135,14 +113,12 @@ impl Carried {
         let mut d_nodes = vec![Vector3::zeros(); self.nodes];
         for (w, d) in self.weights.iter().zip(&d_moved) {
             for &(i, wi) in w {
-                d_nodes[i as usize] += d * wi;
+                d_nodes[i] += d * wi;
             }
         }
         Ok((value, d_nodes))
     }
-}
 
-impl Carried {
     /// One minus the IoU with the goal of the voxels carried from `before` to `after`, put back
     /// on the grid: a cell is occupied where at least half a voxel of material lands in it
     /// ([`threshold_iou_loss`]). The plan's score, to compare with the state as it is.
@@ -151,9 +127,12 @@ impl Carried {
     }
 }
 
-/// The eight cells around `p` (linear indices, `None` off the grid) and each one's trilinear
-/// weight with its gradient in `p`.
-fn splat(spec: &GridSpec, p: &Point) -> [(Option<usize>, f64, Vector3<f64>); 8] {
+/// The eight cells around a point (linear indices, `None` off the grid) and each one's
+/// trilinear weight with its gradient in the point.
+type Splat = [(Option<usize>, f64, Vector3<f64>); 8];
+
+/// The [`Splat`] of `p` on `spec`.
+fn splat(spec: &GridSpec, p: &Point) -> Splat {
     // Continuous cell coordinates, cell centres at integers.
     let f = (p - spec.origin) / spec.voxel - Vector3::repeat(0.5);
     let i0 = f.map(f64::floor);
@@ -178,18 +157,22 @@ fn splat(spec: &GridSpec, p: &Point) -> [(Option<usize>, f64, Vector3<f64>); 8] 
     })
 }
 
-/// The material of every cell the points `moved` (a voxel of material each) reach, splatted
-/// trilinearly.
-fn material(moved: &[Point], spec: &GridSpec) -> std::collections::HashMap<usize, f64> {
+/// The points `moved` splatted on `spec`, and the material of every cell they reach (a voxel
+/// of material a point).
+fn material(
+    moved: &[Point],
+    spec: &GridSpec,
+) -> (Vec<Splat>, std::collections::HashMap<usize, f64>) {
+    let splats: Vec<Splat> = moved.par_iter().map(|p| splat(spec, p)).collect();
     let mut material = std::collections::HashMap::<usize, f64>::with_capacity(4 * moved.len());
-    for p in moved {
-        for (cell, w, _) in splat(spec, p) {
+    for s in &splats {
+        for &(cell, w, _) in s {
             if let Some(c) = cell {
                 *material.entry(c).or_default() += w;
             }
         }
     }
-    material
+    (splats, material)
 }
 
 /// One minus the IoU with the goal of the cells that hold at least half a voxel of the
@@ -205,6 +188,7 @@ pub fn threshold_iou_loss(moved: &[Point], goal: &GoalVoxels) -> f64 {
 /// points `moved` splatted trilinearly: carried voxels put back on the grid.
 pub fn occupied_cells(moved: &[Point], spec: &GridSpec) -> Vec<usize> {
     let mut cells: Vec<usize> = material(moved, spec)
+        .1
         .into_iter()
         .filter(|&(_, d)| d >= 0.5)
         .map(|(c, _)| c)
@@ -229,8 +213,7 @@ const FULL: f64 = 1.0 - 1e-9;
 /// occupancy, and its gradient in each point.
 pub fn soft_iou_loss(moved: &[Point], goal: &GoalVoxels) -> (f64, Vec<Vector3<f64>>) {
     let spec = &goal.spec;
-    let splats: Vec<_> = moved.par_iter().map(|p| splat(spec, p)).collect();
-    let material = material(moved, spec);
+    let (splats, material) = material(moved, spec);
     // Summed in the cells' order: the map's own order changes from run to run, and the same
     // points must give the same loss to the bit (the loop's noise estimate compares them).
     let mut cells: Vec<(usize, f64)> = material.iter().map(|(&c, &d)| (c, d)).collect();
