@@ -18,11 +18,11 @@ pub fn run(args: &[&str]) -> Output {
     bin().args(args).output().unwrap()
 }
 
-/// A path in this test binary's own temporary directory.
+pub mod scratch;
+
+/// A path in this test binary's own temporary directory, removed when the binary exits.
 pub fn tmp(suite: &str, name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("clayform-{suite}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+    scratch::path(suite, name)
 }
 
 /// A path as `&str`.

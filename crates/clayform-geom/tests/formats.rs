@@ -10,10 +10,11 @@ use clayform_geom::io::png::{DepthImage, RgbImage, read_depth, read_rgb, write_d
 use clayform_geom::io::read_point_set;
 use clayform_geom::{Point, PointCloud, Vector};
 
+#[path = "../../../tests/common/scratch.rs"]
+mod scratch;
+
 fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("clayform-geom-formats-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+    scratch::path("geom-formats", name)
 }
 
 fn numpy() -> Option<()> {

@@ -8,10 +8,11 @@
 
 use clayform_record::{Capsules, Cloud, Moment, Recorder, Recording, Segment, View};
 
+#[path = "../../../tests/common/scratch.rs"]
+mod scratch;
+
 fn tmp(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("clayform-record-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+    scratch::path("record", name)
 }
 
 fn cloud(n: usize) -> Cloud {
