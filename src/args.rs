@@ -148,6 +148,12 @@ pub struct BenchShapeArgs {
     /// `ours`' loss (default: shape's).
     #[arg(long, value_enum)]
     pub loss: Option<PlanLoss>,
+    /// `ours`' share of the budget for the polish (default: shape's).
+    #[arg(long)]
+    pub polish: Option<f64>,
+    /// `ours`' nodes of the polish (default: shape's).
+    #[arg(long)]
+    pub nodes: Option<usize>,
     /// Starts of the L-BFGS (default: shape's).
     #[arg(long)]
     pub starts: Option<usize>,
@@ -742,6 +748,16 @@ pub struct ShapeArgs {
     /// paper's where the goal's occupancy is unknown).
     #[arg(long, value_enum, default_value_t = PlanLoss::Occupancy)]
     pub loss: PlanLoss,
+    /// Share of the budget `ours` spends after L-BFGS on a coordinate search of the plan's
+    /// score (height, squeeze, angle, centre) through `--nodes` nodes; with the occupancy loss
+    /// only; 0: none.
+    #[arg(long, default_value_t = 0.3)]
+    pub polish: f64,
+    /// Nodes of that search: farthest points of the observed voxels, each voxel following those
+    /// nearest it (L-BFGS moves the model's 300; more draw a finger's dent sharper, at a cost
+    /// per evaluation about proportional).
+    #[arg(long, default_value_t = clayform_loop::config::DEFAULT_NODES)]
+    pub nodes: usize,
     /// The world: sim (the simulator and its rendered cameras) or ros (a real robot and
     /// cameras over ROS 1, docs/ROS.md).
     #[arg(long, value_enum, default_value_t = RobotKind::Sim)]

@@ -123,6 +123,14 @@ fn bad_input_is_refused_in_one_line() {
     refused(&["--goal", "?"], "unknown letter");
     refused(&["--goal", "nothing.txt"], "not a letter or digit");
     refused(&["--goal", "stamp:flat"], "expected H1/H2");
+    refused(
+        &["--goal", "X", "--nodes", "100"],
+        "--nodes 100: at least 300",
+    );
+    refused(
+        &["--goal", "X", "--polish", "1"],
+        "--polish 1: a share of the budget",
+    );
     // --state pred without the occupancy network beside the dynamics model.
     let models = tmp("cli-shape", "models-without-occnet");
     std::fs::create_dir_all(&models).unwrap();

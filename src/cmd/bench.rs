@@ -156,6 +156,12 @@ pub fn shape(args: BenchShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
                 if let Some(l) = args.loss {
                     cli.extend(["--loss".into(), l.name().into()]);
                 }
+                if let Some(p) = args.polish {
+                    cli.extend(["--polish".into(), p.to_string()]);
+                }
+                if let Some(n) = args.nodes {
+                    cli.extend(["--nodes".into(), n.to_string()]);
+                }
                 if let Some(n) = args.starts {
                     cli.extend(["--starts".into(), n.to_string()]);
                 }

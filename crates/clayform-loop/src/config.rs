@@ -81,6 +81,9 @@ impl PlanLoss {
     }
 }
 
+/// [`LoopConfig::nodes`]' default.
+pub const DEFAULT_NODES: usize = 600;
+
 /// How a run of [`ShapeLoop`](crate::ShapeLoop) plans and when it stops.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LoopConfig {
@@ -106,6 +109,14 @@ pub struct LoopConfig {
     pub horizon: usize,
     /// The `ours` planner's loss.
     pub loss: PlanLoss,
+    /// Share of the planning budget that the `ours` planner spends, after L-BFGS, on a
+    /// coordinate search of the plan's score with [`LoopConfig::nodes`] nodes
+    /// ([`clayform_plan::mpc::polish`]; with the occupancy term only; 0: none).
+    pub polish: f64,
+    /// Nodes of that search: farthest points of the observed voxels, each voxel following the
+    /// nodes nearest it (at least the model's 300, which L-BFGS uses: 300 nodes ≈ 6 mm apart
+    /// blur a finger's dent; more cost an evaluation about proportionally more).
+    pub nodes: usize,
     /// The narrowest gap the fingers close to (m): the scene's `[generate] min_gap`, the range
     /// the model was trained on.
     pub min_gap: f64,
@@ -125,6 +136,8 @@ impl LoopConfig {
             iterations: 15,
             horizon: 1,
             loss: PlanLoss::Occupancy,
+            polish: 0.3,
+            nodes: DEFAULT_NODES,
             min_gap,
         }
     }
@@ -136,6 +149,19 @@ impl LoopConfig {
         }
         if self.horizon == 0 {
             anyhow::bail!("--horizon 0: plan at least one grip ahead");
+        }
+        if !(0.0..1.0).contains(&self.polish) {
+            anyhow::bail!(
+                "--polish {}: a share of the budget, at least 0 and under 1",
+                self.polish
+            );
+        }
+        if self.nodes < crate::K {
+            anyhow::bail!(
+                "--nodes {}: at least {} (the model's state)",
+                self.nodes,
+                crate::K
+            );
         }
         if !(self.min_gap.is_finite() && self.min_gap >= 0.0) {
             anyhow::bail!("min_gap {}: must be ≥ 0 m", self.min_gap);

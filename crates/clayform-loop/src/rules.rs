@@ -27,12 +27,27 @@ pub fn tolerance(noise: f64) -> f64 {
     2.0 * std::f64::consts::SQRT_2 * noise
 }
 
-/// Whether the last grip moved the observed state away from the goal: its loss `observed` rose
-/// past `tolerance` above the loss `before` it. The model's predictions do not hold there, and
-/// grips planned on them drift further, so the run stops (unless `--min-grips` still asks for
-/// grips).
+/// Whether a grip moved the observed state away from the goal: its loss `observed` rose past
+/// `tolerance` above the loss `before` it.
 pub fn moved_away(before: f64, observed: f64, tolerance: f64) -> bool {
     observed > before + tolerance
+}
+
+/// Grips in a row that may leave the observed state further from the goal than it has been
+/// before the run stops.
+pub const PATIENCE: usize = 2;
+
+/// Whether the run has stalled: each of the last [`PATIENCE`] grips left the observed loss
+/// (`observed`: before the first grip, then after each) past `tolerance` above the best it had
+/// been before that grip. The model's predictions do not hold there, and grips planned on them
+/// drift further, so the run stops (unless `--min-grips` still asks for grips); one grip that
+/// undoes a little of the last is forgiven, as the shape often rises again after it.
+pub fn stalled(observed: &[f64], tolerance: f64) -> bool {
+    observed.len() > PATIENCE
+        && (observed.len() - PATIENCE..observed.len()).all(|i| {
+            let best = observed[..i].iter().copied().fold(f64::INFINITY, f64::min);
+            moved_away(best, observed[i], tolerance)
+        })
 }
 
 /// Whether a plan of predicted loss `planned` is worth making over not gripping (`rest`):
@@ -69,6 +84,22 @@ mod tests {
         // Without noise (the oracle), any rise counts.
         assert!(moved_away(1.0, 1.0 + 1e-12, tolerance(0.0)));
         assert!(!moved_away(1.0, 1.0, tolerance(0.0)));
+    }
+
+    #[test]
+    fn a_run_stalls_after_two_grips_past_its_best() {
+        let tol = 0.01;
+        // One grip worse, then better again: on.
+        assert!(!stalled(&[1.0, 0.9, 0.95], tol));
+        assert!(!stalled(&[1.0, 0.9, 0.95, 0.85], tol));
+        // Two in a row above the best before them: stop, even where the second recovers some.
+        assert!(stalled(&[1.0, 0.9, 0.95, 0.93], tol));
+        assert!(stalled(&[1.0, 0.9, 0.95, 0.99], tol));
+        // Within the tolerance of the best: noise.
+        assert!(!stalled(&[1.0, 0.9, 0.905, 0.909], tol));
+        // Too short a history to tell.
+        assert!(!stalled(&[1.0, 1.5], tol));
+        assert!(!stalled(&[], tol));
     }
 
     #[test]

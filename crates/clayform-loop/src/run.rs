@@ -10,7 +10,7 @@ use clayform_geom::{GridSpec, Point, StateMethod, farthest_points};
 use clayform_occgt::OccGtConfig;
 use clayform_plan::mpc::{
     Bounds, Cem, GripParams, OccupancyTerm, Plan, PlanOptions, Problem, Timing, cem, goal_loss,
-    occupancy_loss, plan, refine,
+    occupancy_loss, plan, polish, refine,
 };
 use clayform_plan::occupancy::{Carried, GoalVoxels};
 use clayform_plan::trajectory::FingerModel;
@@ -207,15 +207,39 @@ impl<'a> ShapeLoop<'a> {
         }
     }
 
-    /// The CNN's features of the observed state (CNN variants), computed once per plan.
-    fn features(&self, obs: &Observation) -> anyhow::Result<Option<burn::tensor::Tensor<2>>> {
+    /// The CNN's features at `nodes` of the observed state (CNN variants), computed once per
+    /// plan.
+    fn features(
+        &self,
+        obs: &Observation,
+        nodes: &[Point],
+    ) -> anyhow::Result<Option<burn::tensor::Tensor<2>>> {
         Ok(match &obs.voxels {
-            Some(v) => {
-                self.model
-                    .voxel_features(v, &obs.state, &GridSpec::occupancy(), self.device)?
-            }
+            Some(v) => self
+                .model
+                .voxel_features(v, nodes, &GridSpec::occupancy(), self.device)?,
             None => None,
         })
+    }
+
+    /// The nodes the polish moves from `obs`: with the occupancy term (`goal`),
+    /// [`LoopConfig::nodes`] farthest points of the observed voxels (all of them where there
+    /// are fewer), else the observed state.
+    pub fn polish_nodes(
+        &self,
+        obs: &Observation,
+        goal: Option<&GoalVoxels>,
+    ) -> anyhow::Result<Vec<Point>> {
+        match (goal, &obs.occupancy) {
+            (Some(_), Some(occ)) if self.config.nodes > obs.state.len() => {
+                let voxels = voxel_centres(occ);
+                if voxels.len() <= self.config.nodes {
+                    return Ok(voxels);
+                }
+                Ok(farthest_points(&voxels, self.config.nodes)?)
+            }
+            _ => Ok(obs.state.clone()),
+        }
     }
 
     /// What the planner sees of the object now: a fresh capture through `observer` (with the
@@ -241,7 +265,7 @@ impl<'a> ShapeLoop<'a> {
         let problem = Problem {
             model: self.model,
             state: &obs.state,
-            features: self.features(obs)?,
+            features: self.features(obs, &obs.state)?,
             goal: &self.goal.points,
             fingers: self.fingers(),
             start_width: &start_width,
@@ -269,15 +293,16 @@ impl<'a> ShapeLoop<'a> {
         }
     }
 
-    /// The observed voxels of `obs` carried by its nodes, where the occupancy term applies
-    /// (`goal`, from [`ShapeLoop::goal_voxels`]).
+    /// The observed voxels of `obs` carried by `nodes` ([`ShapeLoop::polish_nodes`]), where
+    /// the occupancy term applies (`goal`, from [`ShapeLoop::goal_voxels`]).
     pub fn carried(
         &self,
         obs: &Observation,
+        nodes: &[Point],
         goal: Option<&GoalVoxels>,
     ) -> anyhow::Result<Option<Carried>> {
         match (goal, &obs.occupancy) {
-            (Some(_), Some(occ)) => Ok(Some(Carried::new(voxel_centres(occ), &obs.state)?)),
+            (Some(_), Some(occ)) => Ok(Some(Carried::new(voxel_centres(occ), nodes)?)),
             _ => Ok(None),
         }
     }
@@ -480,6 +505,8 @@ impl<'a> ShapeLoop<'a> {
         let mut snapshots: Vec<Snapshot> = Vec::new();
         let mut executed = Vec::new();
         let mut stop_reason = format!("{grips} grips done");
+        // The planner's loss of each observation it planned from, the first before any grip.
+        let mut observed_losses: Vec<f64> = Vec::new();
         let t_run = Instant::now();
         for k in 0..grips {
             progress(Phase::Observing(k));
@@ -544,11 +571,11 @@ impl<'a> ShapeLoop<'a> {
                 None => {
                     progress(Phase::Planning(k));
                     let t0 = Instant::now();
-                    let features = self.features(&obs)?;
+                    let features = self.features(&obs, &obs.state)?;
                     let b = bounds(scene, &obs.state, cfg.min_gap);
                     let start_width =
                         |p: &GripParams, s: &[Point]| Grip::from_array(*p).start_width(scene, s);
-                    let carried = self.carried(&obs, goal_voxels.as_ref())?;
+                    let carried = self.carried(&obs, &obs.state, goal_voxels.as_ref())?;
                     let problem = Problem {
                         model,
                         state: &obs.state,
@@ -567,12 +594,21 @@ impl<'a> ShapeLoop<'a> {
                     };
                     // The planners reuse the loss (their objective's scale and what a grip must beat).
                     let observed = problem.rest_loss()?;
-                    if let Some(before) = records.last().map(|r| r.rest_loss)
-                        && rules::moved_away(before, observed, tolerance)
-                        && k >= cfg.min_grips
-                    {
+                    observed_losses.push(observed);
+                    if rules::stalled(&observed_losses, tolerance) && k >= cfg.min_grips {
+                        let n = observed_losses.len();
+                        let best = observed_losses[..n - rules::PATIENCE]
+                            .iter()
+                            .copied()
+                            .fold(f64::INFINITY, f64::min);
+                        let after: Vec<String> = observed_losses[n - rules::PATIENCE..]
+                            .iter()
+                            .map(|l| format!("{l:.5}"))
+                            .collect();
                         stop_reason = format!(
-                            "grip {k} moved the observed state away from the goal (loss {before:.5} → {observed:.5}, noise {noise:.5})"
+                            "grips {}–{k} each left the observed state further from the goal than its best (loss {best:.5} → {}, noise {noise:.5})",
+                            k + 1 - rules::PATIENCE,
+                            after.join(", ")
                         );
                         break;
                     }
@@ -600,7 +636,13 @@ impl<'a> ShapeLoop<'a> {
                                 cfg.init == Init::Random,
                                 &mut rng,
                             )?;
-                            plan(
+                            // The polish searches the score, which only the occupancy term has.
+                            let share = if problem.occupancy.is_some() {
+                                cfg.polish
+                            } else {
+                                0.0
+                            };
+                            let refined = plan(
                                 &problem,
                                 observed,
                                 &s,
@@ -608,9 +650,28 @@ impl<'a> ShapeLoop<'a> {
                                     iterations: cfg.iterations,
                                     // The budget covers the whole plan: the voxel features and the
                                     // starts already took some of it.
-                                    budget: (cfg.plan_budget - t0.elapsed().as_secs_f64()).max(0.0),
+                                    budget: ((1.0 - share) * cfg.plan_budget
+                                        - t0.elapsed().as_secs_f64())
+                                    .max(0.0),
                                 },
-                            )?
+                            )?;
+                            if share > 0.0 {
+                                let nodes = self.polish_nodes(&obs, goal_voxels.as_ref())?;
+                                let carried = self.carried(&obs, &nodes, goal_voxels.as_ref())?;
+                                let fine = Problem {
+                                    state: &nodes,
+                                    features: self.features(&obs, &nodes)?,
+                                    occupancy: carried
+                                        .as_ref()
+                                        .zip(goal_voxels.as_ref())
+                                        .map(|(carried, goal)| OccupancyTerm { carried, goal }),
+                                    ..problem
+                                };
+                                let end = t0 + std::time::Duration::from_secs_f64(cfg.plan_budget);
+                                polish(&fine, &refined, end)?
+                            } else {
+                                refined
+                            }
                         }
                     };
                     let plan_seconds = t0.elapsed().as_secs_f64();

@@ -526,6 +526,58 @@ pub fn plan(
     })
 }
 
+/// A coordinate search on `problem`'s [`Problem::score`] around the first grip of `plan`
+/// (the rest of its sequence kept), for at most four rounds or until `deadline`: each axis in
+/// turn one step up and down, a better score kept, the steps halved after a round that kept
+/// none. The score a plan is
+/// judged by is a threshold of the carried voxels, flat between cells, which a gradient does not
+/// see; `problem` may carry more nodes than the one the plan was refined through.
+pub fn polish(problem: &Problem<'_>, plan: &Plan, deadline: Instant) -> Result<Plan> {
+    let t0 = Instant::now();
+    let mut timing = plan.timing;
+    let mut seq = plan.sequence.clone();
+    seq[0] = problem.bounds.clamp(seq[0]);
+    let mut best = problem.score(&seq, &mut timing)?;
+    // Height, width, angle, centre: the finger depth and squeeze first, where the plans erred.
+    let mut steps = [(2usize, 2e-3), (4, 3e-3), (3, 0.08), (0, 2e-3), (1, 2e-3)];
+    'rounds: for _ in 0..4 {
+        let mut kept = false;
+        for (axis, step) in &mut steps {
+            for sign in [1.0, -1.0] {
+                if Instant::now() >= deadline {
+                    break 'rounds;
+                }
+                let mut trial = seq.clone();
+                trial[0][*axis] += sign * *step;
+                trial[0] = problem.bounds.clamp(trial[0]);
+                if trial[0] == seq[0] {
+                    continue;
+                }
+                let s = problem.score(&trial, &mut timing)?;
+                if s < best {
+                    (best, seq, kept) = (s, trial, true);
+                    break;
+                }
+            }
+        }
+        if !kept {
+            for (_, step) in &mut steps {
+                *step *= 0.5;
+            }
+        }
+    }
+    timing.total += t0.elapsed().as_secs_f64();
+    timing.other = (timing.total - timing.forward - timing.backward).max(0.0);
+    Ok(Plan {
+        grip: seq[0],
+        sequence: seq,
+        loss: best,
+        rest_loss: plan.rest_loss,
+        starts: plan.starts,
+        timing,
+    })
+}
+
 /// RoboCraft's cross-entropy search: `samples` sequences of `grips` grips a round from a
 /// Gaussian (clamped to the bounds), the best `elite` refit it, `rounds` times; forward passes
 /// only.

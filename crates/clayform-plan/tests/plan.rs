@@ -410,6 +410,70 @@ fn a_two_grip_plan_beats_the_best_single_grip() {
     assert!((again - double.loss).abs() <= 1e-6 * double.loss.max(1e-9));
 }
 
+/// The polish's coordinate search on a problem with a known answer (the goal a fresh model's
+/// own prediction for g*): from a plan one step off g* in height and in squeeze it returns g*
+/// with its score, keeps the rest of the sequence, and with no time left returns the start.
+#[test]
+fn the_polish_steps_back_onto_the_known_grip() {
+    let _serial = AUTODIFF.lock().unwrap_or_else(|p| p.into_inner());
+    use burn::tensor::Device;
+    use clayform_dynamics::{Dynamics, DynamicsConfig, Variant};
+    use clayform_plan::mpc::{Plan, Timing, polish};
+    use std::time::{Duration, Instant};
+
+    let device = Device::flex().autodiff();
+    let model = Dynamics::new(DynamicsConfig::new(Variant::NoCnn, 16), &device);
+    let state = block(0.05, 0.03, [0.0, 0.0]);
+    let start_width = |_: &[f64; 5], _: &[Point]| 0.13;
+    let target = [0.01, 0.0, 0.08, std::f64::consts::FRAC_PI_2, 0.02];
+    let mut problem = block_problem(&model, &state, &start_width, &device);
+    let goal = problem.predict(&target).unwrap();
+    problem.goal = &goal;
+    // The polish's first steps: 2 mm in height, 3 mm in squeeze.
+    let off = [
+        target[0],
+        target[1],
+        target[2] + 0.002,
+        target[3],
+        target[4] + 0.003,
+    ];
+    let mut t = Timing::default();
+    let plan_of = |sequence: Vec<[f64; 5]>, t: &mut Timing| Plan {
+        grip: sequence[0],
+        loss: problem.score(&sequence, t).unwrap(),
+        sequence,
+        rest_loss: problem.rest_loss().unwrap(),
+        starts: 1,
+        timing: Timing::default(),
+    };
+    let start = plan_of(vec![off], &mut t);
+    let later = Instant::now() + Duration::from_secs(60);
+    let p = polish(&problem, &start, later).unwrap();
+    assert!(
+        p.grip
+            .iter()
+            .zip(&target)
+            .all(|(a, b)| (a - b).abs() < 1e-9),
+        "{:?}",
+        p.grip
+    );
+    let exact = problem.score(&[target], &mut t).unwrap();
+    assert!(
+        (p.loss - exact).abs() < 1e-12 && p.loss < start.loss,
+        "{} vs {exact}",
+        p.loss
+    );
+    assert!(p.timing.evaluations > 4);
+    // A longer plan: only its first grip moves, and its score does not rise.
+    let two = plan_of(vec![off, target], &mut t);
+    let p2 = polish(&problem, &two, later).unwrap();
+    assert_eq!(p2.sequence[1], target);
+    assert!(p2.loss <= two.loss);
+    let none = polish(&problem, &start, Instant::now()).unwrap();
+    assert_eq!(none.sequence, start.sequence);
+    assert_eq!(none.timing.evaluations, 1);
+}
+
 #[test]
 fn per_branch_candidates_squeeze_across_the_middle_of_a_symmetric_goal() {
     let p = InitParams {

@@ -81,6 +81,8 @@ pub fn execute(
         iterations: args.iterations,
         horizon: args.horizon,
         loss: args.loss,
+        polish: args.polish,
+        nodes: args.nodes,
         min_gap: spec.generate.min_gap,
     };
     config.check()?;
@@ -209,6 +211,8 @@ fn drive<W: World>(
         "plan_budget": config.plan_budget,
         "horizon": config.horizon,
         "loss": config.loss.name(),
+        "polish": config.polish,
+        "nodes": config.nodes,
         "dcd_alpha": shape.eval_dcd.alpha,
         "dcd_lambda": shape.eval_dcd.lambda,
         "stopped": run.stop_reason,
