@@ -39,15 +39,16 @@ pub const PATIENCE: usize = 2;
 
 /// Whether the run has stalled: each of the last [`PATIENCE`] grips left the observed loss
 /// (`observed`: before the first grip, then after each) past `tolerance` above the best it had
-/// been before that grip. The model's predictions do not hold there, and grips planned on them
-/// drift further, so the run stops (unless `--min-grips` still asks for grips); one grip that
-/// undoes a little of the last is forgiven, as the shape often rises again after it.
-pub fn stalled(observed: &[f64], tolerance: f64) -> bool {
-    observed.len() > PATIENCE
-        && (observed.len() - PATIENCE..observed.len()).all(|i| {
-            let best = observed[..i].iter().copied().fold(f64::INFINITY, f64::min);
-            moved_away(best, observed[i], tolerance)
-        })
+/// been before that grip; the best before them if so. The model's predictions do not hold
+/// there, and grips planned on them drift further, so the run stops (unless `--min-grips` still
+/// asks for grips); one grip that undoes a little of the last is forgiven, as the shape often
+/// rises again after it.
+pub fn stalled(observed: &[f64], tolerance: f64) -> Option<f64> {
+    let best_before = |i: usize| observed[..i].iter().copied().fold(f64::INFINITY, f64::min);
+    let first = observed.len().checked_sub(PATIENCE).filter(|&i| i > 0)?;
+    (first..observed.len())
+        .all(|i| moved_away(best_before(i), observed[i], tolerance))
+        .then(|| best_before(first))
 }
 
 /// Whether a plan of predicted loss `planned` is worth making over not gripping (`rest`):
@@ -90,16 +91,16 @@ mod tests {
     fn a_run_stalls_after_two_grips_past_its_best() {
         let tol = 0.01;
         // One grip worse, then better again: on.
-        assert!(!stalled(&[1.0, 0.9, 0.95], tol));
-        assert!(!stalled(&[1.0, 0.9, 0.95, 0.85], tol));
+        assert_eq!(stalled(&[1.0, 0.9, 0.95], tol), None);
+        assert_eq!(stalled(&[1.0, 0.9, 0.95, 0.85], tol), None);
         // Two in a row above the best before them: stop, even where the second recovers some.
-        assert!(stalled(&[1.0, 0.9, 0.95, 0.93], tol));
-        assert!(stalled(&[1.0, 0.9, 0.95, 0.99], tol));
+        assert_eq!(stalled(&[1.0, 0.9, 0.95, 0.93], tol), Some(0.9));
+        assert_eq!(stalled(&[1.0, 0.9, 0.95, 0.99], tol), Some(0.9));
         // Within the tolerance of the best: noise.
-        assert!(!stalled(&[1.0, 0.9, 0.905, 0.909], tol));
+        assert_eq!(stalled(&[1.0, 0.9, 0.905, 0.909], tol), None);
         // Too short a history to tell.
-        assert!(!stalled(&[1.0, 1.5], tol));
-        assert!(!stalled(&[], tol));
+        assert_eq!(stalled(&[1.0, 1.5], tol), None);
+        assert_eq!(stalled(&[], tol), None);
     }
 
     #[test]

@@ -9,20 +9,20 @@ use clayform_geom::metrics::{DcdParams, LossWeights, SetDistances, distances};
 use clayform_geom::{GridSpec, Point, StateMethod, farthest_points};
 use clayform_occgt::OccGtConfig;
 use clayform_plan::mpc::{
-    Bounds, Cem, GripParams, OccupancyTerm, Plan, PlanOptions, Problem, Timing, cem, goal_loss,
-    occupancy_loss, plan, polish, refine,
+    GripParams, OccupancyTerm, PlanOptions, Problem, Timing, goal_loss, occupancy_loss, plan,
+    polish,
 };
 use clayform_plan::occupancy::{Carried, GoalVoxels};
 use clayform_plan::trajectory::FingerModel;
 use clayform_robot::{Capture, Executed};
 use clayform_sim::{Grip, Scene};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 
 use crate::goal::particle_volume;
 use crate::observe::{Observation, Observer, World, top_camera};
 use crate::rules;
 use crate::scores::{ShapeScores, occupancy, shape_scores};
-use crate::search::{bounds, executable, starts};
+use crate::search::{ROBOCRAFT_HORIZON, bounds, executable, robocraft_plan, sequences, starts};
 use crate::{Init, K, LoopConfig, LoopGoal, PlanLoss, Planner};
 
 /// One grip of a run, as `metrics.json` lists it.
@@ -587,20 +587,15 @@ impl<'a> ShapeLoop<'a> {
                         dcd: self.plan_dcd,
                         weights: LossWeights::PAPER,
                         device,
-                        occupancy: carried
-                            .as_ref()
-                            .zip(goal_voxels.as_ref())
-                            .map(|(carried, goal)| OccupancyTerm { carried, goal }),
+                        occupancy: occupancy_term(carried.as_ref(), goal_voxels.as_ref()),
                     };
                     // The planners reuse the loss (their objective's scale and what a grip must beat).
                     let observed = problem.rest_loss()?;
                     observed_losses.push(observed);
-                    if rules::stalled(&observed_losses, tolerance) && k >= cfg.min_grips {
+                    if let Some(best) = rules::stalled(&observed_losses, tolerance)
+                        && k >= cfg.min_grips
+                    {
                         let n = observed_losses.len();
-                        let best = observed_losses[..n - rules::PATIENCE]
-                            .iter()
-                            .copied()
-                            .fold(f64::INFINITY, f64::min);
                         let after: Vec<String> = observed_losses[n - rules::PATIENCE..]
                             .iter()
                             .map(|l| format!("{l:.5}"))
@@ -661,10 +656,10 @@ impl<'a> ShapeLoop<'a> {
                                 let fine = Problem {
                                     state: &nodes,
                                     features: self.features(&obs, &nodes)?,
-                                    occupancy: carried
-                                        .as_ref()
-                                        .zip(goal_voxels.as_ref())
-                                        .map(|(carried, goal)| OccupancyTerm { carried, goal }),
+                                    occupancy: occupancy_term(
+                                        carried.as_ref(),
+                                        goal_voxels.as_ref(),
+                                    ),
                                     ..problem
                                 };
                                 let end = t0 + std::time::Duration::from_secs_f64(cfg.plan_budget);
@@ -753,90 +748,14 @@ impl<'a> ShapeLoop<'a> {
     }
 }
 
-/// Grips RoboCraft's planner plans ahead (its paper: two of the five of a task).
-pub const ROBOCRAFT_HORIZON: usize = 2;
-
-/// RoboCraft's planner: sampling and CEM over the whole box, `horizon` grips a sample, then a
-/// gradient refinement of the best sample, in the same budget.
-#[allow(clippy::too_many_arguments)]
-fn robocraft_plan(
-    problem: &Problem<'_>,
-    rest_loss: f64,
-    b: &Bounds,
-    cfg: &LoopConfig,
-    horizon: usize,
-    t0: Instant,
-    rng: &mut impl Rng,
-) -> anyhow::Result<Plan> {
-    let mut timing = Timing::default();
-    let end = t0 + std::time::Duration::from_secs_f64(cfg.plan_budget);
-    let mean = [
-        0.5 * (b.lo[0] + b.hi[0]),
-        0.5 * (b.lo[1] + b.hi[1]),
-        0.5 * (b.lo[2] + b.hi[2]),
-        std::f64::consts::FRAC_PI_2,
-        0.5 * (b.lo[4] + b.hi[4]),
-    ];
-    let spread = [
-        0.35 * (b.hi[0] - b.lo[0]),
-        0.35 * (b.hi[1] - b.lo[1]),
-        0.35 * (b.hi[2] - b.lo[2]),
-        1.0,
-        0.35 * (b.hi[4] - b.lo[4]),
-    ];
-    let search = Cem {
-        mean,
-        spread,
-        grips: horizon,
-        samples: 16,
-        elite: 4,
-        rounds: 2,
-    };
-    let (best, _) = cem(problem, search, end, rng, &mut timing)?;
-    let r = refine(problem, &best, rest_loss, cfg.iterations, end)?;
-    timing.add(&r.timing);
-    timing.close(t0);
-    Ok(Plan {
-        grip: r.sequence[0],
-        sequence: r.sequence,
-        loss: r.loss,
-        rest_loss,
-        starts: 1,
-        timing,
-    })
-}
-
-/// Each of `starts` as the first grip of a sequence of `horizon`: every later grip the
-/// shape-based initialization's first start from the model's state after the grips before it
-/// (a random grip with `random`).
-fn sequences(
-    problem: &Problem<'_>,
-    starts: Vec<GripParams>,
-    horizon: usize,
-    fingers: &clayform_sim::scene::Fingers,
-    random: bool,
-    rng: &mut impl Rng,
-) -> anyhow::Result<Vec<Vec<GripParams>>> {
-    starts
-        .into_iter()
-        .map(|first| {
-            let mut seq = vec![first];
-            while seq.len() < horizon {
-                let predicted = problem.predict_sequence(&seq)?;
-                let next = crate::search::starts(
-                    fingers,
-                    &predicted,
-                    problem.goal,
-                    &problem.bounds,
-                    1,
-                    random,
-                    rng,
-                )?;
-                seq.push(next[0]);
-            }
-            Ok(seq)
-        })
-        .collect()
+/// The occupancy term where both its sides are known.
+fn occupancy_term<'t>(
+    carried: Option<&'t Carried>,
+    goal: Option<&'t GoalVoxels>,
+) -> Option<OccupancyTerm<'t>> {
+    carried
+        .zip(goal)
+        .map(|(carried, goal)| OccupancyTerm { carried, goal })
 }
 
 /// The centres of the occupied voxels of a plasticine occupancy on the occupancy grid.

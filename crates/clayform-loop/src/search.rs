@@ -1,11 +1,16 @@
 //! The planner's search over grips `[x, y, z, rz, l]`: the bounds it searches, the starts it
-//! refines from (the shape-based initialization), and the executable grip nearest a plan.
+//! refines from (the shape-based initialization, and sequences of them for a horizon),
+//! RoboCraft's sampling planner, and the executable grip nearest a plan.
+
+use std::time::Instant;
 
 use clayform_geom::Point;
 use clayform_plan::init::{InitParams, InitialGrip, around_centre, shape_based_candidates};
-use clayform_plan::mpc::{Bounds, GripParams};
+use clayform_plan::mpc::{Bounds, Cem, GripParams, Plan, Problem, Timing, cem, refine};
 use clayform_sim::{Grip, Scene};
 use rand::Rng;
+
+use crate::LoopConfig;
 
 /// The bounds the planner searches: the centre over the object's footprint, the finger tips
 /// at 5–40 % of its height (the range the model was trained on), the fingers from `min_gap`
@@ -143,4 +148,90 @@ pub fn executable(
         index + 1,
         last.expect("tried")
     ))
+}
+
+/// Grips RoboCraft's planner plans ahead (its paper: two of the five of a task).
+pub const ROBOCRAFT_HORIZON: usize = 2;
+
+/// RoboCraft's planner: sampling and CEM over the whole box, `horizon` grips a sample, then a
+/// gradient refinement of the best sample, in the same budget.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn robocraft_plan(
+    problem: &Problem<'_>,
+    rest_loss: f64,
+    b: &Bounds,
+    cfg: &LoopConfig,
+    horizon: usize,
+    t0: Instant,
+    rng: &mut impl Rng,
+) -> anyhow::Result<Plan> {
+    let mut timing = Timing::default();
+    let end = t0 + std::time::Duration::from_secs_f64(cfg.plan_budget);
+    let mean = [
+        0.5 * (b.lo[0] + b.hi[0]),
+        0.5 * (b.lo[1] + b.hi[1]),
+        0.5 * (b.lo[2] + b.hi[2]),
+        std::f64::consts::FRAC_PI_2,
+        0.5 * (b.lo[4] + b.hi[4]),
+    ];
+    let spread = [
+        0.35 * (b.hi[0] - b.lo[0]),
+        0.35 * (b.hi[1] - b.lo[1]),
+        0.35 * (b.hi[2] - b.lo[2]),
+        1.0,
+        0.35 * (b.hi[4] - b.lo[4]),
+    ];
+    let search = Cem {
+        mean,
+        spread,
+        grips: horizon,
+        samples: 16,
+        elite: 4,
+        rounds: 2,
+    };
+    let (best, _) = cem(problem, search, end, rng, &mut timing)?;
+    let r = refine(problem, &best, rest_loss, cfg.iterations, end)?;
+    timing.add(&r.timing);
+    timing.close(t0);
+    Ok(Plan {
+        grip: r.sequence[0],
+        sequence: r.sequence,
+        loss: r.loss,
+        rest_loss,
+        starts: 1,
+        timing,
+    })
+}
+
+/// Each of `starts` as the first grip of a sequence of `horizon`: every later grip the
+/// shape-based initialization's first start from the model's state after the grips before it
+/// (a random grip with `random`).
+pub(crate) fn sequences(
+    problem: &Problem<'_>,
+    starts: Vec<GripParams>,
+    horizon: usize,
+    fingers: &clayform_sim::scene::Fingers,
+    random: bool,
+    rng: &mut impl Rng,
+) -> anyhow::Result<Vec<Vec<GripParams>>> {
+    starts
+        .into_iter()
+        .map(|first| {
+            let mut seq = vec![first];
+            while seq.len() < horizon {
+                let predicted = problem.predict_sequence(&seq)?;
+                let next = crate::search::starts(
+                    fingers,
+                    &predicted,
+                    problem.goal,
+                    &problem.bounds,
+                    1,
+                    random,
+                    rng,
+                )?;
+                seq.push(next[0]);
+            }
+            Ok(seq)
+        })
+        .collect()
 }

@@ -529,9 +529,9 @@ pub fn plan(
 /// A coordinate search on `problem`'s [`Problem::score`] around the first grip of `plan`
 /// (the rest of its sequence kept), for at most four rounds or until `deadline`: each axis in
 /// turn one step up and down, a better score kept, the steps halved after a round that kept
-/// none. The score a plan is
-/// judged by is a threshold of the carried voxels, flat between cells, which a gradient does not
-/// see; `problem` may carry more nodes than the one the plan was refined through.
+/// none. The score a plan is judged by is a threshold of the carried voxels, flat between
+/// cells, which a gradient does not see; `problem` may carry more nodes than the one the plan
+/// was refined through.
 pub fn polish(problem: &Problem<'_>, plan: &Plan, deadline: Instant) -> Result<Plan> {
     let t0 = Instant::now();
     let mut timing = plan.timing;
