@@ -17,7 +17,7 @@ use clayform_loop::ranking::{Draws, Observed, draw_cases, spearman, true_rank_of
 use clayform_loop::{K, LoopConfig, LoopGoal, PlanLoss, Planner, ShapeLoop, voxel_centres};
 use clayform_occgt::OccGtConfig;
 use clayform_plan::mpc::goal_loss;
-use clayform_plan::occupancy::{Carried, GoalVoxels, cells_loss};
+use clayform_plan::occupancy::{Carried, GoalVoxels, SUBDIVISION, cells_loss};
 use clayform_robot::Cameras;
 use clayform_robot::sim::SimWorld;
 use clayform_sim::Simulator;
@@ -288,7 +288,12 @@ fn predicted_losses(
 ) -> anyhow::Result<Vec<Vec<f64>>> {
     match observed {
         Some(occ) if !goal_voxels.is_empty() => {
-            let carried = Carried::new(voxel_centres(occ), state)?;
+            let carried = Carried::new(
+                &voxel_centres(occ),
+                GridSpec::occupancy().voxel,
+                SUBDIVISION,
+                state,
+            )?;
             goal_voxels
                 .iter()
                 .map(|g| {

@@ -1,7 +1,7 @@
 //! Where the planner's occupancy score errs at a grip whose result is known: for the shaping
 //! benchmark's one-grip reachable goals (seeds 0–3 of `--random-grips 1`), the score of the
-//! goal's own grip — 0 in truth — as the observation, the carrying of voxels and the model
-//! each add to it, and where the soft loss L-BFGS follows and the score put their minima along
+//! goal's own grip — 0 in truth — as the observation, the carrying of voxels (their centres,
+//! or each split into 2³ sub-points) and the model each add to it, and where the soft loss L-BFGS follows and the score put their minima along
 //! the squeeze and the height. Run (a few minutes, it simulates each grip again):
 //!
 //! ```sh
@@ -18,7 +18,7 @@ use clayform_loop::scores::{occupancy, shape_scores};
 use clayform_loop::search::bounds;
 use clayform_loop::{K, ShapeLoop, voxel_centres};
 use clayform_plan::mpc::{GripParams, OccupancyTerm, Problem, Timing};
-use clayform_plan::occupancy::{Carried, GoalVoxels, threshold_iou_loss};
+use clayform_plan::occupancy::{Carried, GoalVoxels, subdivide, threshold_iou_loss};
 use clayform_plan::trajectory::FingerModel;
 use clayform_robot::sim::SimWorld;
 use clayform_robot::{Cameras, Robot};
@@ -27,6 +27,10 @@ use clayform_sim::{Grip, Simulator};
 /// Offsets of the squeeze (final finger distance) and the height tried, mm.
 const WIDTHS: [f64; 7] = [-8.0, -4.0, -2.0, 0.0, 2.0, 4.0, 8.0];
 const HEIGHTS: [f64; 6] = [-1.5, 0.0, 2.0, 4.0, 6.0, 8.0];
+
+/// Sub-points along each axis a split voxel is carried as (`occupancy::subdivide`; the loop
+/// carries the centres, `occupancy::SUBDIVISION`).
+const SPLIT: usize = 2;
 
 fn main() -> anyhow::Result<()> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
@@ -55,7 +59,8 @@ fn main() -> anyhow::Result<()> {
     let start_width = |p: &GripParams, s: &[Point]| Grip::from_array(*p).start_width(&scene, s);
     println!(
         "score of the goal's own grip (1 − IoU of the carried voxels on the grid; truth 0):\n\
-         seed | observed at rest | voxels moved by the particles | 300 nodes moved by the particles | the model's 300 | 1200 moved by the particles | the model's 1200"
+         seed | observed at rest | voxels moved by the particles: centres | split {SPLIT}³ | \
+         then for 300 nodes and centres, 300 / 600 / 1200 nodes and split voxels: moved by the particles | by the model"
     );
     let mut landscapes = Vec::new();
     for seed in 0..4 {
@@ -82,17 +87,19 @@ fn main() -> anyhow::Result<()> {
                 .collect()
         };
         let voxels = voxel_centres(observed);
+        let split = subdivide(&voxels, grid.voxel, SPLIT);
         let mut row = vec![
             1.0 - shape_scores(observed, &at_rest, &grid).iou_2mm,
-            threshold_iou_loss(&by_particles(&voxels), &goal),
+            threshold_iou_loss(&by_particles(&voxels), 1, &goal),
+            threshold_iou_loss(&by_particles(&split), SPLIT, &goal),
         ];
-        for n in [K, 1200] {
+        for (n, sub) in [(K, 1), (K, SPLIT), (600, SPLIT), (1200, SPLIT)] {
             let nodes = if n == K {
                 obs.state.clone()
             } else {
                 farthest_points(&voxels, n)?
             };
-            let carried = Carried::new(voxels.clone(), &nodes)?;
+            let carried = Carried::new(&voxels, grid.voxel, sub, &nodes)?;
             let problem = Problem {
                 model: &model,
                 state: &nodes,
@@ -129,7 +136,7 @@ fn main() -> anyhow::Result<()> {
                 Ok(line)
             };
             landscapes.push(format!(
-                "seed {seed}, {n} nodes, soft loss / score\n  squeeze (mm):{}\n  height (mm): {}",
+                "seed {seed}, {n} nodes, voxels split {sub}, soft loss / score\n  squeeze (mm):{}\n  height (mm): {}",
                 scan(4, &WIDTHS)?,
                 scan(2, &HEIGHTS)?
             ));

@@ -143,7 +143,7 @@ pub fn draw_cases(
                     advect(&voxels, &particles, &laters, ADVECT_NEIGHBOURS)?
                         .iter()
                         .map(|m| {
-                            occupied_cells(m, &spec)
+                            occupied_cells(m, 1, &spec)
                                 .into_iter()
                                 .map(|c| c as u32)
                                 .collect()

@@ -12,7 +12,7 @@ use clayform_plan::mpc::{
     GripParams, OccupancyTerm, PlanOptions, Problem, Timing, goal_loss, occupancy_loss, plan,
     polish,
 };
-use clayform_plan::occupancy::{Carried, GoalVoxels};
+use clayform_plan::occupancy::{Carried, GoalVoxels, SUBDIVISION};
 use clayform_plan::trajectory::FingerModel;
 use clayform_robot::{Capture, Executed};
 use clayform_sim::{Grip, Scene};
@@ -302,7 +302,12 @@ impl<'a> ShapeLoop<'a> {
         goal: Option<&GoalVoxels>,
     ) -> anyhow::Result<Option<Carried>> {
         match (goal, &obs.occupancy) {
-            (Some(_), Some(occ)) => Ok(Some(Carried::new(voxel_centres(occ), nodes)?)),
+            (Some(g), Some(occ)) => Ok(Some(Carried::new(
+                &voxel_centres(occ),
+                g.spec().voxel,
+                SUBDIVISION,
+                nodes,
+            )?)),
             _ => Ok(None),
         }
     }

@@ -13,7 +13,7 @@ use clayform_geom::metrics::{DcdParams, LossWeights};
 use clayform_geom::{GridSpec, Point};
 use clayform_nn::losses::point_losses;
 use clayform_plan::mpc::{Bounds, Problem, Timing};
-use clayform_plan::occupancy::{Carried, GoalVoxels};
+use clayform_plan::occupancy::{Carried, GoalVoxels, SUBDIVISION};
 use clayform_plan::trajectory::{FingerModel, finger_steps};
 use criterion::{Criterion, criterion_group, criterion_main};
 
@@ -182,7 +182,7 @@ fn bench(c: &mut Criterion) {
         })
         .collect();
     let goal_voxels = GoalVoxels::new(spec_occ, &goal_occ).unwrap();
-    let carried = Carried::new(observed.clone(), &state).unwrap();
+    let carried = Carried::new(&observed, spec_occ.voxel, SUBDIVISION, &state).unwrap();
     let moved: Vec<Point> = state
         .iter()
         .map(|p| p + nalgebra::Vector3::new(0.0, -0.001 * p.y.signum(), 0.001))
@@ -197,7 +197,7 @@ fn bench(c: &mut Criterion) {
     );
     g.bench_function(
         "part: occupancy term, carrying the voxels (the nodes' weights, once a plan)",
-        |b| b.iter(|| Carried::new(observed.clone(), &state).unwrap()),
+        |b| b.iter(|| Carried::new(&observed, spec_occ.voxel, SUBDIVISION, &state).unwrap()),
     );
     g.finish();
 }

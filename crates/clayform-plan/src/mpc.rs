@@ -300,7 +300,7 @@ impl Problem<'_> {
 /// The occupancy term's value of voxel centres `voxels` as they are (a state's observed
 /// occupancy), toward `goal`: what [`Problem::rest_loss`] is with the term.
 pub fn occupancy_loss(voxels: &[Point], goal: &GoalVoxels) -> f64 {
-    soft_iou_loss(voxels, goal).0
+    soft_iou_loss(voxels, 1, goal).0
 }
 
 fn grip_tensor(p: &GripParams, device: &Device) -> Tensor<1> {
