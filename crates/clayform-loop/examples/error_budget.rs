@@ -1,8 +1,9 @@
 //! Where the planner's occupancy score errs at a grip whose result is known: for the shaping
 //! benchmark's one-grip reachable goals (seeds 0–3 of `--random-grips 1`), the score of the
 //! goal's own grip — 0 in truth — as the observation, the carrying of voxels (their centres,
-//! or each split into 2³ sub-points) and the model each add to it, and where the soft loss L-BFGS follows and the score put their minima along
-//! the squeeze and the height. Run (a few minutes, it simulates each grip again):
+//! or each split into 2³ sub-points) and the model each add to it, and where the soft loss
+//! L-BFGS follows and the score put their minima along the squeeze and the height. Run (a few
+//! minutes, it simulates each grip again):
 //!
 //! ```sh
 //! cargo build --release --workspace --examples && target/release/examples/error_budget

@@ -201,6 +201,36 @@ struct Material {
     cells: Vec<(usize, f64)>,
 }
 
+/// Index of cell `c` in a box of `dims` cells, x slowest (as `GridSpec::linear`).
+fn boxed(dims: [usize; 3], c: [usize; 3]) -> usize {
+    (c[0] * dims[1] + c[1]) * dims[2] + c[2]
+}
+
+/// Corner `corner` (0–7, bit `a` up along axis `a`) of the eight cells around a point whose
+/// first cell is `first` and whose fractions past it are `t`: the cell, its trilinear weight,
+/// and that weight's gradient in the point (for cells of edge `edge`).
+#[inline]
+fn corner(
+    first: [usize; 3],
+    t: &Vector3<f64>,
+    corner: usize,
+    edge: f64,
+) -> ([usize; 3], f64, Vector3<f64>) {
+    let mut cell = first;
+    let mut w = 1.0;
+    let mut dw = Vector3::repeat(1.0);
+    for a in 0..3 {
+        let up = (corner >> a) & 1 == 1;
+        cell[a] += usize::from(up);
+        let (wa, da) = if up { (t[a], 1.0) } else { (1.0 - t[a], -1.0) };
+        for b in 0..3 {
+            dw[b] *= if a == b { da / edge } else { wa };
+        }
+        w *= wa;
+    }
+    (cell, w, dw)
+}
+
 impl Material {
     fn new(moved: &[Point], sub: usize, spec: &GridSpec) -> Material {
         let sub = sub.max(1);
@@ -229,22 +259,15 @@ impl Material {
             hi = [-1; 3];
         }
         let dims = [0, 1, 2].map(|a| (hi[a] - lo[a] + 1).max(0) as usize);
-        let at = |c: [usize; 3]| (c[0] * dims[1] + c[1]) * dims[2] + c[2];
         let corners: Vec<Option<([usize; 3], Vector3<f64>)>> = based
             .iter()
             .map(|b| b.map(|(b, t)| ([0, 1, 2].map(|a| (b[a] - lo[a]) as usize), t)))
             .collect();
         let mut fine = vec![0.0; dims[0] * dims[1] * dims[2]];
         for (c, t) in corners.iter().flatten() {
-            for corner in 0..8 {
-                let mut w = 1.0;
-                let mut cell = *c;
-                for a in 0..3 {
-                    let up = (corner >> a) & 1 == 1;
-                    cell[a] += usize::from(up);
-                    w *= if up { t[a] } else { 1.0 - t[a] };
-                }
-                fine[at(cell)] += w;
+            for k in 0..8 {
+                let (cell, w, _) = corner(*c, t, k, edge);
+                fine[boxed(dims, cell)] += w;
             }
         }
         // Sub-cells to cells, in the cells' order (the same points give the same loss to
@@ -268,13 +291,13 @@ impl Material {
                 }
                 for k in 0..dims[2] {
                     let gk = lo[2] + k as i64;
-                    let m = fine[at([i, j, k])];
+                    let m = fine[boxed(dims, [i, j, k])];
                     if gk < 0 || gk >= fine_dims[2] || m == 0.0 {
                         continue;
                     }
                     let c = [gi, gj, gk].map(|g| g / sub as i64);
                     let ci = [0, 1, 2].map(|a| (c[a] - clo[a]) as usize);
-                    coarse[(ci[0] * cdims[1] + ci[1]) * cdims[2] + ci[2]] += capped(m) * share;
+                    coarse[boxed(cdims, ci)] += capped(m) * share;
                 }
             }
         }
@@ -282,11 +305,10 @@ impl Material {
         for i in 0..cdims[0] {
             for j in 0..cdims[1] {
                 for k in 0..cdims[2] {
-                    let m = coarse[(i * cdims[1] + j) * cdims[2] + k];
+                    let m = coarse[boxed(cdims, [i, j, k])];
                     if m > 0.0 {
-                        let c = [i, j, k].map(|x| x as i64);
-                        let g = [0, 1, 2].map(|a| (c[a] + clo[a]) as usize);
-                        cells.push((spec.linear(g), m));
+                        let c = [i, j, k];
+                        cells.push((spec.linear([0, 1, 2].map(|a| c[a] + clo[a] as usize)), m));
                     }
                 }
             }
@@ -311,31 +333,20 @@ impl Material {
         d_cell: impl Fn(usize) -> f64 + Sync,
     ) -> Vec<Vector3<f64>> {
         let share = 1.0 / (self.sub * self.sub * self.sub) as f64;
-        let dims = self.dims;
-        let at = |c: [usize; 3]| (c[0] * dims[1] + c[1]) * dims[2] + c[2];
         self.corners
             .par_iter()
             .map(|c| {
                 let mut g = Vector3::zeros();
                 let Some((c, t)) = c else { return g };
-                for corner in 0..8 {
-                    let mut dw = Vector3::repeat(1.0);
-                    let mut cell = *c;
-                    for a in 0..3 {
-                        let up = (corner >> a) & 1 == 1;
-                        cell[a] += usize::from(up);
-                        let (wa, da) = if up { (t[a], 1.0) } else { (1.0 - t[a], -1.0) };
-                        for b in 0..3 {
-                            dw[b] *= if a == b { da / self.edge } else { wa };
-                        }
-                    }
+                for k in 0..8 {
+                    let (cell, _, dw) = corner(*c, t, k, self.edge);
                     let global = [0, 1, 2].map(|a| self.lo[a] + cell[a] as i64);
                     if (0..3).any(|a| global[a] < 0 || global[a] >= self.fine_dims[a]) {
                         continue;
                     }
                     // A full sub-cell stays full whichever way this point moves (up to
                     // rounding: a rigid shift refills it exactly from its neighbours).
-                    if self.fine[at(cell)] >= FULL {
+                    if self.fine[boxed(self.dims, cell)] >= FULL {
                         continue;
                     }
                     let parent = global.map(|x| (x / self.sub as i64) as usize);
