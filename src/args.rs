@@ -157,6 +157,9 @@ pub struct BenchShapeArgs {
     /// Starts of the L-BFGS (default: shape's).
     #[arg(long)]
     pub starts: Option<usize>,
+    /// `ours`' grips drawn from the training distribution for a start (default: shape's).
+    #[arg(long)]
+    pub draws: Option<usize>,
     /// What the planner sees (default: the planner's own).
     #[arg(long, value_enum)]
     pub state: Option<StateMethod>,
@@ -728,7 +731,7 @@ pub struct ShapeArgs {
     pub record: Option<PathBuf>,
     /// Seconds of planning per grip, all of it (the voxel features, every start); no model
     /// evaluation starts that would end past it, by the mean of those before.
-    #[arg(long, default_value_t = 4.0)]
+    #[arg(long, default_value_t = 6.0)]
     pub plan_budget: f64,
     /// Starts of the L-BFGS: the shape-based initialization's lines (the costliest two slabs,
     /// then those along x and along y) and variations of the first; where the material to
@@ -758,6 +761,12 @@ pub struct ShapeArgs {
     /// per evaluation about proportional).
     #[arg(long, default_value_t = clayform_loop::config::DEFAULT_NODES)]
     pub nodes: usize,
+    /// Grips `ours` draws on the observed state from the scene's `[generate]` distribution
+    /// (the grips the model was trained on); the best by the plan's score is refined beside
+    /// the shape-based starts (with `--init shape`; 0: none); the draws take at most a fifth
+    /// of `--plan-budget`.
+    #[arg(long, default_value_t = clayform_loop::config::DEFAULT_DRAWS)]
+    pub draws: usize,
     /// The world: sim (the simulator and its rendered cameras) or ros (a real robot and
     /// cameras over ROS 1, docs/ROS.md).
     #[arg(long, value_enum, default_value_t = RobotKind::Sim)]

@@ -165,6 +165,9 @@ pub fn shape(args: BenchShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
                 if let Some(n) = args.starts {
                     cli.extend(["--starts".into(), n.to_string()]);
                 }
+                if let Some(n) = args.draws {
+                    cli.extend(["--draws".into(), n.to_string()]);
+                }
                 if let Some(s) = args.state {
                     cli.extend(["--state".into(), s.name().into()]);
                 }

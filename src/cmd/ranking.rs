@@ -183,7 +183,7 @@ pub fn run(args: EvalRankingArgs, device: DeviceChoice) -> anyhow::Result<()> {
         };
         let config = LoopConfig {
             planner,
-            ..LoopConfig::new(spec.generate.min_gap)
+            ..LoopConfig::new(spec.generate.clone())
         };
         let shape = ShapeLoop::new(config, &scene, &goals[0].1, model, &device, &occgt);
         let obs_method = observer(v.state_method(), &occgt, None)?;

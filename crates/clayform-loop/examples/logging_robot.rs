@@ -66,7 +66,7 @@ fn main() -> anyhow::Result<()> {
     let config = LoopConfig {
         grips: 2,
         min_grips: 1,
-        ..LoopConfig::new(spec.generate.min_gap)
+        ..LoopConfig::new(spec.generate.clone())
     };
     let shape = ShapeLoop::new(config, &scene, &goal, &model, &device, &occgt);
     let sim = clayform_sim::Simulator::new(scene.clone());

@@ -1,5 +1,7 @@
 //! What a run of the loop is asked to do: plain values, no command-line types.
 
+use clayform_data::GenerateConfig;
+
 /// Which planner chooses the grips.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
@@ -84,6 +86,11 @@ impl PlanLoss {
 /// [`LoopConfig::nodes`]' default.
 pub const DEFAULT_NODES: usize = 600;
 
+/// [`LoopConfig::draws`]' default (with 6 s a grip the shaping benchmark's reachable goals
+/// closed 0.034 ± 0.015 more of their gap than with none at 4 s, more on each of three seeds;
+/// docs/RESULTS.md).
+pub const DEFAULT_DRAWS: usize = 32;
+
 /// How a run of [`ShapeLoop`](crate::ShapeLoop) plans and when it stops.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LoopConfig {
@@ -117,28 +124,34 @@ pub struct LoopConfig {
     /// nodes nearest it (at least the model's 300, which L-BFGS uses: 300 nodes ≈ 6 mm apart
     /// blur a finger's dent; more cost an evaluation about proportionally more).
     pub nodes: usize,
-    /// The narrowest gap the fingers close to (m): the scene's `[generate] min_gap`, the range
-    /// the model was trained on.
-    pub min_gap: f64,
+    /// Grips drawn on the observed state from [`LoopConfig::generate`]'s distribution, the
+    /// best of them by the plan's score a start beside the shape-based initialization's (with
+    /// [`Init::Shape`]; 0: none).
+    pub draws: usize,
+    /// The scene's `[generate]`: the grips the model was trained on. The fingers close to its
+    /// `min_gap` at narrowest, and the drawn start comes from its distribution.
+    pub generate: GenerateConfig,
 }
 
 impl LoopConfig {
-    /// `clayform shape`'s defaults for a scene whose grips close to `min_gap`.
-    pub fn new(min_gap: f64) -> LoopConfig {
+    /// `clayform shape`'s defaults for a scene whose model was trained on the grips of
+    /// `generate`.
+    pub fn new(generate: GenerateConfig) -> LoopConfig {
         LoopConfig {
             grips: 16,
             min_grips: 0,
             planner: Planner::Ours,
             init: Init::Shape,
             seed: 0,
-            plan_budget: 4.0,
+            plan_budget: 6.0,
             starts: 3,
             iterations: 15,
             horizon: 1,
             loss: PlanLoss::Occupancy,
             polish: 0.3,
             nodes: DEFAULT_NODES,
-            min_gap,
+            draws: DEFAULT_DRAWS,
+            generate,
         }
     }
 
@@ -163,8 +176,9 @@ impl LoopConfig {
                 crate::K
             );
         }
-        if !(self.min_gap.is_finite() && self.min_gap >= 0.0) {
-            anyhow::bail!("min_gap {}: must be ≥ 0 m", self.min_gap);
+        let gap = self.generate.min_gap;
+        if !(gap.is_finite() && gap >= 0.0) {
+            anyhow::bail!("[generate] min_gap {gap}: must be ≥ 0 m");
         }
         Ok(())
     }

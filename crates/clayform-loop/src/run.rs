@@ -22,8 +22,14 @@ use crate::goal::particle_volume;
 use crate::observe::{Observation, Observer, World, top_camera};
 use crate::rules;
 use crate::scores::{ShapeScores, occupancy, shape_scores};
-use crate::search::{ROBOCRAFT_HORIZON, bounds, executable, robocraft_plan, sequences, starts};
+use crate::search::{
+    ROBOCRAFT_HORIZON, bounds, drawn_start, executable, robocraft_plan, sequences, starts,
+};
 use crate::{Init, K, LoopConfig, LoopGoal, PlanLoss, Planner};
+
+/// The most of a grip's planning budget the drawn start's draws may take (32 draws at 300
+/// nodes take about 0.8 s on two cores: all of them fit a 6 s budget).
+const DRAWS_SHARE: f64 = 0.2;
 
 /// One grip of a run, as `metrics.json` lists it.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -269,7 +275,7 @@ impl<'a> ShapeLoop<'a> {
             goal: &self.goal.points,
             fingers: self.fingers(),
             start_width: &start_width,
-            bounds: bounds(self.scene, &obs.state, self.config.min_gap),
+            bounds: bounds(self.scene, &obs.state, self.config.generate.min_gap),
             dcd: self.plan_dcd,
             weights: LossWeights::PAPER,
             device: self.device,
@@ -543,7 +549,7 @@ impl<'a> ShapeLoop<'a> {
                         scene,
                         goal,
                         occ,
-                        cfg.min_gap,
+                        cfg.generate.min_gap,
                         cfg.starts,
                         cfg.plan_budget,
                         k,
@@ -577,7 +583,7 @@ impl<'a> ShapeLoop<'a> {
                     progress(Phase::Planning(k));
                     let t0 = Instant::now();
                     let features = self.features(&obs, &obs.state)?;
-                    let b = bounds(scene, &obs.state, cfg.min_gap);
+                    let b = bounds(scene, &obs.state, cfg.generate.min_gap);
                     let start_width =
                         |p: &GripParams, s: &[Point]| Grip::from_array(*p).start_width(scene, s);
                     let carried = self.carried(&obs, &obs.state, goal_voxels.as_ref())?;
@@ -618,7 +624,7 @@ impl<'a> ShapeLoop<'a> {
                             robocraft_plan(&problem, observed, &b, cfg, horizon, t0, &mut rng)?
                         }
                         Planner::Ours | Planner::Replay | Planner::Sim => {
-                            let s = starts(
+                            let mut s = starts(
                                 &scene.fingers,
                                 &obs.state,
                                 goal,
@@ -627,6 +633,22 @@ impl<'a> ShapeLoop<'a> {
                                 cfg.init == Init::Random,
                                 &mut rng,
                             )?;
+                            let mut drawn = Timing::default();
+                            if cfg.init == Init::Shape
+                                && let Some(p) = drawn_start(
+                                    &problem,
+                                    scene,
+                                    &cfg.generate,
+                                    cfg.draws,
+                                    t0 + std::time::Duration::from_secs_f64(
+                                        DRAWS_SHARE * cfg.plan_budget,
+                                    ),
+                                    &mut rng,
+                                    &mut drawn,
+                                )?
+                            {
+                                s.push(p);
+                            }
                             let horizon = cfg.horizon.min(grips - k).max(1);
                             let s = sequences(
                                 &problem,
@@ -642,7 +664,7 @@ impl<'a> ShapeLoop<'a> {
                             } else {
                                 0.0
                             };
-                            let refined = plan(
+                            let mut refined = plan(
                                 &problem,
                                 observed,
                                 &s,
@@ -655,6 +677,7 @@ impl<'a> ShapeLoop<'a> {
                                     .max(0.0),
                                 },
                             )?;
+                            refined.timing.add(&drawn);
                             if share > 0.0 {
                                 let nodes = self.polish_nodes(&obs, goal_voxels.as_ref())?;
                                 let carried = self.carried(&obs, &nodes, goal_voxels.as_ref())?;

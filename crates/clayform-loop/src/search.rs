@@ -4,6 +4,8 @@
 
 use std::time::Instant;
 
+use clayform_data::GenerateConfig;
+use clayform_data::sample::sample_grip;
 use clayform_geom::Point;
 use clayform_plan::init::{InitParams, InitialGrip, around_centre, shape_based_candidates};
 use clayform_plan::mpc::{Bounds, Cem, GripParams, Plan, Problem, Timing, cem, refine};
@@ -109,6 +111,44 @@ pub fn starts(
     }
     out.truncate(n.max(1));
     Ok(out)
+}
+
+/// The best by `problem`'s score ([`Problem::score`]) of `draws` grips drawn on its state from
+/// the distribution the model was trained on (`generate`, as the datasets draw them:
+/// [`sample_grip`]), no draw scored that would end after `deadline` (by the mean of those
+/// before; the first always is); `None` where no draw meets the state on both sides. Once a
+/// first grip has moved most of the material, the shape-based lines squeeze too hard or in the
+/// wrong place, and L-BFGS from them can end on grips that touch almost nothing, while the
+/// goal's own next grips score below not gripping (docs/RESULTS.md, "The later grips"): a
+/// draw that lands near such a grip gives L-BFGS a start in its basin.
+pub fn drawn_start(
+    problem: &Problem<'_>,
+    scene: &Scene,
+    generate: &GenerateConfig,
+    draws: usize,
+    deadline: Instant,
+    rng: &mut impl Rng,
+    timing: &mut Timing,
+) -> anyhow::Result<Option<GripParams>> {
+    /// Tries a draw gets to meet the state on both sides (the datasets' number is 500; the
+    /// observed state is met by most).
+    const TRIES: usize = 50;
+    let mut best: Option<(f64, GripParams)> = None;
+    let first = timing.evaluations;
+    for _ in 0..draws {
+        if timing.evaluations > first && Instant::now() + timing.mean() >= deadline {
+            break;
+        }
+        let Some(g) = sample_grip(rng, problem.state, scene, generate, TRIES) else {
+            continue;
+        };
+        let p = problem.bounds.clamp(g.to_array());
+        let score = problem.score(&[p], timing)?;
+        if best.is_none_or(|(b, _)| score < b) {
+            best = Some((score, p));
+        }
+    }
+    Ok(best.map(|(_, p)| p))
 }
 
 /// The grip of parameters `p`, its centre pulled toward the object's (in tenths of the way)
@@ -234,4 +274,93 @@ pub(crate) fn sequences(
             Ok(seq)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::Device;
+    use clayform_dynamics::{Dynamics, DynamicsConfig, Variant};
+    use clayform_geom::metrics::{DcdParams, LossWeights};
+    use clayform_plan::trajectory::FingerModel;
+    use rand::SeedableRng;
+
+    /// The drawn start is the best of the draws by the score: with the goal the model's own
+    /// prediction for one of them (the paper's loss, which is 0 there), the same draws give
+    /// that grip back, and each draw is scored once.
+    #[test]
+    fn the_drawn_start_is_the_draw_that_made_the_goal() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/tabletop.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let scene = Scene::from_toml(&text, &path).unwrap();
+        let generate = GenerateConfig::from_toml(&text, &path).unwrap();
+        let floor = scene.floor_z();
+        let mut state = Vec::new();
+        for i in 0..10 {
+            for j in 0..10 {
+                for k in 0..3 {
+                    let at = |n: usize, size: f64| size * ((n as f64 + 0.5) / 10.0 - 0.5);
+                    state.push(Point::new(
+                        at(i, 0.06),
+                        at(j, 0.06),
+                        floor + 0.024 * (k as f64 + 0.5) / 3.0,
+                    ));
+                }
+            }
+        }
+        let device = Device::flex().autodiff();
+        // A fresh network predicts no motion: the rollout is the solid fingers' push alone.
+        let model = Dynamics::new(DynamicsConfig::new(Variant::NoCnn, 16), &device);
+        let start_width = |p: &GripParams, s: &[Point]| Grip::from_array(*p).start_width(&scene, s);
+        let f = &scene.fingers;
+        let b = bounds(&scene, &state, generate.min_gap);
+        let mut problem = Problem {
+            model: &model,
+            state: &state,
+            features: None,
+            goal: &state,
+            fingers: FingerModel::new(
+                f.radius,
+                f.length,
+                scene.grip.closing_frames,
+                scene.grip.opening_frames,
+                &model.config,
+            ),
+            start_width: &start_width,
+            bounds: b,
+            dcd: DcdParams {
+                alpha: 6378.0,
+                lambda: 0.5,
+            },
+            weights: LossWeights::PAPER,
+            device: &device,
+            occupancy: None,
+        };
+        let draws = 6;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let drawn: Vec<GripParams> = (0..draws)
+            .filter_map(|_| sample_grip(&mut rng, &state, &scene, &generate, 50))
+            .map(|g| b.clamp(g.to_array()))
+            .collect();
+        assert_eq!(drawn.len(), draws, "every draw meets the block");
+        let goal = problem.predict(&drawn[3]).unwrap();
+        assert_ne!(goal, state, "the goal's grip moves the block");
+        problem.goal = &goal;
+        let mut timing = Timing::default();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let later = Instant::now() + std::time::Duration::from_secs(600);
+        let got = drawn_start(
+            &problem,
+            &scene,
+            &generate,
+            draws,
+            later,
+            &mut rng,
+            &mut timing,
+        )
+        .unwrap();
+        assert_eq!(got, Some(drawn[3]));
+        assert_eq!(timing.evaluations, draws);
+    }
 }

@@ -83,7 +83,8 @@ pub fn execute(
         loss: args.loss,
         polish: args.polish,
         nodes: args.nodes,
-        min_gap: spec.generate.min_gap,
+        draws: args.draws,
+        generate: spec.generate.clone(),
     };
     config.check()?;
     let variant = args.planner.variant();
@@ -213,6 +214,7 @@ fn drive<W: World>(
         "loss": config.loss.name(),
         "polish": config.polish,
         "nodes": config.nodes,
+        "draws": config.draws,
         "dcd_alpha": shape.eval_dcd.alpha,
         "dcd_lambda": shape.eval_dcd.lambda,
         "stopped": run.stop_reason,
