@@ -8,7 +8,7 @@
 //! ```sh
 //! cargo build --release --workspace --examples && target/release/examples/error_budget
 //! ```
-use std::path::Path;
+mod common;
 
 use anyhow::Context;
 use clayform_geom::metrics::LossWeights;
@@ -17,10 +17,9 @@ use clayform_loop::goal::{particle_volume, random_reachable};
 use clayform_loop::observe::{Observer, OccGt, World};
 use clayform_loop::scores::{occupancy, shape_scores};
 use clayform_loop::search::bounds;
-use clayform_loop::{K, ShapeLoop, voxel_centres};
+use clayform_loop::{K, ShapeLoop, finger_model, voxel_centres};
 use clayform_plan::mpc::{GripParams, OccupancyTerm, Problem, Timing};
 use clayform_plan::occupancy::{Carried, GoalVoxels, subdivide, threshold_iou_loss};
-use clayform_plan::trajectory::FingerModel;
 use clayform_robot::sim::SimWorld;
 use clayform_robot::{Cameras, Robot};
 use clayform_sim::{Grip, Simulator};
@@ -34,29 +33,15 @@ const HEIGHTS: [f64; 6] = [-1.5, 0.0, 2.0, 4.0, 6.0, 8.0];
 const SPLIT: usize = 2;
 
 fn main() -> anyhow::Result<()> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let scene_file = root.join("configs/tabletop.toml");
-    let text = std::fs::read_to_string(&scene_file).context("configs/tabletop.toml")?;
-    let spec = clayform_data::DatasetSpec::new(text.clone(), &scene_file, 0, 1, None, true)?;
-    let occgt = clayform_occgt::OccGtConfig::from_toml(&text, &scene_file)?;
-    let device = burn::tensor::Device::flex().autodiff();
-    let mut model =
-        clayform_dynamics::file::load(&root.join("models/dyn-ours.mpk"), None, &device)?.model;
-    model.net = burn::module::Module::no_grad(model.net);
+    let common::Tabletop {
+        spec,
+        occgt,
+        device,
+        model,
+    } = common::tabletop()?;
     let scene = spec.scene.clone();
     let cell = spec.render.render.surface_cell;
     let grid = GridSpec::occupancy();
-    let fingers = || {
-        let f = &scene.fingers;
-        let g = &scene.grip;
-        FingerModel::new(
-            f.radius,
-            f.length,
-            g.closing_frames,
-            g.opening_frames,
-            &model.config,
-        )
-    };
     let start_width = |p: &GripParams, s: &[Point]| Grip::from_array(*p).start_width(&scene, s);
     println!(
         "score of the goal's own grip (1 − IoU of the carried voxels on the grid; truth 0):\n\
@@ -109,7 +94,7 @@ fn main() -> anyhow::Result<()> {
                     None => None,
                 },
                 goal: &reached.points,
-                fingers: fingers(),
+                fingers: finger_model(&scene, &model),
                 start_width: &start_width,
                 bounds: bounds(&scene, &nodes, spec.generate.min_gap),
                 dcd: ShapeLoop::planning_dcd(&scene),

@@ -9,7 +9,7 @@
 //! ```sh
 //! cargo build --release --workspace --examples && target/release/examples/later_grips
 //! ```
-use std::path::Path;
+mod common;
 
 use anyhow::Context;
 use clayform_geom::GridSpec;
@@ -19,40 +19,28 @@ use clayform_loop::goal::{particle_volume, random_reachable};
 use clayform_loop::observe::{Observer, OccGt, World};
 use clayform_loop::scores::{occupancy, shape_scores};
 use clayform_loop::search::{bounds, drawn_start, starts};
-use clayform_loop::{K, LoopConfig, ShapeLoop, voxel_centres};
+use clayform_loop::{K, LoopConfig, ShapeLoop, finger_model, voxel_centres};
 use clayform_plan::mpc::{GripParams, OccupancyTerm, PlanOptions, Problem, Timing, plan};
 use clayform_plan::occupancy::{Carried, GoalVoxels};
-use clayform_plan::trajectory::FingerModel;
 use clayform_robot::sim::SimWorld;
 use clayform_robot::{Cameras, Robot};
 use clayform_sim::{Grip, Simulator};
 use rand::SeedableRng;
 
 fn main() -> anyhow::Result<()> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let scene_file = root.join("configs/tabletop.toml");
-    let text = std::fs::read_to_string(&scene_file).context("configs/tabletop.toml")?;
-    let spec = clayform_data::DatasetSpec::new(text.clone(), &scene_file, 0, 1, None, true)?;
-    let occgt = clayform_occgt::OccGtConfig::from_toml(&text, &scene_file)?;
-    let device = burn::tensor::Device::flex().autodiff();
-    let mut model =
-        clayform_dynamics::file::load(&root.join("models/dyn-ours.mpk"), None, &device)?.model;
-    model.net = burn::module::Module::no_grad(model.net);
+    let common::Tabletop {
+        spec,
+        occgt,
+        device,
+        model,
+    } = common::tabletop()?;
     let scene = spec.scene.clone();
     // L-BFGS's share of the loop's default budget (the polish, not run here, has the rest).
     let defaults = LoopConfig::new(spec.generate.clone());
     let lbfgs = (1.0 - defaults.polish) * defaults.plan_budget;
     let cell = spec.render.render.surface_cell;
     let grid = GridSpec::occupancy();
-    let f = &scene.fingers;
-    let g = &scene.grip;
-    let fingers = FingerModel::new(
-        f.radius,
-        f.length,
-        g.closing_frames,
-        g.opening_frames,
-        &model.config,
-    );
+    let fingers = finger_model(&scene, &model);
     let start_width =
         |p: &GripParams, s: &[clayform_geom::Point]| Grip::from_array(*p).start_width(&scene, s);
     let fmt = |p: &GripParams| {

@@ -4,9 +4,8 @@
 //! ```sh
 //! cargo build --release --workspace --examples && target/release/examples/logging_robot
 //! ```
-use std::path::Path;
+mod common;
 
-use anyhow::Context;
 use clayform_loop::observe::Oracle;
 use clayform_loop::{LoopConfig, LoopGoal, Phase, ShapeLoop, World};
 use clayform_robot::sim::SimWorld;
@@ -51,15 +50,12 @@ impl World for LoggingRobot {
 }
 
 fn main() -> anyhow::Result<()> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let scene_file = root.join("configs/tabletop.toml");
-    let text = std::fs::read_to_string(&scene_file).context("configs/tabletop.toml")?;
-    let spec = clayform_data::DatasetSpec::new(text.clone(), &scene_file, 0, 1, None, true)?;
-    let occgt = clayform_occgt::OccGtConfig::from_toml(&text, &scene_file)?;
-    let device = burn::tensor::Device::flex().autodiff();
-    let mut model =
-        clayform_dynamics::file::load(&root.join("models/dyn-ours.mpk"), None, &device)?.model;
-    model.net = burn::module::Module::no_grad(model.net);
+    let common::Tabletop {
+        spec,
+        occgt,
+        device,
+        model,
+    } = common::tabletop()?;
 
     let scene = spec.scene.clone();
     let goal = LoopGoal::resolve("T", &scene, spec.render.render.surface_cell)?;

@@ -35,7 +35,7 @@ pub mod sim_plan;
 pub use config::{Init, LoopConfig, PlanLoss, Planner};
 pub use goal::{LoopGoal, StampLayout};
 pub use observe::{Observation, Observer, World};
-pub use run::{GripRecord, LoopResult, Phase, ShapeLoop, Snapshot, voxel_centres};
+pub use run::{GripRecord, LoopResult, Phase, ShapeLoop, Snapshot, finger_model, voxel_centres};
 
 /// Points of a state and of the goal (the paper's k).
 pub const K: usize = 300;

@@ -31,6 +31,19 @@ use crate::{Init, K, LoopConfig, LoopGoal, PlanLoss, Planner};
 /// nodes take about 0.8 s on two cores: all of them fit a 6 s budget).
 const DRAWS_SHARE: f64 = 0.2;
 
+/// The fingers as `model` steps them through one of `scene`'s grips (its fingers, its frames
+/// of closing and opening): what a [`Problem`](clayform_plan::mpc::Problem) on that scene
+/// plans with.
+pub fn finger_model(scene: &Scene, model: &Dynamics) -> FingerModel {
+    FingerModel::new(
+        scene.fingers.radius,
+        scene.fingers.length,
+        scene.grip.closing_frames,
+        scene.grip.opening_frames,
+        &model.config,
+    )
+}
+
 /// One grip of a run, as `metrics.json` lists it.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct GripRecord {
@@ -346,13 +359,7 @@ impl<'a> ShapeLoop<'a> {
 
     /// The fingers' nodes of a grip at the model's steps.
     fn fingers(&self) -> FingerModel {
-        FingerModel::new(
-            self.scene.fingers.radius,
-            self.scene.fingers.length,
-            self.scene.grip.closing_frames,
-            self.scene.grip.opening_frames,
-            &self.model.config,
-        )
+        finger_model(self.scene, self.model)
     }
 
     /// The points a run is scored on: the simulator's particles (FPS) where there is one, else

@@ -113,6 +113,10 @@ pub fn starts(
     Ok(out)
 }
 
+/// Tries a grip of [`drawn_start`] gets to meet the state on both sides (the datasets' number
+/// is 500; the observed state is met by most).
+const DRAW_TRIES: usize = 50;
+
 /// The best by `problem`'s score ([`Problem::score`]) of `draws` grips drawn on its state from
 /// the distribution the model was trained on (`generate`, as the datasets draw them:
 /// [`sample_grip`]), no draw scored that would end after `deadline` (by the mean of those
@@ -130,16 +134,13 @@ pub fn drawn_start(
     rng: &mut impl Rng,
     timing: &mut Timing,
 ) -> anyhow::Result<Option<GripParams>> {
-    /// Tries a draw gets to meet the state on both sides (the datasets' number is 500; the
-    /// observed state is met by most).
-    const TRIES: usize = 50;
     let mut best: Option<(f64, GripParams)> = None;
     let first = timing.evaluations;
     for _ in 0..draws {
         if timing.evaluations > first && Instant::now() + timing.mean() >= deadline {
             break;
         }
-        let Some(g) = sample_grip(rng, problem.state, scene, generate, TRIES) else {
+        let Some(g) = sample_grip(rng, problem.state, scene, generate, DRAW_TRIES) else {
             continue;
         };
         let p = problem.bounds.clamp(g.to_array());
@@ -282,7 +283,6 @@ mod tests {
     use burn::tensor::Device;
     use clayform_dynamics::{Dynamics, DynamicsConfig, Variant};
     use clayform_geom::metrics::{DcdParams, LossWeights};
-    use clayform_plan::trajectory::FingerModel;
     use rand::SeedableRng;
 
     /// The drawn start is the best of the draws by the score: with the goal the model's own
@@ -313,20 +313,13 @@ mod tests {
         // A fresh network predicts no motion: the rollout is the solid fingers' push alone.
         let model = Dynamics::new(DynamicsConfig::new(Variant::NoCnn, 16), &device);
         let start_width = |p: &GripParams, s: &[Point]| Grip::from_array(*p).start_width(&scene, s);
-        let f = &scene.fingers;
         let b = bounds(&scene, &state, generate.min_gap);
         let mut problem = Problem {
             model: &model,
             state: &state,
             features: None,
             goal: &state,
-            fingers: FingerModel::new(
-                f.radius,
-                f.length,
-                scene.grip.closing_frames,
-                scene.grip.opening_frames,
-                &model.config,
-            ),
+            fingers: crate::finger_model(&scene, &model),
             start_width: &start_width,
             bounds: b,
             dcd: DcdParams {
@@ -340,7 +333,7 @@ mod tests {
         let draws = 6;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let drawn: Vec<GripParams> = (0..draws)
-            .filter_map(|_| sample_grip(&mut rng, &state, &scene, &generate, 50))
+            .filter_map(|_| sample_grip(&mut rng, &state, &scene, &generate, DRAW_TRIES))
             .map(|g| b.clamp(g.to_array()))
             .collect();
         assert_eq!(drawn.len(), draws, "every draw meets the block");
