@@ -52,10 +52,6 @@ pub struct Observation {
     pub voxels: Option<Voxels>,
     /// The plasticine occupancy seen (`scores`), where the method has one: occ-gt, occ-pred.
     pub occupancy: Option<Vec<u8>>,
-    /// Where the method resolves the surface inside a voxel (occ-gt, from its reconstruction):
-    /// the plasticine's sub-voxel samples, each a sub-cell of a grid
-    /// [`clayform_occgt::pipeline::MATERIAL_SUB`] times finer than the occupancy's.
-    pub material: Option<Vec<Point>>,
 }
 
 /// A state method: how a capture becomes the object's state.
@@ -126,9 +122,7 @@ impl Observer for OccGt {
         let state = clayform_occgt::state::occupancy_state(&spec, &o.classes, K)
             .context("the observed occupancy")?;
         let seen = plasticine(&o.classes);
-        let mut obs = observation(state, voxels.then_some((o.classes, o.rgb)), Some(seen))?;
-        obs.material = Some(o.material);
-        Ok(obs)
+        observation(state, voxels.then_some((o.classes, o.rgb)), Some(seen))
     }
 }
 
@@ -299,7 +293,6 @@ fn observation(
         state,
         voxels: grid.map(|(c, rgb)| Voxels::from_grid(&spec, &c, Some(&rgb))),
         occupancy,
-        material: None,
     })
 }
 

@@ -23,7 +23,7 @@ use crate::observe::{Observation, Observer, World, top_camera};
 use crate::rules;
 use crate::scores::{ShapeScores, occupancy, shape_scores};
 use crate::search::{
-    ROBOCRAFT_HORIZON, bounds, executable, refit, robocraft_plan, scored_draws, sequences, starts,
+    ROBOCRAFT_HORIZON, bounds, drawn_start, executable, robocraft_plan, sequences, starts,
 };
 use crate::{Init, K, LoopConfig, LoopGoal, PlanLoss, Planner};
 
@@ -320,14 +320,8 @@ impl<'a> ShapeLoop<'a> {
         nodes: &[Point],
         goal: Option<&GoalVoxels>,
     ) -> anyhow::Result<Option<Carried>> {
-        let fine = std::env::var("CLAYFORM_MATERIAL").map_or(true, |v| v != "0");
-        match (goal, &obs.occupancy, &obs.material) {
-            (Some(_), Some(_), Some(m)) if fine && !m.is_empty() => Ok(Some(Carried::from_points(
-                m.clone(),
-                clayform_occgt::pipeline::MATERIAL_SUB,
-                nodes,
-            )?)),
-            (Some(g), Some(occ), _) => Ok(Some(Carried::new(
+        match (goal, &obs.occupancy) {
+            (Some(g), Some(occ)) => Ok(Some(Carried::new(
                 &voxel_centres(occ),
                 g.spec().voxel,
                 SUBDIVISION,
@@ -647,8 +641,8 @@ impl<'a> ShapeLoop<'a> {
                                 &mut rng,
                             )?;
                             let mut drawn = Timing::default();
-                            if cfg.init == Init::Shape {
-                                let scored = scored_draws(
+                            if cfg.init == Init::Shape
+                                && let Some(p) = drawn_start(
                                     &problem,
                                     scene,
                                     &cfg.generate,
@@ -658,29 +652,9 @@ impl<'a> ShapeLoop<'a> {
                                     ),
                                     &mut rng,
                                     &mut drawn,
-                                )?;
-                                let refit_share: f64 = std::env::var("CLAYFORM_REFIT")
-                                    .ok()
-                                    .and_then(|v| v.parse().ok())
-                                    .unwrap_or(0.0);
-                                let best = if refit_share > 0.0 {
-                                    refit(
-                                        &problem,
-                                        scored,
-                                        6,
-                                        12,
-                                        t0 + std::time::Duration::from_secs_f64(
-                                            (DRAWS_SHARE + refit_share) * cfg.plan_budget,
-                                        ),
-                                        &mut rng,
-                                        &mut drawn,
-                                    )?
-                                } else {
-                                    scored.first().map(|&(_, p)| p)
-                                };
-                                if let Some(p) = best {
-                                    s.push(p);
-                                }
+                                )?
+                            {
+                                s.push(p);
                             }
                             let horizon = cfg.horizon.min(grips - k).max(1);
                             let s = sequences(

@@ -22,13 +22,6 @@ pub fn bounds(scene: &Scene, state: &[Point], min_gap: f64) -> Bounds {
     let floor = scene.floor_z();
     let h = (hi[2] - floor).max(0.005);
     let half = 0.5 * scene.fingers.length;
-    let env = |k: &str, d: f64| -> f64 {
-        std::env::var(k)
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(d)
-    };
-    let (zhi, lhi) = (env("CLAYFORM_ZHI", 0.4), env("CLAYFORM_LHI", 0.6));
     Bounds {
         lo: [
             lo[0],
@@ -40,9 +33,9 @@ pub fn bounds(scene: &Scene, state: &[Point], min_gap: f64) -> Bounds {
         hi: [
             hi[0],
             hi[1],
-            floor + zhi * h + half,
+            floor + 0.4 * h + half,
             0.0,
-            scene.fingers.open_width * lhi,
+            scene.fingers.open_width * 0.6,
         ],
     }
 }
@@ -141,21 +134,7 @@ pub fn drawn_start(
     rng: &mut impl Rng,
     timing: &mut Timing,
 ) -> anyhow::Result<Option<GripParams>> {
-    let scored = scored_draws(problem, scene, generate, draws, deadline, rng, timing)?;
-    Ok(scored.first().map(|&(_, p)| p))
-}
-
-/// The draws of [`drawn_start`], each with its score, best first.
-pub fn scored_draws(
-    problem: &Problem<'_>,
-    scene: &Scene,
-    generate: &GenerateConfig,
-    draws: usize,
-    deadline: Instant,
-    rng: &mut impl Rng,
-    timing: &mut Timing,
-) -> anyhow::Result<Vec<(f64, GripParams)>> {
-    let mut scored = Vec::with_capacity(draws);
+    let mut best: Option<(f64, GripParams)> = None;
     let first = timing.evaluations;
     for _ in 0..draws {
         if timing.evaluations > first && Instant::now() + timing.mean() >= deadline {
@@ -166,64 +145,11 @@ pub fn scored_draws(
         };
         let p = problem.bounds.clamp(g.to_array());
         let score = problem.score(&[p], timing)?;
-        if score.is_finite() {
-            scored.push((score, p));
+        if best.is_none_or(|(b, _)| score < b) {
+            best = Some((score, p));
         }
     }
-    scored.sort_by(|a, b| a.0.total_cmp(&b.0));
-    Ok(scored)
-}
-
-/// The least spread of [`refit`]'s samples a parameter: 1 mm, 0.02 rad.
-const REFIT_FLOOR: GripParams = [1e-3, 1e-3, 1e-3, 0.02, 1e-3];
-
-/// A cross-entropy search on `problem`'s score from `scored` (best first, as
-/// [`scored_draws`] gives them) until `deadline`: each round `samples` grips drawn from a
-/// normal fitted to the best `elite` scored so far (the angle taken modulo π nearest the
-/// best's), each scored once; the best of all, or `None` where `scored` is empty.
-pub fn refit(
-    problem: &Problem<'_>,
-    mut scored: Vec<(f64, GripParams)>,
-    elite: usize,
-    samples: usize,
-    deadline: Instant,
-    rng: &mut impl Rng,
-    timing: &mut Timing,
-) -> anyhow::Result<Option<GripParams>> {
-    let pi = std::f64::consts::PI;
-    let first = timing.evaluations;
-    'rounds: while !scored.is_empty() {
-        let best = scored[0].1;
-        let top: Vec<GripParams> = scored
-            .iter()
-            .take(elite.max(2))
-            .map(|&(_, mut p)| {
-                p[3] = best[3] + (p[3] - best[3] + 0.5 * pi).rem_euclid(pi) - 0.5 * pi;
-                p
-            })
-            .collect();
-        let (mut mean, mut spread) = ([0.0; 5], [0.0; 5]);
-        for i in 0..5 {
-            let column: Vec<f64> = top.iter().map(|p| p[i]).collect();
-            let (m, s) = clayform_geom::math::mean_std(&column);
-            (mean[i], spread[i]) = (m, s.max(REFIT_FLOOR[i]));
-        }
-        for _ in 0..samples.max(1) {
-            let now = Instant::now();
-            if now >= deadline || (timing.evaluations > first && now + timing.mean() >= deadline) {
-                break 'rounds;
-            }
-            let p: GripParams =
-                std::array::from_fn(|i| mean[i] + spread[i] * clayform_plan::mpc::gaussian(rng));
-            let p = problem.bounds.clamp(p);
-            let score = problem.score(&[p], timing)?;
-            if score.is_finite() {
-                let at = scored.partition_point(|&(s, _)| s <= score);
-                scored.insert(at, (score, p));
-            }
-        }
-    }
-    Ok(scored.first().map(|&(_, p)| p))
+    Ok(best.map(|(_, p)| p))
 }
 
 /// The grip of parameters `p`, its centre pulled toward the object's (in tenths of the way)

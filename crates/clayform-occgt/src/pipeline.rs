@@ -23,14 +23,7 @@ pub struct OccGt {
     pub classes: Vec<u8>,
     /// sRGB per voxel, C order `[x][y][z][3]` (0 for empty and plane voxels).
     pub rgb: Vec<u8>,
-    /// The plasticine sampled [`MATERIAL_SUB`] times finer than `spec` along each axis: the
-    /// sub-voxel centres, in and beside the plasticine voxels, that the reconstruction puts in
-    /// the plasticine. Where the surface lies inside a voxel, which its class rounds away.
-    pub material: Vec<Point>,
 }
-
-/// Sub-voxels along each axis of a voxel that [`OccGt::material`] samples.
-pub const MATERIAL_SUB: usize = 2;
 
 /// Intermediate clouds and meshes of each stage (for `--debug`).
 #[derive(Clone, Debug, Default)]
@@ -205,38 +198,35 @@ fn voxelise(
             (0..3).all(|a| c[a] >= lo[a] && c[a] <= hi[a]) && p.implicit.contains(c)
         })
     };
-    // Which part a point of the scene belongs to: a finger, the plasticine, or (in the scene's
-    // mesh but in no part's) the part of the nearest sample.
-    let owner_of = |c: &Point| -> Option<(u8, usize)> {
-        // The plasticine rests on the plane: nothing of it or the fingers below z = 0.
-        if c.z < 0.0 {
-            return None;
-        }
-        if let Some(f) = (2..parts.len()).find(|&f| inside(&parts[f], c)) {
-            Some((class::GRIPPER, f))
-        } else if inside(&parts[1], c) {
-            Some((class::PLASTICINE, 1))
-        } else if inside(&parts[0], c) {
-            let whole = parts[0].as_ref().expect("inside it");
-            let nearest = whole.index.nearest(c).map_or(0, |n| n.index);
-            match owner.get(nearest).copied().unwrap_or(1) {
-                f if f >= 2 && parts.get(f).is_some_and(Option::is_some) => {
-                    Some((class::GRIPPER, f))
-                }
-                _ => Some((class::PLASTICINE, 0)),
-            }
-        } else {
-            None
-        }
-    };
     let [l, w, _] = cfg.platform;
     let results: Vec<(u8, [u8; 3])> = (0..nx * ny * nz)
         .into_par_iter()
         .map(|lin| {
             let idx = spec.unlinear(lin);
             let c = spec.centre(idx);
-            if let Some((cls, part)) = owner_of(&c) {
-                return (cls, colour(parts[part].as_ref().expect("owner"), &c));
+            // The plasticine rests on the plane: nothing of it or the fingers below z = 0.
+            if c.z >= 0.0 {
+                let finger = (2..parts.len()).find(|&f| inside(&parts[f], &c));
+                let owner = if let Some(f) = finger {
+                    Some((class::GRIPPER, f))
+                } else if inside(&parts[1], &c) {
+                    Some((class::PLASTICINE, 1))
+                } else if inside(&parts[0], &c) {
+                    // In the scene's mesh but in no part's: the class of the nearest sample.
+                    let whole = parts[0].as_ref().expect("inside it");
+                    let nearest = whole.index.nearest(&c).map_or(0, |n| n.index);
+                    match owner.get(nearest).copied().unwrap_or(1) {
+                        f if f >= 2 && parts.get(f).is_some_and(Option::is_some) => {
+                            Some((class::GRIPPER, f))
+                        }
+                        _ => Some((class::PLASTICINE, 0)),
+                    }
+                } else {
+                    None
+                };
+                if let Some((cls, part)) = owner {
+                    return (cls, colour(parts[part].as_ref().expect("owner"), &c));
+                }
             }
             if Some(idx[2]) == plane_k && c.x.abs() <= 0.5 * l && c.y.abs() <= 0.5 * w {
                 (class::PLANE, [0; 3])
@@ -245,54 +235,12 @@ fn voxelise(
             }
         })
         .collect();
-    let classes: Vec<u8> = results.iter().map(|r| r.0).collect();
+    let classes = results.iter().map(|r| r.0).collect();
     let rgb = results.iter().flat_map(|r| r.1).collect();
-    // The voxels where the plasticine's surface may pass: each plasticine voxel and its six
-    // neighbours.
-    let near: Vec<usize> = (0..classes.len())
-        .into_par_iter()
-        .filter(|&lin| {
-            let idx = spec.unlinear(lin);
-            classes[lin] == class::PLASTICINE
-                || (0..3).any(|a| {
-                    [-1i64, 1].into_iter().any(|d| {
-                        let mut n = idx;
-                        let v = n[a] as i64 + d;
-                        if v < 0 || v >= spec.dims[a] as i64 {
-                            return false;
-                        }
-                        n[a] = v as usize;
-                        classes[spec.linear(n)] == class::PLASTICINE
-                    })
-                })
-        })
-        .collect();
-    let offsets: Vec<Vector> = (0..MATERIAL_SUB.pow(3))
-        .map(|i| {
-            let o = |j: usize| spec.voxel * ((j as f64 + 0.5) / MATERIAL_SUB as f64 - 0.5);
-            Vector::new(
-                o(i / (MATERIAL_SUB * MATERIAL_SUB)),
-                o(i / MATERIAL_SUB % MATERIAL_SUB),
-                o(i % MATERIAL_SUB),
-            )
-        })
-        .collect();
-    let material: Vec<Point> = near
-        .par_iter()
-        .flat_map_iter(|&lin| {
-            let c = spec.centre(spec.unlinear(lin));
-            offsets
-                .iter()
-                .map(move |o| c + o)
-                .filter(|p| owner_of(p).is_some_and(|(cls, _)| cls == class::PLASTICINE))
-                .collect::<Vec<_>>()
-        })
-        .collect();
     OccGt {
         spec: *spec,
         classes,
         rgb,
-        material,
     }
 }
 

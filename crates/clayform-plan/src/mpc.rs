@@ -510,25 +510,6 @@ pub fn plan(
         if problem.occupancy.is_some() {
             r.loss = problem.score(&r.sequence, &mut timing)?;
         }
-        if std::env::var("CLAYFORM_DEBUG").is_ok() {
-            let f = |p: &GripParams| {
-                format!(
-                    "[{:6.1} {:6.1} {:5.1} {:4.2} {:5.1}]",
-                    p[0] * 1e3,
-                    p[1] * 1e3,
-                    p[2] * 1e3,
-                    p[3].rem_euclid(std::f64::consts::PI),
-                    p[4] * 1e3
-                )
-            };
-            eprintln!(
-                "DEBUG start {i} {} -> {} score {:.4} evals {} (rest {rest_loss:.4})",
-                f(&s[0]),
-                f(&r.sequence[0]),
-                r.loss,
-                r.timing.evaluations
-            );
-        }
         if best.as_ref().is_none_or(|b| r.loss < b.loss) {
             best = Some(r);
         }
@@ -676,7 +657,7 @@ pub fn cem(
 }
 
 /// A standard normal draw (Box–Muller).
-pub fn gaussian(rng: &mut impl rand::Rng) -> f64 {
+fn gaussian(rng: &mut impl rand::Rng) -> f64 {
     let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
     let u2: f64 = rng.gen_range(0.0..1.0);
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()

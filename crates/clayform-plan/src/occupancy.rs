@@ -118,19 +118,7 @@ impl Carried {
                 "voxels of {voxel} m split {sub} times: needs a positive edge and at least 1"
             )));
         }
-        Carried::from_points(subdivide(voxels, voxel, sub), sub, nodes)
-    }
-
-    /// Material already sampled: `points`, each a sub-cell of a grid `sub` times finer than
-    /// the goal's (an observation's sub-voxel samples of its surface), following `nodes`.
-    pub fn from_points(points: Vec<Point>, sub: usize, nodes: &[Point]) -> Result<Carried> {
-        if points.is_empty() || nodes.len() < NEIGHBOURS || sub == 0 {
-            return Err(PlanError::Input(format!(
-                "{} points of material split {sub} times and {} nodes: the occupancy term needs material, {NEIGHBOURS} nodes and a split of at least 1",
-                points.len(),
-                nodes.len()
-            )));
-        }
+        let points = subdivide(voxels, voxel, sub);
         let weights = carry_weights(&points, nodes, NEIGHBOURS, SOFTEN);
         Ok(Carried {
             points,
