@@ -693,7 +693,7 @@ pub struct ShapeArgs {
     #[arg(long, default_value = "tabletop")]
     pub scene: String,
     /// Most grips.
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = clayform_loop::config::DEFAULT_GRIPS)]
     pub grips: usize,
     /// Grips made even where the model expects them not to help (the paper's initialization
     /// ablation scores the first grip: `--grips 1 --min-grips 1`); past them a grip is made
@@ -731,30 +731,30 @@ pub struct ShapeArgs {
     pub record: Option<PathBuf>,
     /// Seconds of planning per grip, all of it (the voxel features, every start); no model
     /// evaluation starts that would end past it, by the mean of those before.
-    #[arg(long, default_value_t = 6.0)]
+    #[arg(long, default_value_t = clayform_loop::config::DEFAULT_PLAN_BUDGET)]
     pub plan_budget: f64,
     /// Starts of the L-BFGS: the shape-based initialization's lines (the costliest two slabs,
     /// then those along x and along y) and variations of the first; where the material to
     /// move lies on top of the goal (a stamp), the grip across the goal's centre and
     /// variations of it.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = clayform_loop::config::DEFAULT_STARTS)]
     pub starts: usize,
     /// L-BFGS iterations per start.
-    #[arg(long, default_value_t = 15)]
+    #[arg(long, default_value_t = clayform_loop::config::DEFAULT_ITERATIONS)]
     pub iterations: u64,
     /// Grips `ours` plans ahead, receding (plan them through the chained rollouts, make the
     /// first, observe, plan again); fewer where fewer grips are left.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = clayform_loop::config::DEFAULT_HORIZON)]
     pub horizon: usize,
     /// The loss `ours` plans by: paper (the 300-point 0.5·EMD + 0.4·DCD + 0.1·CD) or occupancy
     /// (every observed voxel carried by the predicted nodes against the goal's occupancy; the
     /// paper's where the goal's occupancy is unknown).
-    #[arg(long, value_enum, default_value_t = PlanLoss::Occupancy)]
+    #[arg(long, value_enum, default_value_t = clayform_loop::config::DEFAULT_LOSS)]
     pub loss: PlanLoss,
     /// Share of the budget `ours` spends after L-BFGS on a coordinate search of the plan's
     /// score (height, squeeze, angle, centre) through `--nodes` nodes; with the occupancy loss
     /// only; 0: none.
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = clayform_loop::config::DEFAULT_POLISH)]
     pub polish: f64,
     /// Nodes of that search: farthest points of the observed voxels, each voxel following those
     /// nearest it (L-BFGS moves the model's 300; more draw a finger's dent sharper, at a cost

@@ -83,6 +83,27 @@ impl PlanLoss {
     }
 }
 
+/// [`LoopConfig::grips`]' default.
+pub const DEFAULT_GRIPS: usize = 16;
+
+/// [`LoopConfig::plan_budget`]'s default, seconds a grip.
+pub const DEFAULT_PLAN_BUDGET: f64 = 6.0;
+
+/// [`LoopConfig::starts`]' default.
+pub const DEFAULT_STARTS: usize = 3;
+
+/// [`LoopConfig::iterations`]' default.
+pub const DEFAULT_ITERATIONS: u64 = 15;
+
+/// [`LoopConfig::horizon`]'s default.
+pub const DEFAULT_HORIZON: usize = 1;
+
+/// [`LoopConfig::loss`]' default.
+pub const DEFAULT_LOSS: PlanLoss = PlanLoss::Occupancy;
+
+/// [`LoopConfig::polish`]'s default.
+pub const DEFAULT_POLISH: f64 = 0.3;
+
 /// [`LoopConfig::nodes`]' default.
 pub const DEFAULT_NODES: usize = 600;
 
@@ -138,17 +159,17 @@ impl LoopConfig {
     /// `generate`.
     pub fn new(generate: GenerateConfig) -> LoopConfig {
         LoopConfig {
-            grips: 16,
+            grips: DEFAULT_GRIPS,
             min_grips: 0,
             planner: Planner::Ours,
             init: Init::Shape,
             seed: 0,
-            plan_budget: 6.0,
-            starts: 3,
-            iterations: 15,
-            horizon: 1,
-            loss: PlanLoss::Occupancy,
-            polish: 0.3,
+            plan_budget: DEFAULT_PLAN_BUDGET,
+            starts: DEFAULT_STARTS,
+            iterations: DEFAULT_ITERATIONS,
+            horizon: DEFAULT_HORIZON,
+            loss: DEFAULT_LOSS,
+            polish: DEFAULT_POLISH,
             nodes: DEFAULT_NODES,
             draws: DEFAULT_DRAWS,
             generate,
