@@ -160,6 +160,12 @@ pub struct BenchShapeArgs {
     /// `ours`' grips drawn from the training distribution for a start (default: shape's).
     #[arg(long)]
     pub draws: Option<usize>,
+    /// `ours`' grips from the imprint search (default: shape's).
+    #[arg(long)]
+    pub imprints: Option<usize>,
+    /// Where `ours`' grips come from (default: shape's).
+    #[arg(long, value_enum)]
+    pub init: Option<Init>,
     /// What the planner sees (default: the planner's own).
     #[arg(long, value_enum)]
     pub state: Option<StateMethod>,
@@ -713,8 +719,11 @@ pub struct ShapeArgs {
     /// the model, on a copy of the true state; scored by the occupancy IoU; simulation only).
     #[arg(long, value_enum, default_value_t = Planner::Ours)]
     pub planner: Planner,
-    /// Starts of `ours`: shape (the shape-based initialization) or random.
-    #[arg(long, value_enum, default_value_t = Init::Shape)]
+    /// Where `ours`' grips come from: imprint (the grips whose fingers sweep the observed
+    /// material the goal lacks, each scored by the model, the best made; shape's plan where the
+    /// goal's occupancy is unknown), shape (L-BFGS from the shape-based initialization and a
+    /// drawn grip, then the polish) or random (L-BFGS from random grips).
+    #[arg(long, value_enum, default_value_t = clayform_loop::config::DEFAULT_INIT)]
     pub init: Init,
     /// Seed of the camera noise and of random starts.
     #[arg(long, default_value_t = 0)]
@@ -767,6 +776,10 @@ pub struct ShapeArgs {
     /// of `--plan-budget`.
     #[arg(long, default_value_t = clayform_loop::config::DEFAULT_DRAWS)]
     pub draws: usize,
+    /// Grips of the imprint search (`--init imprint`) that the model scores: its best that lie
+    /// apart.
+    #[arg(long, default_value_t = clayform_loop::config::DEFAULT_IMPRINTS)]
+    pub imprints: usize,
     /// The world: sim (the simulator and its rendered cameras) or ros (a real robot and
     /// cameras over ROS 1, docs/ROS.md).
     #[arg(long, value_enum, default_value_t = RobotKind::Sim)]

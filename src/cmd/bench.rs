@@ -168,6 +168,12 @@ pub fn shape(args: BenchShapeArgs, device: DeviceChoice) -> anyhow::Result<()> {
                 if let Some(n) = args.draws {
                     cli.extend(["--draws".into(), n.to_string()]);
                 }
+                if let Some(n) = args.imprints {
+                    cli.extend(["--imprints".into(), n.to_string()]);
+                }
+                if let Some(i) = args.init {
+                    cli.extend(["--init".into(), i.name().into()]);
+                }
                 if let Some(s) = args.state {
                     cli.extend(["--state".into(), s.name().into()]);
                 }

@@ -41,13 +41,20 @@ impl Planner {
     }
 }
 
-/// Where the `ours` planner's L-BFGS starts.
+/// Where the `ours` planner's grips come from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Init {
-    /// The shape-based initialization (the paper's Fig. 6) and variations of it.
+    /// The imprint search's grips ([`clayform_plan::imprint`]: the fingers sweep the observed
+    /// material the goal lacks), each scored by the model as it is, the best made; where the
+    /// goal's or the observation's occupancy is unknown, or no grip's imprint fits the goal,
+    /// [`Init::Shape`]'s plan.
+    Imprint,
+    /// L-BFGS through the model from the shape-based initialization (the paper's Fig. 6) and
+    /// variations of it and from a grip drawn from the training distribution
+    /// ([`LoopConfig::draws`]), then the polish ([`LoopConfig::polish`]).
     Shape,
-    /// Grips drawn uniformly from the search box (the paper's Fig. 12b ablation).
+    /// L-BFGS from grips drawn uniformly from the search box (the paper's Fig. 12b ablation).
     Random,
 }
 
@@ -55,6 +62,7 @@ impl Init {
     /// Its command-line name.
     pub fn name(self) -> &'static str {
         match self {
+            Init::Imprint => "imprint",
             Init::Shape => "shape",
             Init::Random => "random",
         }
@@ -112,6 +120,12 @@ pub const DEFAULT_NODES: usize = 600;
 /// docs/RESULTS.md).
 pub const DEFAULT_DRAWS: usize = 32;
 
+/// [`LoopConfig::init`]'s default.
+pub const DEFAULT_INIT: Init = Init::Imprint;
+
+/// [`LoopConfig::imprints`]' default.
+pub const DEFAULT_IMPRINTS: usize = 3;
+
 /// How a run of [`ShapeLoop`](crate::ShapeLoop) plans and when it stops.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LoopConfig {
@@ -122,7 +136,7 @@ pub struct LoopConfig {
     pub min_grips: usize,
     /// The planner.
     pub planner: Planner,
-    /// The `ours` planner's starts.
+    /// Where the `ours` planner's grips come from.
     pub init: Init,
     /// Seed of the random starts and RoboCraft's sampling.
     pub seed: u64,
@@ -147,8 +161,11 @@ pub struct LoopConfig {
     pub nodes: usize,
     /// Grips drawn on the observed state from [`LoopConfig::generate`]'s distribution, the
     /// best of them by the plan's score a start beside the shape-based initialization's (with
-    /// [`Init::Shape`]; 0: none).
+    /// [`Init::Shape`], or [`Init::Imprint`] where it falls back to it; 0: none).
     pub draws: usize,
+    /// Grips of the imprint search the model scores ([`Init::Imprint`]): its best that lie
+    /// apart.
+    pub imprints: usize,
     /// The scene's `[generate]`: the grips the model was trained on. The fingers close to its
     /// `min_gap` at narrowest, and the drawn start comes from its distribution.
     pub generate: GenerateConfig,
@@ -162,7 +179,7 @@ impl LoopConfig {
             grips: DEFAULT_GRIPS,
             min_grips: 0,
             planner: Planner::Ours,
-            init: Init::Shape,
+            init: DEFAULT_INIT,
             seed: 0,
             plan_budget: DEFAULT_PLAN_BUDGET,
             starts: DEFAULT_STARTS,
@@ -172,6 +189,7 @@ impl LoopConfig {
             polish: DEFAULT_POLISH,
             nodes: DEFAULT_NODES,
             draws: DEFAULT_DRAWS,
+            imprints: DEFAULT_IMPRINTS,
             generate,
         }
     }

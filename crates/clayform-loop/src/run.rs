@@ -23,7 +23,8 @@ use crate::observe::{Observation, Observer, World, top_camera};
 use crate::rules;
 use crate::scores::{ShapeScores, occupancy, shape_scores};
 use crate::search::{
-    ROBOCRAFT_HORIZON, bounds, drawn_start, executable, robocraft_plan, sequences, starts,
+    ROBOCRAFT_HORIZON, bounds, drawn_start, executable, imprint_plan, robocraft_plan, sequences,
+    starts,
 };
 use crate::{Init, K, LoopConfig, LoopGoal, PlanLoss, Planner};
 
@@ -625,84 +626,103 @@ impl<'a> ShapeLoop<'a> {
                         );
                         break;
                     }
-                    let planned = match cfg.planner {
-                        Planner::Robocraft => {
-                            let horizon = ROBOCRAFT_HORIZON.min(grips - k);
-                            robocraft_plan(&problem, observed, &b, cfg, horizon, t0, &mut rng)?
-                        }
-                        Planner::Ours | Planner::Replay | Planner::Sim => {
-                            let mut s = starts(
-                                &scene.fingers,
-                                &obs.state,
-                                goal,
-                                &b,
-                                cfg.starts,
-                                cfg.init == Init::Random,
-                                &mut rng,
-                            )?;
-                            let mut drawn = Timing::default();
-                            if cfg.init == Init::Shape
-                                && let Some(p) = drawn_start(
-                                    &problem,
-                                    scene,
-                                    &cfg.generate,
-                                    cfg.draws,
-                                    t0 + std::time::Duration::from_secs_f64(
-                                        DRAWS_SHARE * cfg.plan_budget,
-                                    ),
+                    // The imprint planner where it applies, else L-BFGS from the starts.
+                    let imprinted = match (cfg.planner, cfg.init, obs.occupancy.as_deref()) {
+                        (Planner::Robocraft, ..) | (_, Init::Shape | Init::Random, _) => None,
+                        (_, Init::Imprint, occ) => imprint_plan(
+                            &problem,
+                            observed,
+                            scene,
+                            &cfg.generate,
+                            occ,
+                            cfg.imprints,
+                            cfg.horizon.min(grips - k).max(1),
+                            &mut rng,
+                        )?,
+                    };
+                    let planned = match imprinted {
+                        Some(p) => p,
+                        None => match cfg.planner {
+                            Planner::Robocraft => {
+                                let horizon = ROBOCRAFT_HORIZON.min(grips - k);
+                                robocraft_plan(&problem, observed, &b, cfg, horizon, t0, &mut rng)?
+                            }
+                            Planner::Ours | Planner::Replay | Planner::Sim => {
+                                let mut s = starts(
+                                    &scene.fingers,
+                                    &obs.state,
+                                    goal,
+                                    &b,
+                                    cfg.starts,
+                                    cfg.init == Init::Random,
                                     &mut rng,
-                                    &mut drawn,
-                                )?
-                            {
-                                s.push(p);
-                            }
-                            let horizon = cfg.horizon.min(grips - k).max(1);
-                            let s = sequences(
-                                &problem,
-                                s,
-                                horizon,
-                                &scene.fingers,
-                                cfg.init == Init::Random,
-                                &mut rng,
-                            )?;
-                            // The polish searches the score, which only the occupancy term has.
-                            let share = if problem.occupancy.is_some() {
-                                cfg.polish
-                            } else {
-                                0.0
-                            };
-                            let mut refined = plan(
-                                &problem,
-                                observed,
-                                &s,
-                                PlanOptions {
-                                    iterations: cfg.iterations,
-                                    // The budget covers the whole plan: the voxel features and the
-                                    // starts already took some of it.
-                                    budget: ((1.0 - share) * cfg.plan_budget
-                                        - t0.elapsed().as_secs_f64())
-                                    .max(0.0),
-                                },
-                            )?;
-                            refined.timing.add(&drawn);
-                            if share > 0.0 {
-                                let nodes = self.polish_nodes(&obs, goal_voxels.as_ref())?;
-                                let carried = self.carried(&obs, &nodes, goal_voxels.as_ref())?;
-                                let fine = Problem {
-                                    state: &nodes,
-                                    features: self.features(&obs, &nodes)?,
-                                    occupancy: occupancy_term(
-                                        carried.as_ref(),
-                                        goal_voxels.as_ref(),
-                                    ),
-                                    ..problem
+                                )?;
+                                let mut drawn = Timing::default();
+                                if cfg.init != Init::Random
+                                    && let Some(p) = drawn_start(
+                                        &problem,
+                                        scene,
+                                        &cfg.generate,
+                                        cfg.draws,
+                                        t0 + std::time::Duration::from_secs_f64(
+                                            DRAWS_SHARE * cfg.plan_budget,
+                                        ),
+                                        &mut rng,
+                                        &mut drawn,
+                                    )?
+                                {
+                                    s.push(p);
+                                }
+                                let horizon = cfg.horizon.min(grips - k).max(1);
+                                let s = sequences(
+                                    &problem,
+                                    s,
+                                    horizon,
+                                    &scene.fingers,
+                                    cfg.init == Init::Random,
+                                    &mut rng,
+                                )?;
+                                // The polish searches the score, which only the occupancy term has.
+                                let share = if problem.occupancy.is_some() {
+                                    cfg.polish
+                                } else {
+                                    0.0
                                 };
-                                let end = t0 + std::time::Duration::from_secs_f64(cfg.plan_budget);
-                                polish(&fine, &refined, end)?
-                            } else {
-                                refined
+                                let mut refined = plan(
+                                    &problem,
+                                    observed,
+                                    &s,
+                                    PlanOptions {
+                                        iterations: cfg.iterations,
+                                        // The budget covers the whole plan: the voxel features and the
+                                        // starts already took some of it.
+                                        budget: ((1.0 - share) * cfg.plan_budget
+                                            - t0.elapsed().as_secs_f64())
+                                        .max(0.0),
+                                    },
+                                )?;
+                                refined.timing.add(&drawn);
+                                if share > 0.0 {
+                                    let nodes = self.polish_nodes(&obs, goal_voxels.as_ref())?;
+                                    let carried =
+                                        self.carried(&obs, &nodes, goal_voxels.as_ref())?;
+                                    let fine = Problem {
+                                        state: &nodes,
+                                        features: self.features(&obs, &nodes)?,
+                                        occupancy: occupancy_term(
+                                            carried.as_ref(),
+                                            goal_voxels.as_ref(),
+                                        ),
+                                        ..problem
+                                    };
+                                    let end =
+                                        t0 + std::time::Duration::from_secs_f64(cfg.plan_budget);
+                                    polish(&fine, &refined, end)?
+                                } else {
+                                    refined
+                                }
                             }
-                        }
+                        },
                     };
                     let plan_seconds = t0.elapsed().as_secs_f64();
                     if !rules::helps(planned.loss, planned.rest_loss, noise) && k >= cfg.min_grips {

@@ -1,5 +1,6 @@
 //! The planner's search over grips `[x, y, z, rz, l]`: the bounds it searches, the starts it
-//! refines from (the shape-based initialization, and sequences of them for a horizon),
+//! refines from (the shape-based initialization, the imprint search, a grip drawn from the
+//! training distribution, and sequences of them for a horizon),
 //! RoboCraft's sampling planner, and the executable grip nearest a plan.
 
 use std::time::Instant;
@@ -7,8 +8,10 @@ use std::time::Instant;
 use clayform_data::GenerateConfig;
 use clayform_data::sample::sample_grip;
 use clayform_geom::Point;
+use clayform_plan::imprint::{FingerShape, Imprint, ImprintParams};
 use clayform_plan::init::{InitParams, InitialGrip, around_centre, shape_based_candidates};
 use clayform_plan::mpc::{Bounds, Cem, GripParams, Plan, Problem, Timing, cem, refine};
+use clayform_plan::occupancy::GoalVoxels;
 use clayform_sim::{Grip, Scene};
 use rand::Rng;
 
@@ -150,6 +153,135 @@ pub fn drawn_start(
         }
     }
     Ok(best.map(|(_, p)| p))
+}
+
+/// Grips drawn from the training distribution as seeds of the imprint search, beside the
+/// shape-based starts: scoring one costs a pass over the voxels (≈ 0.1 ms).
+const IMPRINT_DRAWS: usize = 300;
+
+/// Seeds of the imprint search climbed.
+const IMPRINT_CLIMBS: usize = 8;
+
+/// Centres closer than this are one imprint grip unless turned apart (m).
+const IMPRINT_APART: f64 = 0.01;
+
+/// The `count` best grips of the imprint search ([`Imprint::search`]) on the voxels `voxels`
+/// of a state whose nodes are `state`, toward the goal's occupancy `goal`: the grips whose
+/// fingers would sweep the material the goal lacks, where the goal's notches show them; none
+/// that sweeps more the goal has than it lacks. Its seeds are the shape-based starts toward
+/// the goal's points `goal_points` and grips drawn from `generate`'s distribution. The grips
+/// that made a reachable goal left their notches in it: on one-grip goals the search lands
+/// within about 1 mm and 0.02 rad of the goal's grip (docs/RESULTS.md).
+#[allow(clippy::too_many_arguments)]
+pub fn imprint_grips(
+    scene: &Scene,
+    generate: &GenerateConfig,
+    state: &[Point],
+    voxels: &[Point],
+    goal_points: &[Point],
+    goal: &GoalVoxels,
+    b: &Bounds,
+    count: usize,
+    rng: &mut impl Rng,
+) -> anyhow::Result<Vec<GripParams>> {
+    if count == 0 || voxels.is_empty() {
+        return Ok(Vec::new());
+    }
+    let f = &scene.fingers;
+    let fingers = FingerShape {
+        radius: f.radius,
+        half_axis: 0.5 * f.length - f.radius,
+    };
+    let imprint = Imprint::new(voxels, goal, fingers, ImprintParams::default());
+    let mut seeds = starts(f, state, goal_points, b, 8, false, rng)?;
+    seeds.extend(
+        (0..IMPRINT_DRAWS)
+            .filter_map(|_| sample_grip(rng, state, scene, generate, DRAW_TRIES))
+            .map(|g| g.to_array()),
+    );
+    Ok(imprint
+        .search(&seeds, b, IMPRINT_CLIMBS, count, IMPRINT_APART)
+        .into_iter()
+        .filter(|(_, s)| *s > 0.0)
+        .map(|(p, _)| p)
+        .collect())
+}
+
+/// The imprint planner ([`crate::Init::Imprint`]): the `count` best grips of the imprint
+/// search on the observed occupancy `occupancy` ([`imprint_grips`]), each scored by the model
+/// ([`Problem::score`]) as it is, the best the plan. With `horizon` 2 or more each is scored
+/// with the grips after it, each the imprint search's best on the voxels the model carries to
+/// the end of the grips before ([`Carried::put_back`](clayform_plan::occupancy::Carried::put_back)),
+/// and the sequence's score decides. Not refined: the model's score places a grip less
+/// precisely than the goal's notches do (L-BFGS and the polish from these grips moved the
+/// benchmark's one-grip plans 1–2 mm off and closed less of their gap; docs/RESULTS.md).
+/// `None` without the occupancy term or the observation's occupancy, or where no grip's
+/// imprint fits the goal.
+#[allow(clippy::too_many_arguments)]
+pub fn imprint_plan(
+    problem: &Problem<'_>,
+    rest_loss: f64,
+    scene: &Scene,
+    generate: &GenerateConfig,
+    occupancy: Option<&[u8]>,
+    count: usize,
+    horizon: usize,
+    rng: &mut impl Rng,
+) -> anyhow::Result<Option<Plan>> {
+    let t0 = Instant::now();
+    let (Some(term), Some(occupancy)) = (problem.occupancy, occupancy) else {
+        return Ok(None);
+    };
+    let voxels = crate::voxel_centres(occupancy);
+    let b = &problem.bounds;
+    let firsts = imprint_grips(
+        scene,
+        generate,
+        problem.state,
+        &voxels,
+        problem.goal,
+        term.goal,
+        b,
+        count,
+        rng,
+    )?;
+    let mut timing = Timing::default();
+    let mut best: Option<(f64, Vec<GripParams>)> = None;
+    for first in &firsts {
+        let mut seq = vec![*first];
+        while seq.len() < horizon {
+            let nodes = problem.predict_sequence(&seq)?;
+            let after = term
+                .carried
+                .put_back(problem.state, &nodes, term.goal.spec())?;
+            let next = imprint_grips(
+                scene,
+                generate,
+                &nodes,
+                &after,
+                problem.goal,
+                term.goal,
+                b,
+                1,
+                rng,
+            )?;
+            let Some(next) = next.first() else { break };
+            seq.push(*next);
+        }
+        let score = problem.score(&seq, &mut timing)?;
+        if best.as_ref().is_none_or(|(s, _)| score < *s) {
+            best = Some((score, seq));
+        }
+    }
+    timing.close(t0);
+    Ok(best.map(|(loss, sequence)| Plan {
+        grip: sequence[0],
+        sequence,
+        loss,
+        rest_loss,
+        starts: firsts.len(),
+        timing,
+    }))
 }
 
 /// The grip of parameters `p`, its centre pulled toward the object's (in tenths of the way)

@@ -4,6 +4,7 @@
 //! - [`goal`]: letters and digits from a 5 × 7 glyph set embedded in the crate, silhouettes,
 //!   extruded to the height that gives the object's volume, sampled to k points.
 //! - [`init`]: the shape-based action initialization of Fig. 6.
+//! - [`imprint`]: the grips whose fingers would sweep the material the goal lacks.
 //! - [`trajectory`]: a grip's finger nodes at the model's steps, differentiable in the grip.
 //! - [`mpc`]: the goal loss of a sequence of grips through the model's chained rollouts,
 //!   L-BFGS over all of them from several starts, and RoboCraft's cross-entropy sampling for
@@ -12,6 +13,7 @@
 #![warn(missing_docs)]
 
 pub mod goal;
+pub mod imprint;
 pub mod init;
 pub mod mpc;
 pub mod occupancy;

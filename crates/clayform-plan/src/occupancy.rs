@@ -65,6 +65,13 @@ impl GoalVoxels {
     pub fn spec(&self) -> &GridSpec {
         &self.spec
     }
+
+    /// Whether the goal has material in the cell holding `p` (off the grid: no).
+    pub fn occupied_at(&self, p: &Point) -> bool {
+        self.spec
+            .index_of(p)
+            .is_some_and(|i| self.occupied[self.spec.linear(i)])
+    }
 }
 
 /// Sub-points a carried voxel is split into along each axis, as the loop carries them
@@ -158,6 +165,20 @@ impl Carried {
             }
         }
         Ok((value, d_nodes))
+    }
+
+    /// The voxels carried from `before` to `after` put back on `spec` as [`Carried::score`]
+    /// puts them: the centres of the cells that hold at least half a voxel.
+    pub fn put_back(
+        &self,
+        before: &[Point],
+        after: &[Point],
+        spec: &GridSpec,
+    ) -> Result<Vec<Point>> {
+        Ok(occupied_cells(&self.moved(before, after)?, self.sub, spec)
+            .into_iter()
+            .map(|c| spec.centre(spec.unlinear(c)))
+            .collect())
     }
 
     /// One minus the IoU with the goal of the voxels carried from `before` to `after`, put back

@@ -84,6 +84,7 @@ pub fn execute(
         polish: args.polish,
         nodes: args.nodes,
         draws: args.draws,
+        imprints: args.imprints,
         generate: spec.generate.clone(),
     };
     config.check()?;
@@ -215,6 +216,7 @@ fn drive<W: World>(
         "polish": config.polish,
         "nodes": config.nodes,
         "draws": config.draws,
+        "imprints": config.imprints,
         "dcd_alpha": shape.eval_dcd.alpha,
         "dcd_lambda": shape.eval_dcd.lambda,
         "stopped": run.stop_reason,
