@@ -1,23 +1,26 @@
 //! Whether the imprint score ([`clayform_plan::imprint`]) finds the grips that made the
 //! shaping benchmark's reachable goals: for each goal (1–3 grips, seeds 0–3) and each of its
 //! grips, the simulator makes the goal's grips before it, the RGB-D pipeline observes, the
-//! imprint search runs from the shape-based starts and grips drawn from the training
-//! distribution, and each of its best grips is printed with its offset from the nearest of the
-//! goal's grips still to make (along and across that grip's line, height, angle, squeeze; mm
-//! and rad). Run (a few minutes, it simulates each grip again):
+//! imprint search runs as the planner runs it (`search::imprint_grips`: from the shape-based
+//! starts and grips drawn from the training distribution), and each of its best grips is
+//! printed with its offset from the nearest of the goal's grips still to make (along and
+//! across that grip's line, height, angle, squeeze; mm and rad). Run (about five minutes, it simulates each grip again):
 //!
 //! ```sh
 //! cargo build --release --workspace --examples && target/release/examples/imprints
 //! ```
+//!
+//! `N0`/`N1` (grips, 1 and 3) and `S0`/`S1` (seeds, from 0 to before 4) in the environment pick
+//! other goals: `N0=1 N1=1 S0=10 S1=18` are the one-grip goals the notch's spring-back and lift
+//! ([`ImprintParams`]' defaults) were calibrated on, which the benchmark does not score.
 mod common;
 
 use anyhow::Context;
-use clayform_data::sample::sample_grip;
 use clayform_geom::GridSpec;
 use clayform_loop::K;
 use clayform_loop::goal::random_reachable;
 use clayform_loop::observe::{Observer, OccGt};
-use clayform_loop::search::{bounds, starts};
+use clayform_loop::search::{bounds, imprint_grips};
 use clayform_loop::voxel_centres;
 use clayform_plan::imprint::{FingerShape, Imprint, ImprintParams};
 use clayform_plan::mpc::GripParams;
@@ -26,9 +29,6 @@ use clayform_robot::sim::SimWorld;
 use clayform_robot::{Cameras, Robot};
 use clayform_sim::Simulator;
 use rand::SeedableRng;
-
-/// Grips drawn from the training distribution as the search's seeds.
-const DRAWS: usize = 300;
 
 /// `p`'s offset from `truth`: along and across the truth's line, height (mm), angle (rad),
 /// squeeze (mm).
@@ -69,24 +69,21 @@ fn main() -> anyhow::Result<()> {
                 let b = bounds(&scene, &obs.state, spec.generate.min_gap);
                 let imprint = Imprint::new(&voxels, &goal, fingers, params);
                 let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-                let mut seeds = starts(
-                    &scene.fingers,
-                    &obs.state,
-                    &reached.points,
-                    &b,
-                    8,
-                    false,
-                    &mut rng,
-                )?;
-                seeds.extend(
-                    (0..DRAWS)
-                        .filter_map(|_| {
-                            sample_grip(&mut rng, &obs.state, &scene, &spec.generate, 50)
-                        })
-                        .map(|g| g.to_array()),
-                );
                 let t = std::time::Instant::now();
-                let found = imprint.search(&seeds, &b, 8, 3, 0.01);
+                let found: Vec<(GripParams, f64)> = imprint_grips(
+                    &scene,
+                    &spec.generate,
+                    &obs.state,
+                    &voxels,
+                    &reached.points,
+                    &goal,
+                    &b,
+                    3,
+                    &mut rng,
+                )?
+                .into_iter()
+                .map(|p| (p, imprint.score(&p)))
+                .collect();
                 let ms = 1e3 * t.elapsed().as_secs_f64();
                 let left: Vec<GripParams> =
                     reached.grips[k..].iter().map(|g| g.to_array()).collect();

@@ -415,6 +415,8 @@ mod tests {
     use burn::tensor::Device;
     use clayform_dynamics::{Dynamics, DynamicsConfig, Variant};
     use clayform_geom::metrics::{DcdParams, LossWeights};
+    use clayform_plan::mpc::OccupancyTerm;
+    use clayform_plan::occupancy::Carried;
     use rand::SeedableRng;
 
     /// The drawn start is the best of the draws by the score: with the goal the model's own
@@ -487,5 +489,109 @@ mod tests {
         .unwrap();
         assert_eq!(got, Some(drawn[3]));
         assert_eq!(timing.evaluations, draws);
+    }
+
+    /// A block with the notches of a grip cut into its goal (the finger narrowed by the
+    /// imprint's spring-back, its floor lifted, as the material keeps them): the imprint plan
+    /// makes that grip, to within a millimetre and 0.03 rad, from the shape-based starts and
+    /// the draws alone.
+    #[test]
+    fn the_imprint_plan_makes_the_grip_whose_notches_the_goal_has() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/tabletop.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let scene = Scene::from_toml(&text, &path).unwrap();
+        let generate = GenerateConfig::from_toml(&text, &path).unwrap();
+        let floor = scene.floor_z();
+        let spec = clayform_geom::GridSpec::occupancy();
+        let height = 0.024;
+        let block =
+            |c: &Point| c.x.abs() < 0.03 && c.y.abs() < 0.03 && c.z > floor && c.z < floor + height;
+        let f = &scene.fingers;
+        let tip = floor + 0.25 * height;
+        let truth: GripParams = [0.004, -0.003, tip + 0.5 * f.length, 0.4, 0.03];
+        let notch = ImprintParams::default();
+        let r = f.radius - notch.spring_back;
+        let low = tip + notch.lift + r;
+        let swept = |c: &Point| {
+            let (sn, cs) = truth[3].sin_cos();
+            let (dx, dy) = (c.x - truth[0], c.y - truth[1]);
+            let short = (0.5 * truth[4] - (dx * cs + dy * sn).abs()).max(0.0);
+            let across = -dx * sn + dy * cs;
+            let below = (low - c.z).max(0.0);
+            (short * short + across * across + below * below).sqrt() <= r
+        };
+        let observed: Vec<u8> = spec.centres().map(|c| u8::from(block(&c))).collect();
+        let goal: Vec<u8> = spec
+            .centres()
+            .map(|c| u8::from(block(&c) && !swept(&c)))
+            .collect();
+        let voxels = crate::voxel_centres(&observed);
+        let goal_points = crate::voxel_centres(&goal);
+        assert!(
+            voxels.len() - goal_points.len() > 300,
+            "the grip cuts notches"
+        );
+        let mut state = Vec::new();
+        for i in 0..10 {
+            for j in 0..10 {
+                for k in 0..3 {
+                    let at = |n: usize, size: f64| size * ((n as f64 + 0.5) / 10.0 - 0.5);
+                    state.push(Point::new(
+                        at(i, 0.06),
+                        at(j, 0.06),
+                        floor + height * (k as f64 + 0.5) / 3.0,
+                    ));
+                }
+            }
+        }
+        let device = Device::flex().autodiff();
+        let model = Dynamics::new(DynamicsConfig::new(Variant::NoCnn, 16), &device);
+        let start_width = |p: &GripParams, s: &[Point]| Grip::from_array(*p).start_width(&scene, s);
+        let carried = Carried::new(&voxels, spec.voxel, 1, &state).unwrap();
+        let goal_voxels = GoalVoxels::new(spec, &goal).unwrap();
+        let problem = Problem {
+            model: &model,
+            state: &state,
+            features: None,
+            goal: &goal_points,
+            fingers: crate::finger_model(&scene, &model),
+            start_width: &start_width,
+            bounds: bounds(&scene, &state, generate.min_gap),
+            dcd: DcdParams {
+                alpha: 6378.0,
+                lambda: 0.5,
+            },
+            weights: LossWeights::PAPER,
+            device: &device,
+            occupancy: Some(OccupancyTerm {
+                carried: &carried,
+                goal: &goal_voxels,
+            }),
+        };
+        let rest = problem.rest_loss().unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let plan = imprint_plan(
+            &problem,
+            rest,
+            &scene,
+            &generate,
+            Some(&observed),
+            3,
+            1,
+            &mut rng,
+        )
+        .unwrap()
+        .expect("a grip fits the notches");
+        let p = plan.grip;
+        let turn = (p[3] - truth[3]).rem_euclid(std::f64::consts::PI);
+        assert!((p[0] - truth[0]).hypot(p[1] - truth[1]) < 1e-3, "{p:?}");
+        assert!(turn.min(std::f64::consts::PI - turn) < 0.03, "{p:?}");
+        assert!(
+            (p[4] - truth[4]).abs() < 1e-3 && (p[2] - truth[2]).abs() < 1.5e-3,
+            "{p:?}"
+        );
+        assert_eq!(plan.sequence.len(), 1);
+        assert!(plan.starts >= 1 && plan.loss.is_finite());
     }
 }
