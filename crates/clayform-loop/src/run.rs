@@ -626,7 +626,9 @@ impl<'a> ShapeLoop<'a> {
                         );
                         break;
                     }
-                    // The imprint planner where it applies, else L-BFGS from the starts.
+                    // The imprint planner where it applies and its grip helps, else L-BFGS from
+                    // the starts: where the goal's notches show no grip the model expects to
+                    // help, the search through the model may still find one.
                     let imprinted = match (cfg.planner, cfg.init, obs.occupancy.as_deref()) {
                         (Planner::Robocraft, ..) | (_, Init::Shape | Init::Random, _) => None,
                         (_, Init::Imprint, occ) => imprint_plan(
@@ -638,7 +640,8 @@ impl<'a> ShapeLoop<'a> {
                             cfg.imprints,
                             cfg.horizon.min(grips - k).max(1),
                             &mut rng,
-                        )?,
+                        )?
+                        .filter(|p| rules::helps(p.loss, p.rest_loss, noise)),
                     };
                     let planned = match imprinted {
                         Some(p) => p,
