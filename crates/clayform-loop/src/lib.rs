@@ -7,9 +7,9 @@
 //!   through any [`Observer`] (the state methods: [`observe::OccGt`], [`observe::OccPred`],
 //!   [`observe::Crop`], [`observe::Surface`], [`observe::Oracle`]).
 //! - [`rules`]: the stop rules and the observation-noise estimate, as plain functions.
-//! - [`search`]: the grips the planner searches, its starts (the shape-based initialization,
-//!   and sequences of them for a horizon), RoboCraft's sampling planner, and the executable
-//!   grip nearest a plan.
+//! - [`search`]: the grips the planner searches, the imprint planner, the L-BFGS planner's
+//!   starts (the shape-based initialization, a drawn grip, and sequences of them for a
+//!   horizon), RoboCraft's sampling planner, and the executable grip nearest a plan.
 //! - [`goal`]: the goals `clayform shape --goal` names (letters, stamps, files), and the
 //!   reachable goals: the simulator's result of a grip sequence.
 //! - [`bench`]: the shaping benchmark's suite of goals.
@@ -24,6 +24,7 @@
 pub mod bench;
 pub mod config;
 pub mod goal;
+mod lbfgs;
 pub mod observe;
 pub mod ranking;
 pub mod rules;

@@ -8,10 +8,7 @@ use clayform_dynamics::Dynamics;
 use clayform_geom::metrics::{DcdParams, LossWeights, SetDistances, distances};
 use clayform_geom::{GridSpec, Point, StateMethod, farthest_points};
 use clayform_occgt::OccGtConfig;
-use clayform_plan::mpc::{
-    GripParams, OccupancyTerm, PlanOptions, Problem, Timing, goal_loss, occupancy_loss, plan,
-    polish,
-};
+use clayform_plan::mpc::{GripParams, OccupancyTerm, Problem, Timing, goal_loss, occupancy_loss};
 use clayform_plan::occupancy::{Carried, GoalVoxels, SUBDIVISION};
 use clayform_plan::trajectory::FingerModel;
 use clayform_robot::{Capture, Executed};
@@ -22,15 +19,8 @@ use crate::goal::particle_volume;
 use crate::observe::{Observation, Observer, World, top_camera};
 use crate::rules;
 use crate::scores::{ShapeScores, occupancy, shape_scores};
-use crate::search::{
-    ROBOCRAFT_HORIZON, bounds, drawn_start, executable, imprint_plan, robocraft_plan, sequences,
-    starts,
-};
+use crate::search::{ROBOCRAFT_HORIZON, bounds, executable, imprint_plan, robocraft_plan};
 use crate::{Init, K, LoopConfig, LoopGoal, PlanLoss, Planner};
-
-/// The most of a grip's planning budget the drawn start's draws may take (32 draws at 300
-/// nodes take about 0.8 s on two cores: all of them fit a 6 s budget).
-const DRAWS_SHARE: f64 = 0.2;
 
 /// The fingers as `model` steps them through one of `scene`'s grips (its fingers, its frames
 /// of closing and opening): what a [`Problem`](clayform_plan::mpc::Problem) on that scene
@@ -229,7 +219,7 @@ impl<'a> ShapeLoop<'a> {
 
     /// The CNN's features at `nodes` of the observed state (CNN variants), computed once per
     /// plan.
-    fn features(
+    pub(crate) fn features(
         &self,
         obs: &Observation,
         nodes: &[Point],
@@ -643,89 +633,21 @@ impl<'a> ShapeLoop<'a> {
                         )?
                         .filter(|p| rules::helps(p.loss, p.rest_loss, noise)),
                     };
-                    let planned = match imprinted {
-                        Some(p) => p,
-                        None => match cfg.planner {
-                            Planner::Robocraft => {
-                                let horizon = ROBOCRAFT_HORIZON.min(grips - k);
-                                robocraft_plan(&problem, observed, &b, cfg, horizon, t0, &mut rng)?
-                            }
-                            Planner::Ours | Planner::Replay | Planner::Sim => {
-                                let mut s = starts(
-                                    &scene.fingers,
-                                    &obs.state,
-                                    goal,
-                                    &b,
-                                    cfg.starts,
-                                    cfg.init == Init::Random,
-                                    &mut rng,
-                                )?;
-                                let mut drawn = Timing::default();
-                                if cfg.init != Init::Random
-                                    && let Some(p) = drawn_start(
-                                        &problem,
-                                        scene,
-                                        &cfg.generate,
-                                        cfg.draws,
-                                        t0 + std::time::Duration::from_secs_f64(
-                                            DRAWS_SHARE * cfg.plan_budget,
-                                        ),
-                                        &mut rng,
-                                        &mut drawn,
-                                    )?
-                                {
-                                    s.push(p);
-                                }
-                                let horizon = cfg.horizon.min(grips - k).max(1);
-                                let s = sequences(
-                                    &problem,
-                                    s,
-                                    horizon,
-                                    &scene.fingers,
-                                    cfg.init == Init::Random,
-                                    &mut rng,
-                                )?;
-                                // The polish searches the score, which only the occupancy term has.
-                                let share = if problem.occupancy.is_some() {
-                                    cfg.polish
-                                } else {
-                                    0.0
-                                };
-                                let mut refined = plan(
-                                    &problem,
-                                    observed,
-                                    &s,
-                                    PlanOptions {
-                                        iterations: cfg.iterations,
-                                        // The budget covers the whole plan: the voxel features and the
-                                        // starts already took some of it.
-                                        budget: ((1.0 - share) * cfg.plan_budget
-                                            - t0.elapsed().as_secs_f64())
-                                        .max(0.0),
-                                    },
-                                )?;
-                                refined.timing.add(&drawn);
-                                if share > 0.0 {
-                                    let nodes = self.polish_nodes(&obs, goal_voxels.as_ref())?;
-                                    let carried =
-                                        self.carried(&obs, &nodes, goal_voxels.as_ref())?;
-                                    let fine = Problem {
-                                        state: &nodes,
-                                        features: self.features(&obs, &nodes)?,
-                                        occupancy: occupancy_term(
-                                            carried.as_ref(),
-                                            goal_voxels.as_ref(),
-                                        ),
-                                        ..problem
-                                    };
-                                    let end =
-                                        t0 + std::time::Duration::from_secs_f64(cfg.plan_budget);
-                                    polish(&fine, &refined, end)?
-                                } else {
-                                    refined
-                                }
-                            }
-                        },
+                    let planned = match (imprinted, cfg.planner) {
+                        (Some(p), _) => p,
+                        (None, Planner::Robocraft) => {
+                            let horizon = ROBOCRAFT_HORIZON.min(grips - k);
+                            robocraft_plan(&problem, observed, &b, cfg, horizon, t0, &mut rng)?
+                        }
+                        (None, Planner::Ours | Planner::Replay | Planner::Sim) => self.lbfgs_plan(
+                            &problem,
+                            observed,
+                            &obs,
+                            goal_voxels.as_ref(),
+                            cfg.horizon.min(grips - k).max(1),
+                            t0,
+                            &mut rng,
+                        )?,
                     };
                     let plan_seconds = t0.elapsed().as_secs_f64();
                     if !rules::helps(planned.loss, planned.rest_loss, noise) && k >= cfg.min_grips {
@@ -807,7 +729,7 @@ impl<'a> ShapeLoop<'a> {
 }
 
 /// The occupancy term where both its sides are known.
-fn occupancy_term<'t>(
+pub(crate) fn occupancy_term<'t>(
     carried: Option<&'t Carried>,
     goal: Option<&'t GoalVoxels>,
 ) -> Option<OccupancyTerm<'t>> {

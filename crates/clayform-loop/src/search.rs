@@ -126,8 +126,9 @@ const DRAW_TRIES: usize = 50;
 /// before; the first always is); `None` where no draw meets the state on both sides. Once a
 /// first grip has moved most of the material, the shape-based lines squeeze too hard or in the
 /// wrong place, and L-BFGS from them can end on grips that touch almost nothing, while the
-/// goal's own next grips score below not gripping (docs/RESULTS.md, "The later grips"): a
-/// draw that lands near such a grip gives L-BFGS a start in its basin.
+/// goal's own next grips score below not gripping (docs/HISTORY.md, "The later grips, as the
+/// L-BFGS planner met them"): a draw that lands near such a grip gives L-BFGS a start in its
+/// basin.
 pub fn drawn_start(
     problem: &Problem<'_>,
     scene: &Scene,

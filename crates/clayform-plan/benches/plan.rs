@@ -2,7 +2,8 @@
 //! search): one loss evaluation of a grip as `clayform shape` makes it — the finger trajectory,
 //! the eight-step rollout of the `cpu` preset's `ours` model with frozen weights, the
 //! 0.5·EMD + 0.4·DCD + 0.1·CD loss to a goal — with and without its gradient, and its parts,
-//! the occupancy term's among them.
+//! the occupancy term's among them; and the imprint search's score and search, which need no
+//! model.
 //!
 //! `cargo bench --profile release -p clayform-plan`
 
@@ -12,6 +13,7 @@ use clayform_dynamics::{Dynamics, DynamicsConfig, Variant, Voxels};
 use clayform_geom::metrics::{DcdParams, LossWeights};
 use clayform_geom::{GridSpec, Point};
 use clayform_nn::losses::point_losses;
+use clayform_plan::imprint::{FingerShape, Imprint, ImprintParams};
 use clayform_plan::mpc::{Bounds, Problem, Timing};
 use clayform_plan::occupancy::{Carried, GoalVoxels, SUBDIVISION};
 use clayform_plan::trajectory::{FingerModel, finger_steps};
@@ -199,6 +201,31 @@ fn bench(c: &mut Criterion) {
         "part: occupancy term, carrying the voxels (the nodes' weights, once a plan)",
         |b| b.iter(|| Carried::new(&observed, spec_occ.voxel, SUBDIVISION, &state).unwrap()),
     );
+    // The imprint search on the same voxels and goal: a grip's score, and a search as the
+    // planner runs it (308 seeds scored, the best 8 climbed).
+    let fingers = FingerShape {
+        radius: 0.0075,
+        half_axis: 0.0675,
+    };
+    let imprint = Imprint::new(&observed, &goal_voxels, fingers, ImprintParams::default());
+    g.bench_function("imprint: a grip's score, 13 872 voxels", |b| {
+        b.iter(|| imprint.score(&grip))
+    });
+    let seeds: Vec<[f64; 5]> = (0..308)
+        .map(|i| {
+            let t = i as f64 / 308.0;
+            [
+                0.02 * (7.0 * t).sin(),
+                0.02 * (11.0 * t).cos(),
+                0.078 + 0.01 * t,
+                std::f64::consts::PI * t,
+                0.02 + 0.05 * ((13.0 * t).sin() * 0.5 + 0.5),
+            ]
+        })
+        .collect();
+    g.bench_function("imprint: a search, 308 seeds, 8 climbed", |b| {
+        b.iter(|| imprint.search(&seeds, &problem.bounds, 8, 3, 0.01))
+    });
     g.finish();
 }
 

@@ -9,10 +9,11 @@
 //! has material, the region's edge softened over `softness` so that the score is continuous in
 //! the grip and a search can place a grip between the cells.
 //!
-//! The score needs no model and costs one pass over the voxels, so thousands of grips are
-//! scored in the time the model rolls out one: it gives the model's search its starts
-//! ([`Imprint::search`]), the grips a goal's notches show, which the shape-based lines
-//! ([`crate::init`]) place to within a few millimetres only on a fresh slab.
+//! The score needs no model and costs one pass over the voxels, so hundreds of grips are
+//! scored in the time the model rolls out one. [`Imprint::search`] gives the planner the
+//! grips a goal's notches show, to about a millimetre, where the shape-based lines
+//! ([`crate::init`]) land a few millimetres off on a fresh slab and more after a first grip;
+//! the model then chooses among them (`clayform_loop::search::imprint_plan`).
 
 use clayform_geom::Point;
 
@@ -86,7 +87,8 @@ impl Imprint {
                 }
             })
             .collect();
-        // The notch's shape: the finger narrowed by the spring-back, its floor where it is.
+        // The notch's shape: the finger narrowed by the spring-back, its floor `lift` over the
+        // finger's tip.
         let radius = (fingers.radius - params.spring_back).max(1e-4);
         let fingers = FingerShape {
             radius,
@@ -137,8 +139,8 @@ impl Imprint {
 
     /// A pattern search on the score from `start`, inside `bounds`: each parameter in turn a
     /// step up and down, a better score kept, every step halved after a round that kept none,
-    /// until the steps are `floor` of their first size or `rounds` rounds have run. The grip
-    /// reached and its score.
+    /// until the steps are 1/32 of their first (2 mm in x, y, z and l, 0.08 rad) or `rounds`
+    /// rounds have run. The grip reached and its score.
     pub fn climb(&self, start: GripParams, bounds: &Bounds, rounds: usize) -> (GripParams, f64) {
         const FIRST: [f64; 5] = [2e-3, 2e-3, 2e-3, 0.08, 2e-3];
         const FLOOR: f64 = 1.0 / 32.0;
