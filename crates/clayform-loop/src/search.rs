@@ -420,30 +420,39 @@ mod tests {
     use clayform_plan::occupancy::Carried;
     use rand::SeedableRng;
 
+    /// The tabletop scene and its `[generate]`.
+    fn tabletop() -> (Scene, GenerateConfig) {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/tabletop.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        (
+            Scene::from_toml(&text, &path).unwrap(),
+            GenerateConfig::from_toml(&text, &path).unwrap(),
+        )
+    }
+
+    /// 300 nodes on a lattice in a 60 mm square block `height` tall on the plane at `floor`.
+    fn block_nodes(floor: f64, height: f64) -> Vec<Point> {
+        let at = |n: usize, size: f64| size * ((n as f64 + 0.5) / 10.0 - 0.5);
+        (0..300)
+            .map(|n| {
+                let (i, j, k) = (n / 30, n / 3 % 10, n % 3);
+                Point::new(
+                    at(i, 0.06),
+                    at(j, 0.06),
+                    floor + height * (k as f64 + 0.5) / 3.0,
+                )
+            })
+            .collect()
+    }
+
     /// The drawn start is the best of the draws by the score: with the goal the model's own
     /// prediction for one of them (the paper's loss, which is 0 there), the same draws give
     /// that grip back, and each draw is scored once.
     #[test]
     fn the_drawn_start_is_the_draw_that_made_the_goal() {
-        let path =
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/tabletop.toml");
-        let text = std::fs::read_to_string(&path).unwrap();
-        let scene = Scene::from_toml(&text, &path).unwrap();
-        let generate = GenerateConfig::from_toml(&text, &path).unwrap();
-        let floor = scene.floor_z();
-        let mut state = Vec::new();
-        for i in 0..10 {
-            for j in 0..10 {
-                for k in 0..3 {
-                    let at = |n: usize, size: f64| size * ((n as f64 + 0.5) / 10.0 - 0.5);
-                    state.push(Point::new(
-                        at(i, 0.06),
-                        at(j, 0.06),
-                        floor + 0.024 * (k as f64 + 0.5) / 3.0,
-                    ));
-                }
-            }
-        }
+        let (scene, generate) = tabletop();
+        let state = block_nodes(scene.floor_z(), 0.024);
         let device = Device::flex().autodiff();
         // A fresh network predicts no motion: the rollout is the solid fingers' push alone.
         let model = Dynamics::new(DynamicsConfig::new(Variant::NoCnn, 16), &device);
@@ -498,11 +507,7 @@ mod tests {
     /// the draws alone.
     #[test]
     fn the_imprint_plan_makes_the_grip_whose_notches_the_goal_has() {
-        let path =
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/tabletop.toml");
-        let text = std::fs::read_to_string(&path).unwrap();
-        let scene = Scene::from_toml(&text, &path).unwrap();
-        let generate = GenerateConfig::from_toml(&text, &path).unwrap();
+        let (scene, generate) = tabletop();
         let floor = scene.floor_z();
         let spec = clayform_geom::GridSpec::occupancy();
         let height = 0.024;
@@ -533,19 +538,7 @@ mod tests {
             voxels.len() - goal_points.len() > 300,
             "the grip cuts notches"
         );
-        let mut state = Vec::new();
-        for i in 0..10 {
-            for j in 0..10 {
-                for k in 0..3 {
-                    let at = |n: usize, size: f64| size * ((n as f64 + 0.5) / 10.0 - 0.5);
-                    state.push(Point::new(
-                        at(i, 0.06),
-                        at(j, 0.06),
-                        floor + height * (k as f64 + 0.5) / 3.0,
-                    ));
-                }
-            }
-        }
+        let state = block_nodes(floor, height);
         let device = Device::flex().autodiff();
         let model = Dynamics::new(DynamicsConfig::new(Variant::NoCnn, 16), &device);
         let start_width = |p: &GripParams, s: &[Point]| Grip::from_array(*p).start_width(&scene, s);
