@@ -720,9 +720,10 @@ pub struct ShapeArgs {
     #[arg(long, value_enum, default_value_t = Planner::Ours)]
     pub planner: Planner,
     /// Where `ours`' grips come from: imprint (the grips whose fingers sweep the observed
-    /// material the goal lacks, each scored by the model, the best made; shape's plan where the
-    /// goal's occupancy is unknown), shape (L-BFGS from the shape-based initialization and a
-    /// drawn grip, then the polish) or random (L-BFGS from random grips).
+    /// material the goal lacks, each scored by the model, the best made; shape's plan where
+    /// none is expected to help or the goal's occupancy is unknown), shape (L-BFGS from the
+    /// shape-based initialization and a drawn grip, then the polish) or random (L-BFGS from
+    /// random grips).
     #[arg(long, value_enum, default_value_t = clayform_loop::config::DEFAULT_INIT)]
     pub init: Init,
     /// Seed of the camera noise and of random starts.

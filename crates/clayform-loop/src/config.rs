@@ -45,14 +45,14 @@ impl Planner {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Init {
-    /// The imprint search's grips ([`clayform_plan::imprint`]: the fingers sweep the observed
+    /// The imprint search's grips (`clayform_plan::imprint`: the fingers sweep the observed
     /// material the goal lacks), each scored by the model as it is, the best made; where the
-    /// goal's or the observation's occupancy is unknown, or no grip's imprint fits the goal,
-    /// [`Init::Shape`]'s plan.
+    /// model expects none of them to help, the goal's or the observation's occupancy is
+    /// unknown, or no grip's imprint fits the goal, shape's plan.
     Imprint,
     /// L-BFGS through the model from the shape-based initialization (the paper's Fig. 6) and
-    /// variations of it and from a grip drawn from the training distribution
-    /// ([`LoopConfig::draws`]), then the polish ([`LoopConfig::polish`]).
+    /// variations of it and from a grip drawn from the training distribution (`--draws`), then
+    /// the polish (`--polish`).
     Shape,
     /// L-BFGS from grips drawn uniformly from the search box (the paper's Fig. 12b ablation).
     Random,

@@ -1,7 +1,7 @@
-//! The planner's search over grips `[x, y, z, rz, l]`: the bounds it searches, the starts it
-//! refines from (the shape-based initialization, the imprint search, a grip drawn from the
-//! training distribution, and sequences of them for a horizon),
-//! RoboCraft's sampling planner, and the executable grip nearest a plan.
+//! The planner's search over grips `[x, y, z, rz, l]`: the bounds it searches, the imprint
+//! planner, the starts L-BFGS refines from (the shape-based initialization, a grip drawn from
+//! the training distribution, and sequences of them for a horizon), RoboCraft's sampling
+//! planner, and the executable grip nearest a plan.
 
 use std::time::Instant;
 
@@ -157,7 +157,7 @@ pub fn drawn_start(
 }
 
 /// Grips drawn from the training distribution as seeds of the imprint search, beside the
-/// shape-based starts: scoring one costs a pass over the voxels (≈ 0.1 ms).
+/// shape-based starts: scoring one costs a pass over the voxels (≈ 0.04 ms).
 const IMPRINT_DRAWS: usize = 300;
 
 /// Seeds of the imprint search climbed.
@@ -171,8 +171,9 @@ const IMPRINT_APART: f64 = 0.01;
 /// fingers would sweep the material the goal lacks, where the goal's notches show them; none
 /// that sweeps more the goal has than it lacks. Its seeds are the shape-based starts toward
 /// the goal's points `goal_points` and grips drawn from `generate`'s distribution. The grips
-/// that made a reachable goal left their notches in it: on one-grip goals the search lands
-/// within about 1 mm and 0.02 rad of the goal's grip (docs/RESULTS.md).
+/// that made a reachable goal left their notches in it: on the benchmark's one-grip goals the
+/// search lands within 2.2 mm of the goal's grip along its line, 0.8 mm otherwise and 0.01 rad
+/// (docs/RESULTS.md, "The imprint search").
 #[allow(clippy::too_many_arguments)]
 pub fn imprint_grips(
     scene: &Scene,
