@@ -4,7 +4,8 @@
 //! imprint search runs as the planner runs it (`search::imprint_grips`: from the shape-based
 //! starts and grips drawn from the training distribution), and each of its best grips is
 //! printed with its offset from the nearest of the goal's grips still to make (along and
-//! across that grip's line, height, angle, squeeze; mm and rad). Run (about five minutes, it simulates each grip again):
+//! across that grip's line, height, angle, squeeze; mm and rad). Run (about five minutes, it
+//! simulates each grip again):
 //!
 //! ```sh
 //! cargo build --release --workspace --examples && target/release/examples/imprints
@@ -20,9 +21,9 @@ use clayform_geom::GridSpec;
 use clayform_loop::K;
 use clayform_loop::goal::random_reachable;
 use clayform_loop::observe::{Observer, OccGt};
-use clayform_loop::search::{bounds, imprint_grips};
+use clayform_loop::search::{bounds, finger_shape, imprint_grips};
 use clayform_loop::voxel_centres;
-use clayform_plan::imprint::{FingerShape, Imprint, ImprintParams};
+use clayform_plan::imprint::{Imprint, ImprintParams};
 use clayform_plan::mpc::GripParams;
 use clayform_plan::occupancy::GoalVoxels;
 use clayform_robot::sim::SimWorld;
@@ -51,10 +52,7 @@ fn main() -> anyhow::Result<()> {
     let scene = spec.scene.clone();
     let cell = spec.render.render.surface_cell;
     let grid = GridSpec::occupancy();
-    let fingers = FingerShape {
-        radius: scene.fingers.radius,
-        half_axis: 0.5 * scene.fingers.length - scene.fingers.radius,
-    };
+    let fingers = finger_shape(&scene.fingers);
     let params = ImprintParams::default();
     let env = |k: &str, d: u64| std::env::var(k).map_or(d, |v| v.parse::<u64>().unwrap());
     for n in env("N0", 1) as usize..=env("N1", 3) as usize {

@@ -619,6 +619,7 @@ impl<'a> ShapeLoop<'a> {
                     // The imprint planner where it applies and its grip helps, else L-BFGS from
                     // the starts: where the goal's notches show no grip the model expects to
                     // help, the search through the model may still find one.
+                    let horizon = cfg.horizon.min(grips - k).max(1);
                     let imprinted = match (cfg.planner, cfg.init, obs.occupancy.as_deref()) {
                         (Planner::Robocraft, ..) | (_, Init::Shape | Init::Random, _) => None,
                         (_, Init::Imprint, occ) => imprint_plan(
@@ -628,7 +629,7 @@ impl<'a> ShapeLoop<'a> {
                             &cfg.generate,
                             occ,
                             cfg.imprints,
-                            cfg.horizon.min(grips - k).max(1),
+                            horizon,
                             &mut rng,
                         )?
                         .filter(|p| rules::helps(p.loss, p.rest_loss, noise)),
@@ -644,7 +645,7 @@ impl<'a> ShapeLoop<'a> {
                             observed,
                             &obs,
                             goal_voxels.as_ref(),
-                            cfg.horizon.min(grips - k).max(1),
+                            horizon,
                             t0,
                             &mut rng,
                         )?,

@@ -166,6 +166,15 @@ const IMPRINT_CLIMBS: usize = 8;
 /// Centres closer than this are one imprint grip unless turned apart (m).
 const IMPRINT_APART: f64 = 0.01;
 
+/// The shape of `fingers` as the imprint search takes it: vertical capsules of their radius
+/// and length.
+pub fn finger_shape(fingers: &clayform_sim::scene::Fingers) -> FingerShape {
+    FingerShape {
+        radius: fingers.radius,
+        half_axis: 0.5 * fingers.length - fingers.radius,
+    }
+}
+
 /// The `count` best grips of the imprint search ([`Imprint::search`]) on the voxels `voxels`
 /// of a state whose nodes are `state`, toward the goal's occupancy `goal`: the grips whose
 /// fingers would sweep the material the goal lacks, where the goal's notches show them; none
@@ -190,11 +199,7 @@ pub fn imprint_grips(
         return Ok(Vec::new());
     }
     let f = &scene.fingers;
-    let fingers = FingerShape {
-        radius: f.radius,
-        half_axis: 0.5 * f.length - f.radius,
-    };
-    let imprint = Imprint::new(voxels, goal, fingers, ImprintParams::default());
+    let imprint = Imprint::new(voxels, goal, finger_shape(f), ImprintParams::default());
     let mut seeds = starts(f, state, goal_points, b, 8, false, rng)?;
     seeds.extend(
         (0..IMPRINT_DRAWS)
